@@ -1,0 +1,69 @@
+"""The thesis' surfaces and task geometry (chapter 5), shared by the simulator and the tasks.
+
+Surfaces are boxes: a face (point, outward unit normal pointing toward the robot) with a
+rectangular extent in the face and a thickness behind it. The planar task uses the wall x = 0.6 m
+(fig. 5.1). The discontinuous surface (fig. 5.2) adds a second wall at 90 deg, the plane
+y = SEAM_Y facing -u2, that closes the first wall along the vertical seam x = 0.6, y = SEAM_Y
+(an inside corner): a circle centred on the seam lies half on each wall. Behind the seam both
+boxes extend by their thickness, so the solid corner has no gap a tip could slip through.
+"""
+from dataclasses import dataclass, field
+
+import numpy as np
+
+WALL_X = 0.6          # thesis: the planar surface is 0.6 m from O_0 along u1
+SEAM_Y = 0.1          # where the second plane of the discontinuous surface meets the wall
+DESIRED_FORCE = 15.0  # N, thesis chapter 5
+
+
+@dataclass(frozen=True)
+class Surface:
+    """A compliant box face. ``normal`` points out of the material, toward the robot."""
+
+    name: str
+    point: tuple          # a point on the face, world (m)
+    normal: tuple         # outward unit normal, world
+    tangent_u: tuple      # first in-face axis
+    extent_u: tuple       # (min, max) of (x - point) . tangent_u on the face (m)
+    extent_v: tuple       # (min, max) along tangent_v = normal x tangent_u (m)
+    thickness: float = 0.2
+
+    def arrays(self):
+        n = np.asarray(self.normal, float)
+        u = np.asarray(self.tangent_u, float)
+        return np.asarray(self.point, float), n, u, np.cross(n, u)
+
+    def penetration(self, x) -> float:
+        """Interference depth of point x into the box (m), 0 outside it."""
+        p, n, u, v = self.arrays()
+        d = np.asarray(x, float) - p
+        depth = -float(d @ n)
+        su, sv = float(d @ u), float(d @ v)
+        inside = (0.0 < depth <= self.thickness and self.extent_u[0] <= su <= self.extent_u[1]
+                  and self.extent_v[0] <= sv <= self.extent_v[1])
+        return depth if inside else 0.0
+
+
+def planar_wall(seam_y=None) -> Surface:
+    """The wall x = WALL_X (normal -u1); cut at the seam for the discontinuous surface."""
+    return Surface(
+        name="wall", point=(WALL_X, 0.0, 0.0), normal=(-1.0, 0.0, 0.0), tangent_u=(0.0, 1.0, 0.0),
+        extent_u=(-0.4, 0.4 if seam_y is None else seam_y + 0.2), extent_v=(-0.4, 0.4))
+
+
+def corner_wall(seam_y=SEAM_Y) -> Surface:
+    """The second plane of fig. 5.2: y = seam_y, normal -u2, for x <= WALL_X."""
+    return Surface(
+        name="corner_wall", point=(WALL_X, seam_y, 0.0), normal=(0.0, -1.0, 0.0),
+        tangent_u=(1.0, 0.0, 0.0), extent_u=(-0.4, 0.2), extent_v=(-0.4, 0.4))
+
+
+def surfaces_for(kind: str, seam_y=SEAM_Y) -> list:
+    """Surfaces of the sim parameter ``surface``: none | planar | discontinuous."""
+    if kind == "none":
+        return []
+    if kind == "planar":
+        return [planar_wall()]
+    if kind == "discontinuous":
+        return [planar_wall(seam_y), corner_wall(seam_y)]
+    raise ValueError(f"unknown surface {kind!r}: expected none, planar or discontinuous")

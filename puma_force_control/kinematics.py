@@ -1,0 +1,231 @@
+"""Closed-form kinematics of the thesis PUMA 560 (Dede 2003, section 4.1.1).
+
+Frame 0 is the thesis base frame (`world`). With theta23 = theta2 + theta3 (eq. 4.8):
+    C06 = e^{u3 th1} e^{u2 th23} e^{u3 th4} e^{u2 th5} e^{u3 th6}                       (4.7)
+    r   = e^{u3 th1} [u1 (d4 s23 + a2 c2) + u2 d2] + u3 (d4 c23 - a2 s2)               (4.10)
+    p   = r + d_p C06 u3                                                              (4.9)
+Here d2 = s2 = 81.5 mm, a2 = 300 mm, d4 = s4 = 304.5 mm, d_p = 120 mm (table 4.1).
+
+The inverse is solved analytically for the wrist point r = p - d_p C06 u3 (joints 1-3) and
+the ZYZ wrist (joints 4-6): 2 shoulder x 2 elbow x 2 wrist = 8 branches. The branch nearest to
+``q_near`` is returned with every angle wrapped to its nearest equivalent of ``q_near``.
+Scalar ``math`` is used on purpose: these run in the 1 kHz loop, where numpy's per-call overhead
+on 3-vectors dominates.
+"""
+import math
+
+import numpy as np
+
+from puma_force_control.model import load_robot_parameters
+
+_P = load_robot_parameters()
+D2 = float(_P.s[1])
+A2 = float(_P.a[1])
+D4 = float(_P.s[3])
+DP = float(_P.tool_length)
+TWO_PI = 2.0 * math.pi
+# |sin th5| below this is the wrist singularity: th4 and th6 are then only defined as a sum/difference.
+WRIST_SINGULARITY = 1e-9
+_REACH_TOLERANCE = 1e-12
+
+
+def _check_vector(name, value, size):
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _check_rotation(R):
+    R = np.asarray(R, dtype=float)
+    if R.shape != (3, 3):
+        raise ValueError(f"R must have shape (3, 3), got {R.shape}")
+    if not np.all(np.isfinite(R)):
+        raise ValueError("R must be finite")
+    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.0:
+        raise ValueError("R must be a rotation matrix (orthonormal, det +1)")
+    return R
+
+
+def _rotation(q1, q23, q4, q5, q6):
+    """C06 of eq. 4.7 as nested lists (3x3)."""
+    c1, s1 = math.cos(q1), math.sin(q1)
+    c23, s23 = math.cos(q23), math.sin(q23)
+    c4, s4 = math.cos(q4), math.sin(q4)
+    c5, s5 = math.cos(q5), math.sin(q5)
+    c6, s6 = math.cos(q6), math.sin(q6)
+    # W = Rz(q4) Ry(q5) Rz(q6)
+    w00 = c4 * c5 * c6 - s4 * s6
+    w01 = -c4 * c5 * s6 - s4 * c6
+    w02 = c4 * s5
+    w10 = s4 * c5 * c6 + c4 * s6
+    w11 = -s4 * c5 * s6 + c4 * c6
+    w12 = s4 * s5
+    w20, w21, w22 = -s5 * c6, s5 * s6, c5
+    # A = Rz(q1) Ry(q23)
+    a00, a01, a02 = c1 * c23, -s1, c1 * s23
+    a10, a11, a12 = s1 * c23, c1, s1 * s23
+    a20, a21, a22 = -s23, 0.0, c23
+    return [
+        [a00 * w00 + a01 * w10 + a02 * w20, a00 * w01 + a01 * w11 + a02 * w21, a00 * w02 + a01 * w12 + a02 * w22],
+        [a10 * w00 + a11 * w10 + a12 * w20, a10 * w01 + a11 * w11 + a12 * w21, a10 * w02 + a11 * w12 + a12 * w22],
+        [a20 * w00 + a21 * w10 + a22 * w20, a20 * w01 + a21 * w11 + a22 * w21, a20 * w02 + a21 * w12 + a22 * w22],
+    ]
+
+
+def _wrist_point(q1, q2, q23):
+    """r of eq. 4.10."""
+    c1, s1 = math.cos(q1), math.sin(q1)
+    rho = D4 * math.sin(q23) + A2 * math.cos(q2)
+    return (c1 * rho - s1 * D2, s1 * rho + c1 * D2, D4 * math.cos(q23) - A2 * math.sin(q2))
+
+
+def forward_kinematics(q):
+    """Tool-tip position p (3,) in metres and hand orientation C06 (3x3), eqs. 4.7-4.10."""
+    q = _check_vector("q", q, 6)
+    return _forward(q)
+
+
+def _forward(q):
+    q1, q2, q3, q4, q5, q6 = (float(v) for v in q)
+    q23 = q2 + q3
+    R = _rotation(q1, q23, q4, q5, q6)
+    rx, ry, rz = _wrist_point(q1, q2, q23)
+    p = np.array([rx + DP * R[0][2], ry + DP * R[1][2], rz + DP * R[2][2]])
+    return p, np.array(R)
+
+
+def wrist_position(q):
+    """Wrist point r (3,) of eq. 4.10 (the intersection of the last three joint axes)."""
+    q = _check_vector("q", q, 6)
+    return np.array(_wrist_point(q[0], q[1], q[1] + q[2]))
+
+
+def jacobian(q, point="tip"):
+    """6x6 Jacobian in frame 0, linear rows first (eqs. 4.11-4.15); point is 'tip' or 'wrist'.
+
+    Column k: angular part J_ak = axis of joint k; linear part J_ak x (point - a point on the axis).
+    """
+    q = _check_vector("q", q, 6)
+    if point not in ("tip", "wrist"):
+        raise ValueError(f"point must be 'tip' or 'wrist', got {point!r}")
+    q1, q2, q3, q4, q5, _ = (float(v) for v in q)
+    q23 = q2 + q3
+    c1, s1 = math.cos(q1), math.sin(q1)
+    c2, s2 = math.cos(q2), math.sin(q2)
+    c23, s23 = math.cos(q23), math.sin(q23)
+    c4, s4 = math.cos(q4), math.sin(q4)
+    c5, s5 = math.cos(q5), math.sin(q5)
+    r = np.array(_wrist_point(q1, q2, q23))
+    # joint axes in world: z0 = u3, z1 = z2 = e^{u3 th1} u2, z3 = A u3, z4 = A Rz(q4) u2, z5 = A Rz(q4) Ry(q5) u3
+    A = np.array([[c1 * c23, -s1, c1 * s23], [s1 * c23, c1, s1 * s23], [-s23, 0.0, c23]])
+    axes = np.empty((6, 3))
+    axes[0] = (0.0, 0.0, 1.0)
+    axes[1] = axes[2] = (-s1, c1, 0.0)
+    axes[3] = A[:, 2]
+    axes[4] = A @ np.array([-s4, c4, 0.0])
+    axes[5] = A @ np.array([c4 * s5, s4 * s5, c5])
+    elbow = np.array([c1 * A2 * c2 - s1 * D2, s1 * A2 * c2 + c1 * D2, -A2 * s2])
+    origins = np.array([np.zeros(3), np.zeros(3), elbow, r, r, r])
+    target = r + DP * axes[5] if point == "tip" else r
+    J = np.empty((6, 6))
+    J[:3, :] = np.cross(axes, target - origins).T
+    J[3:, :] = axes.T
+    return J
+
+
+def _wrap_near(angle, reference):
+    return angle + TWO_PI * round((reference - angle) / TWO_PI)
+
+
+def _arm_solutions(rx, ry, rz):
+    """(q1, q2, q3) for the wrist point: up to 2 shoulder x 2 elbow branches."""
+    rho_sq = rx * rx + ry * ry - D2 * D2
+    if rho_sq < -_REACH_TOLERANCE:
+        raise ValueError(
+            f"wrist point ({rx:.4f}, {ry:.4f}, {rz:.4f}) is inside the shoulder offset cylinder "
+            f"(radius {D2} m): unreachable")
+    rho_abs = math.sqrt(max(rho_sq, 0.0))
+    s3 = (rho_sq + rz * rz - A2 * A2 - D4 * D4) / (2.0 * A2 * D4)
+    if abs(s3) > 1.0 + _REACH_TOLERANCE:
+        distance = math.sqrt(max(rho_sq, 0.0) + rz * rz)
+        raise ValueError(
+            f"wrist point ({rx:.4f}, {ry:.4f}, {rz:.4f}) is out of reach: {distance:.4f} m from the "
+            f"shoulder axis, the arm spans {abs(A2 - D4):.4f} to {A2 + D4:.4f} m")
+    s3 = max(-1.0, min(1.0, s3))
+    base = math.atan2(ry, rx)
+    solutions = []
+    for rho in (rho_abs, -rho_abs):
+        q1 = base - math.atan2(D2, rho)
+        for q3 in (math.asin(s3), math.pi - math.asin(s3)):
+            # rho = A c2 + B s2, z = B c2 - A s2 with A = d4 s3 + a2, B = d4 c3
+            a = D4 * math.sin(q3) + A2
+            b = D4 * math.cos(q3)
+            q2 = math.atan2(b * rho - a * rz, a * rho + b * rz)
+            solutions.append((q1, q2, q3))
+    return solutions
+
+
+def _wrist_solutions(R, q1, q23, q4_near):
+    """(q4, q5, q6) with Rz(q4) Ry(q5) Rz(q6) = (Rz(q1) Ry(q23))^T R: 2 branches, 1 if singular."""
+    c1, s1 = math.cos(q1), math.sin(q1)
+    c23, s23 = math.cos(q23), math.sin(q23)
+    # rows of A^T, A = Rz(q1) Ry(q23)
+    at0 = (c1 * c23, s1 * c23, -s23)
+    at1 = (-s1, c1, 0.0)
+    at2 = (c1 * s23, s1 * s23, c23)
+
+    def w(i, j):
+        row = (at0, at1, at2)[i]
+        return row[0] * R[0][j] + row[1] * R[1][j] + row[2] * R[2][j]
+
+    w02, w12, w22 = w(0, 2), w(1, 2), w(2, 2)
+    s5 = math.hypot(w02, w12)
+    if s5 < WRIST_SINGULARITY:
+        # q5 = 0 or pi: only q4 + q6 (or q6 - q4) is defined; keep q4 where it is.
+        q4 = q4_near
+        if w22 > 0.0:
+            return [(q4, 0.0, math.atan2(w(1, 0), w(0, 0)) - q4)]
+        return [(q4, math.pi, q4 + math.atan2(w(1, 0), -w(0, 0)))]
+    q5 = math.atan2(s5, w22)
+    q4 = math.atan2(w12, w02)
+    q6 = math.atan2(w(2, 1), -w(2, 0))
+    return [(q4, q5, q6), (q4 + math.pi, -q5, q6 + math.pi)]
+
+
+def _solve(p, R, q_near):
+    Rl = R.tolist()
+    rx, ry, rz = (p[0] - DP * Rl[0][2], p[1] - DP * Rl[1][2], p[2] - DP * Rl[2][2])
+    out = []
+    for q1, q2, q3 in _arm_solutions(rx, ry, rz):
+        q1, q2, q3 = _wrap_near(q1, q_near[0]), _wrap_near(q2, q_near[1]), _wrap_near(q3, q_near[2])
+        for q4, q5, q6 in _wrist_solutions(Rl, q1, q2 + q3, q_near[3]):
+            out.append((q1, q2, q3, _wrap_near(q4, q_near[3]), _wrap_near(q5, q_near[4]),
+                        _wrap_near(q6, q_near[5])))
+    return out
+
+
+def inverse_kinematics_all(p, R, q_near=None):
+    """All analytic solutions (k, 6), k = 8 away from singularities (fewer at the wrist one)."""
+    p = _check_vector("p", p, 3)
+    R = _check_rotation(R)
+    q_near = np.zeros(6) if q_near is None else _check_vector("q_near", q_near, 6)
+    return np.array(_solve(p, R, q_near.tolist()))
+
+
+def inverse_kinematics(p, R, q_near):
+    """The branch nearest ``q_near`` (sum of squared joint differences), angles wrapped to it.
+
+    Raises ValueError for unreachable poses or bad input; never returns NaN.
+    """
+    p = _check_vector("p", p, 3)
+    R = _check_rotation(R)
+    near = _check_vector("q_near", q_near, 6).tolist()
+    best, best_cost = None, math.inf
+    for sol in _solve(p, R, near):
+        cost = sum((a - b) * (a - b) for a, b in zip(sol, near))
+        if cost < best_cost:
+            best, best_cost = sol, cost
+    return np.array(best)

@@ -1,0 +1,1 @@
+"""PyBullet simulation of the thesis PUMA 560 on compliant surfaces (ROS-free world + thin node)."""

@@ -1,0 +1,86 @@
+"""ament_python package that also installs with plain pip.
+
+* ``colcon build`` uses setup.cfg to lay the console scripts under lib/puma_force_control/,
+  which is where ``ros2 run puma_force_control <node>`` looks.
+* ``pip install .`` puts the console scripts on PATH (bin/) and, as data files, small wrapper
+  scripts under <prefix>/lib/puma_force_control/ plus the ament index marker, so the ament index
+  of the venv serves ``ros2 run`` as well.
+"""
+import os
+import sys
+from glob import glob
+
+from setuptools import setup
+
+PACKAGE = "puma_force_control"
+
+# name -> "module:function"; one entry per executable (ros2 run name == console script name).
+EXECUTABLES = {
+    "puma_sim": "puma_sim.node:main",
+    "force_controller": "puma_force_control.nodes.force_controller:main",
+    "stiffness_controller": "puma_force_control.nodes.force_controller:main_stiffness",
+    "impedance_controller": "puma_force_control.nodes.force_controller:main_impedance",
+    "admittance_controller": "puma_force_control.nodes.force_controller:main_admittance",
+    "hybrid_controller": "puma_force_control.nodes.force_controller:main_hybrid",
+    "hybrid_impedance_controller": "puma_force_control.nodes.force_controller:main_hybrid_impedance",
+    "explicit_force_controller": "puma_force_control.nodes.force_controller:main_explicit_force",
+    "implicit_force_controller": "puma_force_control.nodes.force_controller:main_implicit_force",
+    "trajectory": "puma_force_control.nodes.trajectory:main",
+    "puma_launch": "puma_force_control.tools.launch:main",
+    "puma_ros": "puma_force_control.tools.ros_cli:main",
+    "puma_experiment": "puma_force_control.tools.experiment:main",
+    "puma_model_info": "puma_force_control.model:main",
+}
+
+
+def _wrapper_scripts():
+    """Write lib/<pkg>/<exe> wrappers for wheel builds (pip); colcon lays its own."""
+    out_dir = os.path.join("build", "ros2_run_wrappers")
+    os.makedirs(out_dir, exist_ok=True)
+    paths = []
+    for name, target in EXECUTABLES.items():
+        module, func = target.split(":")
+        path = os.path.join(out_dir, name)
+        with open(path, "w", encoding="utf-8") as f:
+            f.write(
+                "#!/usr/bin/env python3\n"
+                f"# ros2 run {PACKAGE} {name}\n"
+                "import sys\n"
+                f"from {module} import {func}\n"
+                f"sys.exit({func}())\n"
+            )
+        os.chmod(path, 0o755)
+        paths.append(path)
+    return paths
+
+
+data_files = [
+    ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+    ("share/" + PACKAGE, ["package.xml"]),
+    ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml") + glob("config/*.urdf"))),
+    ("share/" + PACKAGE + "/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
+]
+if any(cmd in sys.argv for cmd in ("bdist_wheel", "editable_wheel")):
+    data_files.append(("lib/" + PACKAGE, _wrapper_scripts()))
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=[
+        "puma_force_control",
+        "puma_force_control.control",
+        "puma_force_control.nodes",
+        "puma_force_control.tools",
+        "puma_sim",
+    ],
+    data_files=data_files,
+    python_requires=">=3.10",
+    install_requires=["numpy", "pyyaml", "pybullet", "pin", "matplotlib", "rosbags", "mcap", "mcap-ros2-support"],
+    extras_require={"test": ["pytest", "colcon-common-extensions"]},
+    zip_safe=True,
+    maintainer="puma_force_control maintainers",
+    maintainer_email="maintainers@puma-force-control.org",
+    description="PUMA 560 position/force control suite (ROS 2, PyBullet) after Dede (2003).",
+    license="Apache-2.0",
+    entry_points={"console_scripts": [f"{n} = {t}" for n, t in EXECUTABLES.items()]},
+)
