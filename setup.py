@@ -34,53 +34,55 @@ EXECUTABLES = {
 
 
 def _wrapper_scripts():
-    """Write lib/<pkg>/<exe> wrappers for wheel builds (pip); colcon lays its own."""
+    """lib/<pkg>/<exe> wrappers for wheel builds (pip); colcon lays its own console scripts there.
+
+    Each one hands over to the console script pip generated in <prefix>/bin, whose shebang names
+    the right interpreter (the venv's), so ``ros2 run`` works without activating the venv.
+    """
     out_dir = os.path.join("build", "ros2_run_wrappers")
     os.makedirs(out_dir, exist_ok=True)
     paths = []
-    for name, target in EXECUTABLES.items():
-        module, func = target.split(":")
+    for name in EXECUTABLES:
         path = os.path.join(out_dir, name)
         with open(path, "w", encoding="utf-8") as f:
-            f.write(
-                "#!/usr/bin/env python3\n"
-                f"# ros2 run {PACKAGE} {name}\n"
-                "import sys\n"
-                f"from {module} import {func}\n"
-                f"sys.exit({func}())\n"
-            )
+            f.write(f'#!/bin/sh\n# ros2 run {PACKAGE} {name}\nexec "$(dirname "$0")/../../bin/{name}" "$@"\n')
         os.chmod(path, 0o755)
         paths.append(path)
     return paths
 
 
-data_files = [
-    ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
-    ("share/" + PACKAGE, ["package.xml"]),
-    ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml") + glob("config/*.urdf"))),
-    ("share/" + PACKAGE + "/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
-]
-if any(cmd in sys.argv for cmd in ("bdist_wheel", "editable_wheel")):
-    data_files.append(("lib/" + PACKAGE, _wrapper_scripts()))
+if __name__ == "__main__":  # the list above is importable by the packaging test
+    data_files = [
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        ("share/" + PACKAGE, ["package.xml"]),
+        ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml") + glob("config/*.urdf"))),
+        ("share/" + PACKAGE + "/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
+    ]
+    if any(cmd in sys.argv for cmd in ("bdist_wheel", "editable_wheel")):
+        data_files.append(("lib/" + PACKAGE, _wrapper_scripts()))
 
-setup(
-    name=PACKAGE,
-    version="0.1.0",
-    packages=[
-        "puma_force_control",
-        "puma_force_control.control",
-        "puma_force_control.nodes",
-        "puma_force_control.tools",
-        "puma_sim",
-    ],
-    data_files=data_files,
-    python_requires=">=3.10",
-    install_requires=["numpy", "pyyaml", "pybullet", "pin", "matplotlib", "rosbags", "mcap", "mcap-ros2-support"],
-    extras_require={"test": ["pytest", "colcon-common-extensions"]},
-    zip_safe=True,
-    maintainer="puma_force_control maintainers",
-    maintainer_email="maintainers@puma-force-control.org",
-    description="PUMA 560 position/force control suite (ROS 2, PyBullet) after Dede (2003).",
-    license="Apache-2.0",
-    entry_points={"console_scripts": [f"{n} = {t}" for n, t in EXECUTABLES.items()]},
-)
+    setup(
+        name=PACKAGE,
+        version="0.1.0",
+        packages=[
+            "puma_force_control",
+            "puma_force_control.control",
+            "puma_force_control.nodes",
+            "puma_force_control.tools",
+            "puma_sim",
+        ],
+        data_files=data_files,
+        python_requires=">=3.10",
+        install_requires=[
+            # ROS 2 kilted from PyPI wheels (on a full ROS install colcon uses the system ones)
+            "ros-rclpy", "ros-common-interfaces", "ros-rmw-fastrtps-cpp",
+            "numpy", "pyyaml", "pybullet", "pin", "matplotlib", "rosbags", "mcap", "mcap-ros2-support",
+        ],
+        extras_require={"test": ["pytest", "colcon-common-extensions"]},
+        zip_safe=True,
+        maintainer="puma_force_control maintainers",
+        maintainer_email="maintainers@puma-force-control.org",
+        description="PUMA 560 position/force control suite (ROS 2, PyBullet) after Dede (2003).",
+        license="Apache-2.0",
+        entry_points={"console_scripts": [f"{n} = {t}" for n, t in EXECUTABLES.items()]},
+    )
