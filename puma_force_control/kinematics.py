@@ -30,23 +30,33 @@ _REACH_TOLERANCE = 1e-12
 
 
 def _check_vector(name, value, size):
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (size,):
-        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
-    return arr
+    """A finite float vector of the given size, as a list (cheap: runs in the 1 kHz loop)."""
+    if getattr(value, "ndim", 1) != 1 or len(value) != size:
+        shape = getattr(value, "shape", (len(value),) if hasattr(value, "__len__") else ())
+        raise ValueError(f"{name} must have shape ({size},), got {tuple(shape)}")
+    values = [float(v) for v in value]
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name} must be finite, got {values}")
+    return values
 
 
 def _check_rotation(R):
-    R = np.asarray(R, dtype=float)
-    if R.shape != (3, 3):
-        raise ValueError(f"R must have shape (3, 3), got {R.shape}")
-    if not np.all(np.isfinite(R)):
+    """R as nested lists; rejects non-finite, non-orthonormal or reflecting matrices."""
+    if getattr(R, "shape", None) != (3, 3):
+        R = np.asarray(R, dtype=float)
+        if R.shape != (3, 3):
+            raise ValueError(f"R must have shape (3, 3), got {R.shape}")
+    rows = R.tolist()
+    (a, b, c), (d, e, f), (g, h, i) = rows
+    if not all(math.isfinite(v) for v in (a, b, c, d, e, f, g, h, i)):
         raise ValueError("R must be finite")
-    if np.abs(R.T @ R - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.0:
+    # columns orthonormal and det = +1 (to 1e-6: references may come through float messages)
+    dots = (a * a + d * d + g * g - 1.0, b * b + e * e + h * h - 1.0, c * c + f * f + i * i - 1.0,
+            a * b + d * e + g * h, a * c + d * f + g * i, b * c + e * f + h * i)
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    if max(abs(x) for x in dots) > 1e-6 or det < 0.0:
         raise ValueError("R must be a rotation matrix (orthonormal, det +1)")
-    return R
+    return rows
 
 
 def _rotation(q1, q23, q4, q5, q6):
@@ -84,12 +94,7 @@ def _wrist_point(q1, q2, q23):
 
 def forward_kinematics(q):
     """Tool-tip position p (3,) in metres and hand orientation C06 (3x3), eqs. 4.7-4.10."""
-    q = _check_vector("q", q, 6)
-    return _forward(q)
-
-
-def _forward(q):
-    q1, q2, q3, q4, q5, q6 = (float(v) for v in q)
+    q1, q2, q3, q4, q5, q6 = _check_vector("q", q, 6)
     q23 = q2 + q3
     R = _rotation(q1, q23, q4, q5, q6)
     rx, ry, rz = _wrist_point(q1, q2, q23)
@@ -99,8 +104,8 @@ def _forward(q):
 
 def wrist_position(q):
     """Wrist point r (3,) of eq. 4.10 (the intersection of the last three joint axes)."""
-    q = _check_vector("q", q, 6)
-    return np.array(_wrist_point(q[0], q[1], q[1] + q[2]))
+    q1, q2, q3, _, _, _ = _check_vector("q", q, 6)
+    return np.array(_wrist_point(q1, q2, q2 + q3))
 
 
 def jacobian(q, point="tip"):
@@ -108,31 +113,37 @@ def jacobian(q, point="tip"):
 
     Column k: angular part J_ak = axis of joint k; linear part J_ak x (point - a point on the axis).
     """
-    q = _check_vector("q", q, 6)
+    q1, q2, q3, q4, q5, _ = _check_vector("q", q, 6)
     if point not in ("tip", "wrist"):
         raise ValueError(f"point must be 'tip' or 'wrist', got {point!r}")
-    q1, q2, q3, q4, q5, _ = (float(v) for v in q)
     q23 = q2 + q3
     c1, s1 = math.cos(q1), math.sin(q1)
     c2, s2 = math.cos(q2), math.sin(q2)
     c23, s23 = math.cos(q23), math.sin(q23)
     c4, s4 = math.cos(q4), math.sin(q4)
     c5, s5 = math.cos(q5), math.sin(q5)
-    r = np.array(_wrist_point(q1, q2, q23))
-    # joint axes in world: z0 = u3, z1 = z2 = e^{u3 th1} u2, z3 = A u3, z4 = A Rz(q4) u2, z5 = A Rz(q4) Ry(q5) u3
-    A = np.array([[c1 * c23, -s1, c1 * s23], [s1 * c23, c1, s1 * s23], [-s23, 0.0, c23]])
-    axes = np.empty((6, 3))
-    axes[0] = (0.0, 0.0, 1.0)
-    axes[1] = axes[2] = (-s1, c1, 0.0)
-    axes[3] = A[:, 2]
-    axes[4] = A @ np.array([-s4, c4, 0.0])
-    axes[5] = A @ np.array([c4 * s5, s4 * s5, c5])
-    elbow = np.array([c1 * A2 * c2 - s1 * D2, s1 * A2 * c2 + c1 * D2, -A2 * s2])
-    origins = np.array([np.zeros(3), np.zeros(3), elbow, r, r, r])
-    target = r + DP * axes[5] if point == "tip" else r
+    r = _wrist_point(q1, q2, q23)
+    # A = Rz(q1) Ry(q23); joint axes: z0 = u3, z1 = z2 = Rz(q1) u2, z3 = A u3,
+    # z4 = A Rz(q4) u2, z5 = A Rz(q4) Ry(q5) u3
+    A = ((c1 * c23, -s1, c1 * s23), (s1 * c23, c1, s1 * s23), (-s23, 0.0, c23))
+
+    def apply(v):
+        return tuple(A[i][0] * v[0] + A[i][1] * v[1] + A[i][2] * v[2] for i in range(3))
+
+    z5 = apply((c4 * s5, s4 * s5, c5))
+    axes = ((0.0, 0.0, 1.0), (-s1, c1, 0.0), (-s1, c1, 0.0), (A[0][2], A[1][2], A[2][2]),
+            apply((-s4, c4, 0.0)), z5)
+    elbow = (c1 * A2 * c2 - s1 * D2, s1 * A2 * c2 + c1 * D2, -A2 * s2)
+    origins = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), elbow, r, r, r)
+    x = (r[0] + DP * z5[0], r[1] + DP * z5[1], r[2] + DP * z5[2]) if point == "tip" else r
     J = np.empty((6, 6))
-    J[:3, :] = np.cross(axes, target - origins).T
-    J[3:, :] = axes.T
+    for k in range(6):
+        z, o = axes[k], origins[k]
+        dx, dy, dz = x[0] - o[0], x[1] - o[1], x[2] - o[2]
+        J[0, k] = z[1] * dz - z[2] * dy
+        J[1, k] = z[2] * dx - z[0] * dz
+        J[2, k] = z[0] * dy - z[1] * dx
+        J[3, k], J[4, k], J[5, k] = z
     return J
 
 
@@ -169,39 +180,37 @@ def _arm_solutions(rx, ry, rz):
 
 
 def _wrist_solutions(R, q1, q23, q4_near):
-    """(q4, q5, q6) with Rz(q4) Ry(q5) Rz(q6) = (Rz(q1) Ry(q23))^T R: 2 branches, 1 if singular."""
+    """(q4, q5, q6) with Rz(q4) Ry(q5) Rz(q6) = W = (Rz(q1) Ry(q23))^T R: 2 branches, 1 if singular."""
     c1, s1 = math.cos(q1), math.sin(q1)
     c23, s23 = math.cos(q23), math.sin(q23)
-    # rows of A^T, A = Rz(q1) Ry(q23)
-    at0 = (c1 * c23, s1 * c23, -s23)
-    at1 = (-s1, c1, 0.0)
-    at2 = (c1 * s23, s1 * s23, c23)
-
-    def w(i, j):
-        row = (at0, at1, at2)[i]
-        return row[0] * R[0][j] + row[1] * R[1][j] + row[2] * R[2][j]
-
-    w02, w12, w22 = w(0, 2), w(1, 2), w(2, 2)
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R
+    # rows of A^T: (c1 c23, s1 c23, -s23), (-s1, c1, 0), (c1 s23, s1 s23, c23)
+    w02 = c1 * c23 * r02 + s1 * c23 * r12 - s23 * r22
+    w12 = -s1 * r02 + c1 * r12
+    w22 = c1 * s23 * r02 + s1 * s23 * r12 + c23 * r22
     s5 = math.hypot(w02, w12)
     if s5 < WRIST_SINGULARITY:
         # q5 = 0 or pi: only q4 + q6 (or q6 - q4) is defined; keep q4 where it is.
-        q4 = q4_near
+        w00 = c1 * c23 * r00 + s1 * c23 * r10 - s23 * r20
+        w10 = -s1 * r00 + c1 * r10
         if w22 > 0.0:
-            return [(q4, 0.0, math.atan2(w(1, 0), w(0, 0)) - q4)]
-        return [(q4, math.pi, q4 + math.atan2(w(1, 0), -w(0, 0)))]
+            return [(q4_near, 0.0, math.atan2(w10, w00) - q4_near)]
+        return [(q4_near, math.pi, q4_near + math.atan2(w10, -w00))]
+    w20 = c1 * s23 * r00 + s1 * s23 * r10 + c23 * r20
+    w21 = c1 * s23 * r01 + s1 * s23 * r11 + c23 * r21
     q5 = math.atan2(s5, w22)
     q4 = math.atan2(w12, w02)
-    q6 = math.atan2(w(2, 1), -w(2, 0))
+    q6 = math.atan2(w21, -w20)
     return [(q4, q5, q6), (q4 + math.pi, -q5, q6 + math.pi)]
 
 
 def _solve(p, R, q_near):
-    Rl = R.tolist()
-    rx, ry, rz = (p[0] - DP * Rl[0][2], p[1] - DP * Rl[1][2], p[2] - DP * Rl[2][2])
+    """All branches; p, q_near lists, R nested lists."""
+    rx, ry, rz = (p[0] - DP * R[0][2], p[1] - DP * R[1][2], p[2] - DP * R[2][2])
     out = []
     for q1, q2, q3 in _arm_solutions(rx, ry, rz):
         q1, q2, q3 = _wrap_near(q1, q_near[0]), _wrap_near(q2, q_near[1]), _wrap_near(q3, q_near[2])
-        for q4, q5, q6 in _wrist_solutions(Rl, q1, q2 + q3, q_near[3]):
+        for q4, q5, q6 in _wrist_solutions(R, q1, q2 + q3, q_near[3]):
             out.append((q1, q2, q3, _wrap_near(q4, q_near[3]), _wrap_near(q5, q_near[4]),
                         _wrap_near(q6, q_near[5])))
     return out
@@ -209,10 +218,8 @@ def _solve(p, R, q_near):
 
 def inverse_kinematics_all(p, R, q_near=None):
     """All analytic solutions (k, 6), k = 8 away from singularities (fewer at the wrist one)."""
-    p = _check_vector("p", p, 3)
-    R = _check_rotation(R)
-    q_near = np.zeros(6) if q_near is None else _check_vector("q_near", q_near, 6)
-    return np.array(_solve(p, R, q_near.tolist()))
+    near = [0.0] * 6 if q_near is None else _check_vector("q_near", q_near, 6)
+    return np.array(_solve(_check_vector("p", p, 3), _check_rotation(R), near))
 
 
 def inverse_kinematics(p, R, q_near):
@@ -220,11 +227,9 @@ def inverse_kinematics(p, R, q_near):
 
     Raises ValueError for unreachable poses or bad input; never returns NaN.
     """
-    p = _check_vector("p", p, 3)
-    R = _check_rotation(R)
-    near = _check_vector("q_near", q_near, 6).tolist()
+    near = _check_vector("q_near", q_near, 6)
     best, best_cost = None, math.inf
-    for sol in _solve(p, R, near):
+    for sol in _solve(_check_vector("p", p, 3), _check_rotation(R), near):
         cost = sum((a - b) * (a - b) for a, b in zip(sol, near))
         if cost < best_cost:
             best, best_cost = sol, cost

@@ -43,7 +43,7 @@ def test_colcon_sees_and_builds_an_ament_python_package(tmp_path):
 
 
 def test_pip_install_lays_ros2_run_wrappers(tmp_path):
-    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--prefix",
+    subprocess.run([sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--ignore-installed", "--prefix",
                     str(tmp_path), str(REPO)], check=True, capture_output=True, timeout=300)
     for name in EXECUTABLES:
         wrapper = tmp_path / "lib" / "puma_force_control" / name
