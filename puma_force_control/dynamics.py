@@ -4,6 +4,7 @@
 ``gravity_torque`` is G(q) (the torque that holds the arm still), ``coriolis_torque`` is C(q, qd) qd.
 Pinocchio's recursive algorithms take a few microseconds per call.
 """
+import math
 from functools import lru_cache
 
 import numpy as np
@@ -16,7 +17,7 @@ def _check(name, value):
     arr = np.asarray(value, dtype=float)
     if arr.shape != (6,):
         raise ValueError(f"{name} must have shape (6,), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not math.isfinite(float(arr.sum())):  # a NaN or inf anywhere makes the sum non-finite
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr
 
@@ -36,6 +37,10 @@ class RobotDynamics:
     def mass_matrix(self, q):
         M = pin.crba(self.model, self.data, _check("q", q))
         return np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle only
+
+    def mass_matrix_diagonal(self, q):
+        """diag M(q): what the thesis' gains Kp = wn^2 M, Kv = 2 zeta wn M use (section 5.1)."""
+        return pin.crba(self.model, self.data, _check("q", q)).diagonal().copy()
 
     def gravity_torque(self, q):
         return pin.computeGeneralizedGravity(self.model, self.data, _check("q", q)).copy()

@@ -1,7 +1,8 @@
 """PumaModel: kinematics and dynamics of the thesis PUMA 560 behind one object.
 
 The control laws take any object with this protocol (a point-mass model in the tests has it too):
-fk, ik, jacobian, mass_matrix, gravity_torque, coriolis_torque, nonlinear_torque, plus the tool's
+fk, ik, jacobian, mass_matrix, mass_matrix_diagonal, gravity_torque, coriolis_torque,
+nonlinear_torque, plus the tool's
 mass properties for the F/T sensor's gravity compensation.
 """
 import numpy as np
@@ -39,6 +40,9 @@ class PumaModel:
 
     def mass_matrix(self, q):
         return self._dynamics.mass_matrix(q)
+
+    def mass_matrix_diagonal(self, q):
+        return self._dynamics.mass_matrix_diagonal(q)
 
     def gravity_torque(self, q):
         return self._dynamics.gravity_torque(q)

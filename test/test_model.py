@@ -84,3 +84,9 @@ def test_default_initial_pose_points_at_the_wall():
     p, R = model.fk(DEFAULT_INITIAL_JOINT_POSITIONS)
     assert np.allclose(p, [0.45, 0.0, 0.0], atol=1e-12)
     assert np.allclose(R[:, 2], [1.0, 0.0, 0.0], atol=1e-12)
+
+
+def test_mass_matrix_diagonal_is_the_diagonal():
+    model = PumaModel()
+    for q in RNG.uniform(-np.pi, np.pi, size=(20, 6)):
+        assert np.array_equal(model.mass_matrix_diagonal(q), np.diag(model.mass_matrix(q)))
