@@ -1,0 +1,77 @@
+"""Read a recorded run (rosbag2 directory) into the time series that the metrics and figures use.
+
+Everything comes from the bag: the ground-truth tip pose and contact wrench of the simulator, and
+the reference the trajectory node streamed (its horizon points, later messages overriding earlier
+ones, interpolated on the tip-pose time base).
+"""
+from pathlib import Path
+
+import numpy as np
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from puma_force_control.analysis import RunSeries
+
+TOPICS = ("/tip_pose", "/contact/wrench", "/reference/trajectory", "/reference/wrench",
+          "/joint_states")
+
+
+def _stamp(header):
+    return header.stamp.sec + header.stamp.nanosec * 1e-9
+
+
+def read_messages(bag_dir, topics=TOPICS):
+    """{topic: [message, ...]} in log order, deserialised with the kilted type store."""
+    out = {topic: [] for topic in topics}
+    with AnyReader([Path(bag_dir)], default_typestore=get_typestore(Stores.ROS2_KILTED)) as reader:
+        connections = [c for c in reader.connections if c.topic in out]
+        for connection, _, raw in reader.messages(connections=connections):
+            out[connection.topic].append(reader.deserialize(raw, connection.msgtype))
+    return out
+
+
+def _reference_points(trajectory_msgs):
+    """Time -> desired tip position from the horizons; a later message overrides earlier points."""
+    points = {}
+    for msg in trajectory_msgs:
+        t0 = _stamp(msg.header)
+        for point in msg.points:
+            t = round(t0 + point.time_from_start.sec + point.time_from_start.nanosec * 1e-9, 9)
+            tr = point.transforms[0].translation
+            points[t] = (tr.x, tr.y, tr.z)
+    times = np.array(sorted(points))
+    return times, np.array([points[t] for t in times])
+
+
+def _interp_columns(t, times, values):
+    if len(times) == 0:
+        return np.zeros((len(t), 3))
+    return np.column_stack([np.interp(t, times, values[:, k]) for k in range(values.shape[1])])
+
+
+def load_run(bag_dir, path_start=0.0, path_end=np.inf, switch_time=None, labels=None) -> RunSeries:
+    msgs = read_messages(bag_dir)
+    poses = msgs["/tip_pose"]
+    if len(poses) < 2:
+        raise ValueError(f"{bag_dir}: fewer than two /tip_pose messages; was the simulator recorded?")
+    t = np.array([_stamp(m.header) for m in poses])
+    tip = np.array([(m.pose.position.x, m.pose.position.y, m.pose.position.z) for m in poses])
+    wrench = {round(_stamp(m.header), 9): (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z)
+              for m in msgs["/contact/wrench"]}
+    force = np.array([wrench.get(round(ti, 9), (np.nan,) * 3) for ti in t])
+    ref_t, ref_p = _reference_points(msgs["/reference/trajectory"])
+    wrench_samples = sorted((_stamp(m.header), (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z))
+                            for m in msgs["/reference/wrench"])
+    if wrench_samples:
+        w_t = np.array([s[0] for s in wrench_samples])
+        w_f = np.array([s[1] for s in wrench_samples])
+        # zero-order hold between samples keeps the u1 -> u2 switch sharp
+        idx = np.clip(np.searchsorted(w_t, t, side="right") - 1, 0, len(w_t) - 1)
+        desired = w_f[idx]
+    else:
+        desired = np.zeros((len(t), 3))
+    keep = np.all(np.isfinite(force), axis=1)
+    return RunSeries(t=t[keep], tip=tip[keep], force=force[keep],
+                     reference=_interp_columns(t[keep], ref_t, ref_p), desired_force=desired[keep],
+                     path_start=path_start, path_end=path_end, switch_time=switch_time,
+                     labels=labels or {})
