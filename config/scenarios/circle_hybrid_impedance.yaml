@@ -1,0 +1,20 @@
+# Scenario circle x hybrid_impedance: a circle (radius 0.1 m) on the wall x = 0.6 m (figs. 5.8-13).
+# Run: puma_launch scenarios/circle_hybrid_impedance.yaml
+# A standard ros2 params file, one section per node. The law's thesis gains are the controller's
+# defaults, overridden by config/controller_hybrid_impedance.yaml if it exists,
+# which the launcher passes before this file. Only task-specific overrides are here.
+puma_sim:
+  ros__parameters:
+    mode: lockstep
+    surface: planar
+    duration: 7.5   # s, past the task's end: the launcher stops all nodes on done
+
+force_controller:
+  ros__parameters:
+    algorithm: hybrid_impedance
+
+trajectory:
+  ros__parameters:
+    task: circle
+    duration: 6.5   # s
+    desired_force: 15.0   # N

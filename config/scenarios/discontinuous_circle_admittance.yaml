@@ -1,0 +1,27 @@
+# Scenario discontinuous_circle x admittance: half a circle on each plane of the corner,
+#   the surface switch at t = 3 s (thesis figs. 5.14-5.18).
+# Run: puma_launch scenarios/discontinuous_circle_admittance.yaml
+# A standard ros2 params file, one section per node. The law's thesis gains are the controller's
+# defaults, overridden by config/controller_admittance.yaml if it exists,
+# which the launcher passes before this file. Only task-specific overrides are here.
+puma_sim:
+  ros__parameters:
+    mode: lockstep
+    surface: discontinuous
+    duration: 7.0   # s, past the task's end: the launcher stops all nodes on done
+
+force_controller:
+  ros__parameters:
+    algorithm: admittance
+    # Thesis section 5.3, fig. 5.44: kp = 0.002, ki = 0.01, kd = 1e-7 along u1. The thesis gives
+    # the u2 gains only on its diagrams; the planar gains (kp = 0.0008, ki = 0.01, fig. 5.42) are
+    # used there, softer than u1's as the switch's transient required. Axes u1, u2, u3.
+    admittance.kp_axes: [0.002, 0.0008, 0.002]
+    admittance.ki_axes: [0.01, 0.01, 0.01]
+    admittance.kd_axes: [1.0e-7, 0.0, 1.0e-7]
+
+trajectory:
+  ros__parameters:
+    task: discontinuous_circle
+    duration: 6.0   # s
+    desired_force: 15.0   # N

@@ -1,0 +1,21 @@
+# Scenario discontinuous_circle x explicit_force: half a circle on each plane of the corner,
+#   the surface switch at t = 3 s (thesis figs. 5.14-5.18).
+# Run: puma_launch scenarios/discontinuous_circle_explicit_force.yaml
+# A standard ros2 params file, one section per node. The law's thesis gains are the controller's
+# defaults, overridden by config/controller_explicit_force.yaml if it exists,
+# which the launcher passes before this file. Only task-specific overrides are here.
+puma_sim:
+  ros__parameters:
+    mode: lockstep
+    surface: discontinuous
+    duration: 7.0   # s, past the task's end: the launcher stops all nodes on done
+
+force_controller:
+  ros__parameters:
+    algorithm: explicit_force
+
+trajectory:
+  ros__parameters:
+    task: discontinuous_circle
+    duration: 6.0   # s
+    desired_force: 15.0   # N

@@ -1,0 +1,20 @@
+# Scenario line x implicit_force: a straight line on the wall x = 0.6 m (thesis figs. 5.4-5.7).
+# Run: puma_launch scenarios/line_implicit_force.yaml
+# A standard ros2 params file, one section per node. The law's thesis gains are the controller's
+# defaults, overridden by config/controller_implicit_force.yaml if it exists,
+# which the launcher passes before this file. Only task-specific overrides are here.
+puma_sim:
+  ros__parameters:
+    mode: lockstep
+    surface: planar
+    duration: 5.0   # s, past the task's end: the launcher stops all nodes on done
+
+force_controller:
+  ros__parameters:
+    algorithm: implicit_force
+
+trajectory:
+  ros__parameters:
+    task: line
+    duration: 4.0   # s
+    desired_force: 15.0   # N

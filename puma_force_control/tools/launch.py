@@ -1,0 +1,299 @@
+"""puma_launch: run one scenario as plain processes (ROS launch is not available).
+
+    puma_launch SCENARIO.yaml [--domain-id N] [--record DIR] [--timeout S] [--grace S]
+
+SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
+``scenarios/line_admittance.yaml``) with one section per node: ``puma_sim``, ``force_controller``
+and ``trajectory`` (and optionally ``recorder``). Each node runs as
+``<console script> --ros-args --params-file SCENARIO``; the controller gets
+``config/controller_<algorithm>.yaml`` (the law's thesis gains) first, if it exists, so that the
+scenario's values override it. With ``--record DIR`` the recorder
+``puma_ros bag record -o DIR --all`` runs as a fourth process. Console scripts are taken from the
+launcher's own directory (bin/ of a pip install, lib/puma_force_control/ of colcon), then from the
+directory of the running Python, then from PATH.
+
+Every output line of a node is printed as ``[name] line``, interleaved as it arrives.
+
+Stopping: the launcher listens to /trajectory/done (latched) with a small rclpy node of its own.
+When the task is done, on Ctrl-C/SIGTERM, on ``--timeout`` (wall clock) or when any node exits
+first, it stops every node: SIGINT, then SIGTERM after ``--grace`` seconds, then SIGKILL after
+another grace period. Each node runs in its own process group (its own session, so a terminal's
+Ctrl-C reaches only the launcher, which then stops them all) and the signals go to the
+whole group, so grandchildren stop too; only a process that starts a session of its own, or a
+SIGKILL of the launcher itself, escapes this.
+
+Exit status: 0 when the task is done, 1 when a node died ("node <name> died (exit code N)") or the
+scenario is invalid, 124 on timeout, 128 + signal number when interrupted.
+"""
+import argparse
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import rclpy
+import yaml
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Bool
+
+from puma_force_control.paths import config_dir, config_file
+from puma_force_control.ros_common import LATCHED_QOS
+
+NODES = ("puma_sim", "force_controller", "trajectory")   # node name == console script name
+RECORDER = "recorder"
+DONE_TOPIC = "/trajectory/done"
+LOG_PREFIX = "[puma_launch]"
+EXIT_DIED, EXIT_TIMEOUT = 1, 124
+POLL_PERIOD = 0.05  # s
+
+
+@dataclass(frozen=True)
+class NodeCommand:
+    name: str
+    argv: list
+
+
+def find_executable(name: str) -> str:
+    for directory in (Path(sys.argv[0]).resolve().parent, Path(sys.executable).parent):
+        candidate = directory / name
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return str(candidate)
+    found = shutil.which(name)
+    if found is None:
+        raise FileNotFoundError(f"no executable {name!r} beside the launcher nor on PATH")
+    return found
+
+
+def scenario_commands(scenario: Path, record_dir=None) -> list:
+    """The processes of a scenario file, recorder first so it sees every topic appear."""
+    with open(scenario, encoding="utf-8") as f:
+        sections = yaml.safe_load(f) or {}
+    missing = [name for name in NODES if name not in sections]
+    if missing:
+        raise ValueError(f"{scenario}: no section for {', '.join(missing)}")
+    commands = []
+    if record_dir is not None:
+        recorder = [find_executable("puma_ros"), "bag", "record", "-o", str(record_dir), "--all"]
+        params = _params_args([scenario]) if RECORDER in sections else []
+        commands.append(NodeCommand(RECORDER, recorder + params))
+    for name in NODES:
+        files = [scenario]
+        if name == "force_controller":
+            files = _controller_gains(sections[name]) + files
+        commands.append(NodeCommand(name, [find_executable(name)] + _params_args(files)))
+    return commands
+
+
+def _controller_gains(section) -> list:
+    """config/controller_<algorithm>.yaml if it exists: the law's thesis gains, which the
+    scenario's own values then override (a later --params-file wins)."""
+    algorithm = ((section or {}).get("ros__parameters") or {}).get("algorithm")
+    gains = config_dir() / f"controller_{algorithm}.yaml"
+    return [gains] if algorithm and gains.is_file() else []
+
+
+def _params_args(files) -> list:
+    args = ["--ros-args"]
+    for path in files:
+        args += ["--params-file", str(path)]
+    return args
+
+
+class Output:
+    """Prefixes and interleaves the lines of every node (one lock: no line is cut by another)."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stdout
+        self.lock = threading.Lock()
+
+    def line(self, prefix: str, text: str):
+        text = text.rstrip("\n")
+        with self.lock:
+            self.stream.write(f"{prefix} {text}\n")
+            self.stream.flush()
+
+    def info(self, text: str):
+        self.line(LOG_PREFIX, text)
+
+
+class Child:
+    """One node process, leader of its own process group, its output pumped to Output."""
+
+    def __init__(self, command: NodeCommand, env: dict, output: Output):
+        self.name = command.name
+        self.proc = subprocess.Popen(
+            command.argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
+        self.pgid = self.proc.pid   # a session leader's pid is its group id
+        self._pump = threading.Thread(target=self._forward, args=(output,), daemon=True)
+        self._pump.start()
+
+    def _forward(self, output: Output):
+        for text in self.proc.stdout:
+            output.line(f"[{self.name}]", text)
+
+    def exit_code(self):
+        return self.proc.poll()
+
+    def group_alive(self) -> bool:
+        self.proc.poll()    # reap the leader, else its zombie keeps the group "alive"
+        try:
+            os.killpg(self.pgid, 0)
+        except ProcessLookupError:
+            return False
+        return True
+
+    def signal(self, sig):
+        try:
+            os.killpg(self.pgid, sig)
+        except ProcessLookupError:
+            pass
+
+    def finish(self, timeout: float):
+        try:
+            self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:   # unkillable (e.g. stuck in the kernel): leave it
+            pass
+        self._pump.join(2.0)
+
+
+class DoneListener:
+    """Sets ``event`` when /trajectory/done says True (an rclpy node on its own context)."""
+
+    def __init__(self, event: threading.Event, domain_id=None):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node("puma_launch", context=self.context)
+        self.node.create_subscription(
+            Bool, DONE_TOPIC, lambda msg: event.set() if msg.data else None, LATCHED_QOS)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._running = True
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        while self._running and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.1)
+
+    def close(self):
+        self._running = False
+        self._thread.join(2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def stop_all(children, grace: float, output: Output):
+    """SIGINT every group, then SIGTERM, then SIGKILL, each after ``grace`` seconds."""
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+        alive = [c for c in children if c.group_alive()]
+        if not alive:
+            break
+        if sig != signal.SIGINT:
+            output.info(f"{', '.join(c.name for c in alive)} still running: {sig.name}")
+        for child in alive:
+            child.signal(sig)
+        deadline = time.monotonic() + grace
+        while time.monotonic() < deadline and any(c.group_alive() for c in alive):
+            time.sleep(POLL_PERIOD)
+    for child in children:
+        child.finish(grace)
+
+
+def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None) -> int:
+    """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code."""
+    output = output or Output()
+    env = dict(os.environ if env is None else env)
+    env.setdefault("PYTHONUNBUFFERED", "1")   # node logs arrive line by line
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    done = threading.Event()
+    received = []
+    previous_handlers = {sig: signal.signal(sig, lambda signum, _: received.append(signum))
+                         for sig in (signal.SIGINT, signal.SIGTERM)}
+    listener = DoneListener(done, domain_id if domain_id is not None else _env_domain(env))
+    children = []
+    code, reason = EXIT_DIED, "launcher failed"
+    try:
+        code, reason = _start_and_wait(commands, env, output, children, done, received, timeout)
+    finally:
+        output.info(f"{reason}: stopping all nodes")
+        stop_all(children, grace, output)
+        for sig, handler in previous_handlers.items():
+            signal.signal(sig, handler)
+        listener.close()
+    if code == 0:
+        output.info(reason)
+    else:
+        _error(reason)
+    return code
+
+
+def _start_and_wait(commands, env, output, children, done, received, timeout):
+    for command in commands:
+        try:
+            children.append(Child(command, env, output))
+        except OSError as exc:
+            return EXIT_DIED, f"cannot start {command.name}: {exc}"
+        output.info(f"started {command.name} (pid {children[-1].proc.pid}): "
+                    f"{' '.join(command.argv)}")
+    return _wait(children, done, received, timeout)
+
+
+def _wait(children, done, received, timeout):
+    """(exit code, reason) of the first event that ends the run."""
+    deadline = None if timeout is None else time.monotonic() + timeout
+    while True:
+        for child in children:
+            if child.exit_code() is not None:
+                return EXIT_DIED, f"node {child.name} died (exit code {child.exit_code()})"
+        if done.is_set():
+            return 0, "task done"
+        if received:
+            return 128 + received[0], f"interrupted by {signal.Signals(received[0]).name}"
+        if deadline is not None and time.monotonic() > deadline:
+            return EXIT_TIMEOUT, f"timed out after {timeout} s"
+        done.wait(POLL_PERIOD)
+
+
+def _env_domain(env):
+    value = env.get("ROS_DOMAIN_ID", "").strip()
+    return int(value) if value else None
+
+
+def _error(text: str):
+    print(f"{LOG_PREFIX} error: {text}", file=sys.stderr, flush=True)
+
+
+def parse_args(argv=None):
+    parser = argparse.ArgumentParser(prog="puma_launch", description=__doc__.split("\n\n")[0])
+    parser.add_argument("scenario", help="ros2 params file, a path or a name under config/")
+    parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for every node")
+    parser.add_argument("--record", metavar="DIR", help="also record all topics into DIR")
+    parser.add_argument("--timeout", type=float, help="stop after this many wall-clock seconds")
+    parser.add_argument("--grace", type=float, default=5.0,
+                        help="seconds between SIGINT, SIGTERM and SIGKILL (default 5)")
+    return parser.parse_args(argv)
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    try:
+        commands = scenario_commands(config_file(args.scenario).resolve(), args.record)
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        _error(str(exc))
+        return EXIT_DIED
+    return run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,362 @@
+"""Reference generators of the thesis' tasks (chapter 5), ROS-free.
+
+Units: m, s, rad, N; every vector is in ``world`` (thesis frame 0).
+
+Tasks (parameter ``task``), geometry from :mod:`puma_force_control.geometry`:
+
+* ``line``: on the wall x = WALL_X from (0.6, -0.1, 0.05) towards (0.6, 0.15, -0.05), a diagonal so
+  that u2 and u3 both move as in the thesis' figures; ``line_length`` shortens or extends it.
+* ``circle``: radius ``radius`` about (0.6, 0, 0) on the wall, starting at the top and going
+  first towards -u2.
+* ``discontinuous_circle``: the same circle centred on the seam (0.6, SEAM_Y, 0) and folded over
+  the inside corner: the first half on the wall x = WALL_X (y <= SEAM_Y, desired F along +u1), the
+  second half on the corner wall y = SEAM_Y (x <= WALL_X, desired F along +u2). It starts at the
+  top of the seam, so both seam crossings are at the seam; the second one is at ``switch_time``
+  (3 s as in the thesis). Each half has its own minimum-jerk profile: a path that turns a 90 deg
+  corner can keep a continuous velocity only by stopping there, so the tip is at rest at the seam.
+
+Timeline: an approach phase (``approach_time``) from the initial tip pose (forward kinematics of
+``initial_joint_positions``) to the start of the path ON the surface (the force laws press further
+in), the path phase, then a hold at the path's end until ``duration``. Every phase runs its
+geometry with a minimum-jerk (quintic) progress, so velocity and acceleration are continuous and
+zero at every phase boundary. The mean speed along the path is ``speed`` (line, circle); the
+discontinuous circle's speed follows from ``switch_time`` instead.
+
+Orientation: on the planar wall the tool axis z6 points into the wall along +u1
+(R = rot_y(pi/2): x6 = -u3, y6 = u2, z6 = u1). On the discontinuous surface the tool is held along
+the corner bisector (u1 + u2)/sqrt(2) throughout: with the tool along +u2 at the seam the wrist
+would sit at x = 0.6 m, within 2 mm of the arm's full stretch (the elbow singularity), and the
+force laws press further in than the reference. The approach slerps from the initial
+orientation to the task's one; with ``align_during_approach`` false the reference holds the task's
+orientation from t = 0 instead, the thesis' case (fig. 5.12): a robot started misoriented (set
+``initial_joint_positions`` of the simulator and of this task to such a pose) corrects its
+orientation while it already follows the path.
+
+Desired force F (what the tool applies to the environment): ``desired_force`` along the surface
+normal into the surface from t = 0, since the thesis presses from the start (an admittance law then
+pushes towards the wall already in free motion). ``force_profile``: constant, ramp (0 to
+``desired_force`` over ``force_ramp_time``) or sine (``desired_force`` + ``force_amplitude`` *
+sin(2 pi ``force_frequency`` t)).
+
+:class:`ReferenceStream` decides what the trajectory node publishes from the simulation time alone
+(docs/architecture.md, "Reference streaming"), so the data never depend on message timing.
+"""
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+
+from puma_force_control import kinematics
+from puma_force_control.geometry import DESIRED_FORCE, SEAM_Y, WALL_X
+from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS
+from puma_force_control.rotations import matrix_exp, matrix_log, rot_y, rot_z
+
+TASKS = ("line", "circle", "discontinuous_circle")
+FORCE_PROFILES = ("constant", "ramp", "sine")
+
+U1, U2, U3 = np.eye(3)
+LINE_START = np.array([WALL_X, -0.1, 0.05])
+LINE_END = np.array([WALL_X, 0.15, -0.05])
+PLANAR_CIRCLE_CENTRE = np.array([WALL_X, 0.0, 0.0])
+SEAM_CIRCLE_CENTRE = np.array([WALL_X, SEAM_Y, 0.0])
+WALL_ORIENTATION = rot_y(math.pi / 2)                           # z6 = u1
+CORNER_ORIENTATION = rot_z(math.pi / 4) @ WALL_ORIENTATION      # z6 = (u1 + u2)/sqrt(2)
+
+
+@dataclass(frozen=True)
+class TaskParameters:
+    """The trajectory node's task parameters, with the thesis' values as defaults."""
+
+    task: str = "line"
+    duration: float = 0.0            # s, end of the task; 0: hold_time after the path's end
+    approach_time: float = 1.0       # s
+    hold_time: float = 1.0           # s, used only when duration is 0
+    speed: float = 0.15              # m/s, mean speed along the path (line, circle)
+    switch_time: float = 3.0         # s, seam crossing of discontinuous_circle
+    line_length: float = float(np.linalg.norm(LINE_END - LINE_START))
+    radius: float = 0.1
+    desired_force: float = DESIRED_FORCE
+    force_profile: str = "constant"
+    force_ramp_time: float = 1.0     # s
+    force_amplitude: float = 5.0     # N
+    force_frequency: float = 1.0     # Hz
+    align_during_approach: bool = True
+    initial_joint_positions: tuple = tuple(float(q) for q in DEFAULT_INITIAL_JOINT_POSITIONS)
+
+
+@dataclass(frozen=True, eq=False)
+class ReferencePoint:
+    """Desired tip pose and its rates at one instant (R = C06; angular rates in world axes)."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+    linear_velocity: np.ndarray
+    angular_velocity: np.ndarray
+    linear_acceleration: np.ndarray
+    angular_acceleration: np.ndarray
+
+
+def minimum_jerk(tau: float):
+    """Progress s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its first two derivatives, clamped."""
+    if tau <= 0.0:
+        return 0.0, 0.0, 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    return (tau ** 3 * (10.0 - 15.0 * tau + 6.0 * tau ** 2),
+            30.0 * tau ** 2 * (1.0 - tau) ** 2,
+            60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau))
+
+
+class Line:
+    """Straight segment, parametrised by progress lam in [0, 1]."""
+
+    def __init__(self, start, end):
+        self.start = np.asarray(start, float)
+        self.delta = np.asarray(end, float) - self.start
+        self.length = float(np.linalg.norm(self.delta))
+
+    def derivatives(self, lam: float):
+        """p(lam), dp/dlam, d2p/dlam2."""
+        return self.start + lam * self.delta, self.delta, np.zeros(3)
+
+
+class Arc:
+    """Circular arc c + r (cos phi a + sin phi b), phi from angle_start to angle_end."""
+
+    def __init__(self, centre, radius, axis_a, axis_b, angle_start, angle_end):
+        self.centre = np.asarray(centre, float)
+        self.radius = radius
+        self.axis_a, self.axis_b = np.asarray(axis_a, float), np.asarray(axis_b, float)
+        self.angle_start = angle_start
+        self.sweep = angle_end - angle_start
+        self.length = abs(self.sweep) * radius
+
+    def derivatives(self, lam: float):
+        phi = self.angle_start + lam * self.sweep
+        radial = math.cos(phi) * self.axis_a + math.sin(phi) * self.axis_b
+        tangential = -math.sin(phi) * self.axis_a + math.cos(phi) * self.axis_b
+        return (self.centre + self.radius * radial,
+                self.radius * self.sweep * tangential,
+                -self.radius * self.sweep ** 2 * radial)
+
+
+@dataclass(frozen=True, eq=False)
+class Segment:
+    """A path run from t_start over duration with minimum-jerk progress; the hand orientation
+    slerps from rotation_start to rotation_end with the same progress."""
+
+    t_start: float
+    duration: float
+    path: object
+    rotation_start: np.ndarray
+    rotation_end: np.ndarray
+
+    @property
+    def t_end(self) -> float:
+        return self.t_start + self.duration
+
+    @cached_property
+    def rotation_vector(self) -> np.ndarray:
+        """w with R(s) = exp(s w) R_start, in world axes: omega = w ds/dt."""
+        return matrix_log(self.rotation_end @ self.rotation_start.T)
+
+    def sample(self, t: float) -> ReferencePoint:
+        s, ds, dds = minimum_jerk((t - self.t_start) / self.duration)
+        rate, rate_dot = ds / self.duration, dds / self.duration ** 2
+        p, dp, ddp = self.path.derivatives(s)
+        w = self.rotation_vector
+        return ReferencePoint(
+            position=p, rotation=matrix_exp(s * w) @ self.rotation_start,
+            linear_velocity=dp * rate, angular_velocity=w * rate,
+            linear_acceleration=ddp * rate ** 2 + dp * rate_dot, angular_acceleration=w * rate_dot)
+
+
+@dataclass(frozen=True)
+class ForceProfile:
+    kind: str = "constant"
+    magnitude: float = DESIRED_FORCE
+    ramp_time: float = 1.0
+    amplitude: float = 0.0
+    frequency: float = 1.0
+
+    def magnitude_at(self, t: float) -> float:
+        if self.kind == "ramp":
+            return self.magnitude * min(1.0, max(0.0, t / self.ramp_time))
+        if self.kind == "sine":
+            return self.magnitude + self.amplitude * math.sin(2.0 * math.pi * self.frequency * t)
+        return self.magnitude
+
+
+@dataclass(frozen=True, eq=False)
+class Task:
+    """A task's reference: contiguous segments (held after the last) and the desired force F."""
+
+    name: str
+    segments: tuple
+    force_directions: tuple     # ((t_from, unit vector), ...) from t = 0, in time order
+    force_profile: ForceProfile
+    end_time: float
+
+    @property
+    def path_end_time(self) -> float:
+        return self.segments[-1].t_end
+
+    def sample(self, t: float) -> ReferencePoint:
+        current = self.segments[0]
+        for segment in self.segments:
+            if segment.t_start <= t:
+                current = segment
+        return current.sample(t)
+
+    def force(self, t: float) -> np.ndarray:
+        direction = self.force_directions[0][1]
+        for t_from, d in self.force_directions:
+            if t_from <= t:
+                direction = d
+        return direction * self.force_profile.magnitude_at(t)
+
+
+def _line_phases(params: TaskParameters):
+    """(path, duration) of each path phase, the hand orientation, the force directions."""
+    direction = (LINE_END - LINE_START) / np.linalg.norm(LINE_END - LINE_START)
+    line = Line(LINE_START, LINE_START + params.line_length * direction)
+    return [(line, line.length / params.speed)], WALL_ORIENTATION, ((0.0, U1),)
+
+
+def _circle_phases(params: TaskParameters):
+    arc = Arc(PLANAR_CIRCLE_CENTRE, params.radius, U2, U3, math.pi / 2, math.pi / 2 + 2 * math.pi)
+    return [(arc, arc.length / params.speed)], WALL_ORIENTATION, ((0.0, U1),)
+
+
+def _discontinuous_circle_phases(params: TaskParameters):
+    if params.switch_time <= params.approach_time:
+        raise ValueError(f"switch_time {params.switch_time} s must come after the approach "
+                         f"({params.approach_time} s)")
+    half_time = params.switch_time - params.approach_time
+    # Unfolded, the circle lies on the wall; its half beyond the seam (u2 offset > 0) is turned
+    # onto the corner wall, where that offset runs along -u1.
+    on_wall = Arc(SEAM_CIRCLE_CENTRE, params.radius, U2, U3, math.pi / 2, 3 * math.pi / 2)
+    on_corner = Arc(SEAM_CIRCLE_CENTRE, params.radius, -U1, U3, 3 * math.pi / 2, 5 * math.pi / 2)
+    return ([(on_wall, half_time), (on_corner, half_time)], CORNER_ORIENTATION,
+            ((0.0, U1), (params.switch_time, U2)))
+
+
+_PHASE_BUILDERS = {
+    "line": _line_phases,
+    "circle": _circle_phases,
+    "discontinuous_circle": _discontinuous_circle_phases,
+}
+
+
+def _check(params: TaskParameters):
+    if params.task not in TASKS:
+        raise ValueError(f"unknown task {params.task!r}: expected one of {', '.join(TASKS)}")
+    if params.force_profile not in FORCE_PROFILES:
+        raise ValueError(f"unknown force_profile {params.force_profile!r}: "
+                         f"expected one of {', '.join(FORCE_PROFILES)}")
+    for name in ("approach_time", "speed", "radius", "line_length", "force_ramp_time"):
+        if not getattr(params, name) > 0.0:
+            raise ValueError(f"{name} must be > 0, got {getattr(params, name)}")
+
+
+def build_task(params: TaskParameters, initial_position, initial_rotation) -> Task:
+    """The task of ``params`` starting from the given tip pose (position, C06)."""
+    _check(params)
+    phases, orientation, force_directions = _PHASE_BUILDERS[params.task](params)
+    start = phases[0][0].derivatives(0.0)[0]
+    initial_rotation = np.asarray(initial_rotation, float)
+    segments = [Segment(
+        0.0, params.approach_time, Line(initial_position, start),
+        initial_rotation if params.align_during_approach else orientation, orientation)]
+    for path, duration in phases:
+        segments.append(Segment(segments[-1].t_end, duration, path, orientation, orientation))
+    path_end = segments[-1].t_end
+    end_time = params.duration if params.duration > 0.0 else path_end + params.hold_time
+    if end_time < path_end - 1e-9:
+        raise ValueError(
+            f"duration {params.duration} s ends before the path does ({path_end:.3f} s)")
+    profile = ForceProfile(params.force_profile, params.desired_force, params.force_ramp_time,
+                           params.force_amplitude, params.force_frequency)
+    return Task(params.task, tuple(segments), force_directions, profile, end_time)
+
+
+def task_from_parameters(params: TaskParameters) -> Task:
+    """The task of ``params`` starting from the tip pose of ``params.initial_joint_positions``."""
+    position, rotation = kinematics.forward_kinematics(np.asarray(params.initial_joint_positions))
+    return build_task(params, position, rotation)
+
+
+@dataclass(frozen=True)
+class StreamSettings:
+    """Reference streaming of docs/architecture.md (s of sim time)."""
+
+    publish_period: float = 0.05
+    point_spacing: float = 0.01
+    horizon: float = 0.2
+
+
+@dataclass(frozen=True, eq=False)
+class Batch:
+    """What to publish at one tick: wrench samples (before) and one horizon of points."""
+
+    forces: list        # [(t_ns, F (3,)), ...]
+    points: list        # [(t_ns, ReferencePoint), ...]; a single point means "hold"
+    done: bool
+
+
+class ReferenceStream:
+    """Horizons of a task on the sim-time grid (times in integer nanoseconds, exact stamps).
+
+    Every ``publish_period`` of sim time (StreamSettings): points every ``point_spacing`` from
+    the current time rounded down to that grid, covering ``horizon`` (clipped at the task's
+    end), and the wrench samples of the point times not sent yet. At the end: a single hold
+    point and done.
+    """
+
+    def __init__(self, task: Task, settings: StreamSettings = StreamSettings()):
+        self.task = task
+        self.period_ns = _to_ns(settings.publish_period)
+        self.spacing_ns = _to_ns(settings.point_spacing)
+        self.horizon_ns = _to_ns(settings.horizon)
+        self.end_ns = _to_ns(task.end_time)
+        self._next_tick_ns = 0
+        self._last_force_ns = -1
+        self._last_times = []
+        self.finished = False
+
+    def tick(self, now_ns: int):
+        """The batch due at sim time now_ns, or None if nothing is due."""
+        if self.finished or now_ns < self._next_tick_ns:
+            return None
+        if now_ns >= self.end_ns:
+            self.finished = True
+            times = [self.end_ns]
+        else:
+            times = self._horizon_times(now_ns)
+            self._next_tick_ns = (now_ns // self.period_ns + 1) * self.period_ns
+        new_times = [t for t in times if t > self._last_force_ns]
+        self._last_force_ns = max(self._last_force_ns, times[-1])
+        self._last_times = times
+        return self._batch(times, new_times)
+
+    def replay(self):
+        """The last batch again with all its wrench samples (for a subscriber that just joined)."""
+        return self._batch(self._last_times, self._last_times) if self._last_times else None
+
+    def _horizon_times(self, now_ns: int) -> list:
+        first = now_ns // self.spacing_ns * self.spacing_ns
+        grid = range(first, min(first + self.horizon_ns, self.end_ns) + 1, self.spacing_ns)
+        times = [t for t in grid if t < self.end_ns]
+        if first + self.horizon_ns >= self.end_ns:
+            times.append(self.end_ns)
+        return times
+
+    def _batch(self, times, force_times) -> Batch:
+        return Batch(forces=[(t, self.task.force(t * 1e-9)) for t in force_times],
+                     points=[(t, self.task.sample(t * 1e-9)) for t in times],
+                     done=self.finished)
+
+
+def _to_ns(seconds: float) -> int:
+    return int(round(seconds * 1e9))
