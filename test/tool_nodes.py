@@ -1,16 +1,20 @@
-"""Small node processes for the tool tests (run as `python test/tool_nodes.py MODE ...`).
+"""Node processes for the tool tests (`python test/tool_nodes.py MODE ...`) and their helpers.
 
 * `publish`: the sim's four state topics at a fixed rate (header stamps k * period, so a reader
-  can check order and completeness), plus a latched /trajectory/done; prints the published counts
-  as one JSON line ``COUNTS {...}`` once every sample is acknowledged, then idles until SIGINT.
+  can check order and completeness), plus a latched /trajectory/done; prints PUBLISHING when the
+  stream starts and the published counts as one line ``COUNTS {json}`` once every sample is
+  acknowledged, then idles until SIGINT/SIGTERM.
 * `param`: a node `algo_node` with an `algorithm` string parameter whose validation callback
-  refuses unknown names (the contract of force_controller's `algorithm`).
+  refuses unknown names (the contract of force_controller's `algorithm`); prints READY.
 """
 import argparse
 import json
 import signal
+import subprocess
+import sys
 import threading
 import time
+from pathlib import Path
 
 import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -30,6 +34,39 @@ STATE_TOPICS = {
 }
 ALGORITHMS = ("stiffness", "impedance", "admittance", "hybrid")
 STOP = threading.Event()
+REPO = Path(__file__).resolve().parent.parent
+PUMA_ROS = [sys.executable, "-m", "puma_force_control.tools.ros_cli"]
+
+
+def tool_env(ros_env: dict) -> dict:
+    """Child environment that finds the package even while it is being reinstalled."""
+    return {**ros_env, "PYTHONPATH": str(REPO)}
+
+
+def tool_command(mode: str, *args: str) -> list:
+    return [sys.executable, __file__, mode, *args]
+
+
+def run_cli(args, env, timeout=30.0) -> subprocess.CompletedProcess:
+    return subprocess.run([*PUMA_ROS, *args], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+
+
+def wait_for_line(proc, prefix: str, timeout: float = 30.0) -> str:
+    """The first output line of a start_process() process that starts with prefix."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for line in list(proc.output_lines):
+            if line.startswith(prefix):
+                return line.strip()
+        if proc.poll() is not None:
+            break
+        time.sleep(0.05)
+    raise AssertionError(f"no '{prefix}' from {proc.name}:\n{''.join(proc.output_lines)}")
+
+
+def published_counts(proc, timeout: float = 30.0) -> dict:
+    return json.loads(wait_for_line(proc, "COUNTS ", timeout)[len("COUNTS "):])
 
 
 def _state_message(msg_type, t):
@@ -59,6 +96,7 @@ def publish(args):
     if args.wait_subscribers:
         _wait_for_subscribers(list(publishers.values()) + [done])
     counts = dict.fromkeys(STATE_TOPICS, 0)
+    print("PUBLISHING", flush=True)
     period = 1.0 / args.rate
     start = time.monotonic()
     k = 0

@@ -1,0 +1,241 @@
+"""rosbag2 recording (metadata version 9, MCAP storage) and `bag info`, on rclpy and rosbags.
+
+Hot path: one raw (still serialized) subscription per topic, QoS matching its publishers, whose
+callback only appends (connection, receive time, bytes) to a deque; a writer thread empties it
+every WRITE_PERIOD into the rosbags Writer (batches keep thread switches rare at kHz rates).
+Log time = receive time in ns: wall time, or the node's /clock time with use_sim_time (as
+`ros2 bag record` does). `stop()` takes what the middleware still holds, writes the rest of the
+deque and closes the bag (MCAP summary + metadata.yaml), so a stopped bag is complete.
+
+    with BagRecorder("run1_bag", ["/joint_states", "/contact/wrench"]) as recorder:
+        ...                      # recording in background threads
+    print(recorder.counts)       # messages written per topic
+"""
+import math
+import os
+import threading
+import time
+from collections import deque
+from datetime import datetime
+from pathlib import Path
+
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+from rosbags.interfaces import (
+    Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+from rosbags.typesys.base import TypesysError
+
+from puma_force_control.tools.introspection import import_message_type, matching_qos, offered_qos
+
+QUEUE_DEPTH = 1000  # per subscription (KEEP_LAST): 1 s of 1 kHz joint states in the reader
+RESCAN_PERIOD = 0.5  # s, graph scan for topics that appear later
+DRAIN_IDLE = 0.05  # s without a message that ends the drain at stop
+WRITE_PERIOD = 0.01  # s between the writer thread's batches
+# rclpy adds QoS-event handlers to every subscription by default; each one costs on every wait
+# of the executor, and the subscriptions match the offered QoS anyway.
+NO_EVENT_HANDLERS = SubscriptionEventCallbacks(use_default_callbacks=False)
+STORAGE_IDS = {".mcap": "mcap", ".db3": "sqlite3"}
+
+
+class BagRecorder:
+    """Records topics into a new rosbag2 directory from its own node, context and threads."""
+
+    def __init__(self, output, topics=(), *, all_topics=False, use_sim_time=False,
+                 domain_id=None, node_name=None, log=print):
+        if not topics and not all_topics:
+            raise ValueError("give topics to record or all_topics=True")
+        self.output = Path(output)
+        self.counts = {}  # topic -> messages written
+        self._wanted = {t if t.startswith("/") else "/" + t for t in topics}
+        self._all_topics = all_topics
+        self._use_sim_time = use_sim_time
+        self._domain_id = domain_id
+        self._node_name = node_name or f"puma_recorder_{os.getpid()}"
+        self._log = log
+        self._typestore = get_typestore(Stores.ROS2_KILTED)
+        self._pending = deque()  # (connection, log time ns, serialized message)
+        self._lock = threading.Lock()  # the rosbags Writer is used from two threads
+        self._handled = set()  # topics subscribed or skipped
+        self._received = 0
+        self._stopping = threading.Event()
+        self._drained = threading.Event()  # the spin thread took its last message
+        self._threads = []
+
+    def __enter__(self):
+        return self.start()
+
+    def __exit__(self, *exc):
+        self.stop()
+
+    def start(self):
+        self._writer = Writer(self.output, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._log(f"Recording to {self.output}")
+        self._context = Context()
+        rclpy.init(context=self._context, domain_id=self._domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self._node = rclpy.create_node(
+            self._node_name, context=self._context, enable_rosout=False,
+            start_parameter_services=False,
+            parameter_overrides=[Parameter("use_sim_time", value=self._use_sim_time)])
+        self._now = self._sim_now if self._use_sim_time else time.time_ns
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self._node)
+        self._scan()
+        self._timer = self._node.create_timer(  # steady: sim time may stand still
+            RESCAN_PERIOD, self._scan, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._threads = [threading.Thread(target=self._spin, daemon=True),
+                         threading.Thread(target=self._write, daemon=True)]
+        for thread in self._threads:
+            thread.start()
+        return self
+
+    def stop(self) -> dict:
+        """Stop, drain, close the bag; returns the messages written per topic."""
+        if not self._threads:
+            return self.counts
+        spinner, writer = self._threads
+        self._stopping.set()
+        spinner.join()
+        writer.join()
+        self._writer.close()
+        self._executor.shutdown()
+        self._node.destroy_node()
+        rclpy.shutdown(context=self._context)
+        self._threads = []
+        return self.counts
+
+    def _sim_now(self) -> int:
+        return self._node.get_clock().now().nanoseconds
+
+    def _spin(self):
+        try:
+            while not self._stopping.is_set():
+                self._executor.spin_once(timeout_sec=0.1)
+            self._timer.cancel()
+            self._drain()
+        finally:  # the writer thread ends and the bag closes, whatever happened here
+            self._drained.set()
+
+    def _drain(self):
+        """Take what the middleware already holds: spin until DRAIN_IDLE passes without one."""
+        while True:
+            before = self._received
+            self._executor.spin_once(timeout_sec=DRAIN_IDLE)
+            if self._received == before:
+                return
+
+    def _write(self):
+        while not self._drained.wait(WRITE_PERIOD):
+            self._write_pending()
+        self._write_pending()
+
+    def _write_pending(self):
+        pending, write, counts = self._pending, self._writer.write, self.counts
+        with self._lock:
+            while pending:
+                connection, stamp, data = pending.popleft()
+                write(connection, stamp, data)
+                counts[connection.topic] += 1
+
+    def _scan(self):
+        for topic, types in self._node.get_topic_names_and_types():
+            if topic in self._handled or not self._wants(topic):
+                continue
+            offered = offered_qos(self._node, topic)
+            if offered:  # the offered QoS decides how to subscribe
+                self._handled.add(topic)
+                self._subscribe(topic, types[0], offered)
+
+    def _wants(self, topic) -> bool:
+        return topic in self._wanted or (self._all_topics and not topic_or_service_is_hidden(topic))
+
+    def _subscribe(self, topic, type_name, offered):
+        try:
+            msg_type = import_message_type(type_name)
+            with self._lock:
+                connection = self._writer.add_connection(
+                    topic, type_name, typestore=self._typestore,
+                    offered_qos_profiles=[bag_qos(p) for p in offered])
+        except (ValueError, KeyError, TypesysError) as err:
+            self._log(f"Skipping {topic}: {err}")
+            return
+        self.counts[topic] = 0
+        self._node.create_subscription(
+            msg_type, topic, self._on_message(connection), matching_qos(offered, QUEUE_DEPTH),
+            raw=True, event_callbacks=NO_EVENT_HANDLERS)
+        self._log(f"Subscribed to {topic} [{type_name}]")
+
+    def _on_message(self, connection):
+        append, now = self._pending.append, self._now
+
+        def on_message(data: bytes):
+            append((connection, now(), data))
+            self._received += 1
+
+        return on_message
+
+
+def bag_qos(profile) -> Qos:
+    """An rclpy QoSProfile as rosbags' Qos (what rosbag2 stores as offered_qos_profiles)."""
+    return Qos(
+        history=QosHistory[profile.history.name], depth=profile.depth,
+        reliability=QosReliability[profile.reliability.name],
+        durability=QosDurability[profile.durability.name],
+        deadline=_qos_time(profile.deadline), lifespan=_qos_time(profile.lifespan),
+        liveliness=QosLiveliness[profile.liveliness.name],
+        liveliness_lease_duration=_qos_time(profile.liveliness_lease_duration),
+        avoid_ros_namespace_conventions=profile.avoid_ros_namespace_conventions)
+
+
+def _qos_time(duration) -> QosTime:
+    return QosTime(*divmod(duration.nanoseconds, 1_000_000_000))
+
+
+def default_bag_name() -> str:
+    """rosbag2_YYYY_MM_DD-HH_MM_SS, the name `ros2 bag record` picks."""
+    return datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+
+
+def bag_info(path) -> str:
+    """A summary of a bag directory (or storage file) in the layout of `ros2 bag info`."""
+    path = Path(path)
+    files = [path]
+    if path.is_dir():
+        files = sorted(p for p in path.iterdir() if p.name != "metadata.yaml")
+    with Reader(path) as reader:
+        topics = sorted(reader.topics.items())
+        lines = [
+            ("Files", ", ".join(p.name for p in files)),
+            ("Bag size", _size(sum(p.stat().st_size for p in files))),
+            ("Storage id", STORAGE_IDS.get(files[0].suffix, "") if files else ""),
+            ("Duration", f"{reader.duration * 1e-9:.9f}s"),
+            ("Start", _time(reader.start_time if reader.message_count else 0)),
+            ("End", _time(reader.end_time if reader.message_count else 0)),
+            ("Messages", str(reader.message_count)),
+        ]
+    out = [f"{key + ':':<19}{value}" for key, value in lines]
+    width = max((len(t) for t, _ in topics), default=0)
+    for i, (topic, info) in enumerate(topics):
+        fmt = info.connections[0].ext.serialization_format
+        out.append(f"{'Topic information:' if i == 0 else '':<19}Topic: {topic:<{width}} | "
+                   f"Type: {info.msgtype} | Count: {info.msgcount} | Serialization Format: {fmt}")
+    return "\n".join(out)
+
+
+def _size(n: int) -> str:
+    exponent = min(int(math.log(max(n, 1), 1024)), 3)
+    return f"{n / 1024 ** exponent:.1f} {('B', 'KiB', 'MiB', 'GiB')[exponent]}"
+
+
+def _time(ns: int) -> str:
+    sec, nsec = divmod(ns, 1_000_000_000)
+    return f"{datetime.fromtimestamp(sec):%b %d %Y %H:%M:%S}.{nsec:09d} ({sec}.{nsec:09d})"

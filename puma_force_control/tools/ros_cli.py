@@ -1,0 +1,323 @@
+"""`puma_ros`: the everyday `ros2 topic/node/param/bag` jobs, on rclpy's graph and parameter APIs.
+
+A stand-in for where ros2cli is not installed. It reaches nodes the way ros2cli does (graph
+queries, the standard parameter services, rosbag2 directories), so on a full ROS 2 install the
+real `ros2` commands work against the same nodes and bags. ROS_DOMAIN_ID comes from the
+environment; each command runs one short-lived node `puma_ros_<pid>` and exits non-zero with a
+message on stderr on error.
+"""
+import argparse
+import math
+import os
+import signal
+import sys
+import threading
+import time
+from collections import deque
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import Parameter as ParameterMsg
+from rcl_interfaces.msg import ParameterType
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import get_parameter_value, parameter_value_to_python
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+from rosbags.rosbag2 import ReaderError, WriterError
+
+from puma_force_control.tools.introspection import (
+    import_message_type, matching_qos, message_to_yaml, offered_qos, topic_type)
+from puma_force_control.tools.recorder import BagRecorder, bag_info, default_bag_name
+
+VALUE_LABELS = {
+    ParameterType.PARAMETER_BOOL: "Boolean value is",
+    ParameterType.PARAMETER_INTEGER: "Integer value is",
+    ParameterType.PARAMETER_DOUBLE: "Double value is",
+    ParameterType.PARAMETER_STRING: "String value is",
+    ParameterType.PARAMETER_BYTE_ARRAY: "Byte values are",
+    ParameterType.PARAMETER_BOOL_ARRAY: "Boolean values are",
+    ParameterType.PARAMETER_INTEGER_ARRAY: "Integer values are",
+    ParameterType.PARAMETER_DOUBLE_ARRAY: "Double values are",
+    ParameterType.PARAMETER_STRING_ARRAY: "String values are",
+}
+
+
+class CliError(Exception):
+    """A failure reported to the user as one line on stderr, exit code 1."""
+
+
+class Session:
+    """The command's node on its own context, spun on demand from the calling thread."""
+
+    def __init__(self):
+        self.context = Context()
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(f"puma_ros_{os.getpid()}", context=self.context,
+                                      enable_rosout=False, start_parameter_services=False)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+    def spin_for(self, seconds: float):
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=min(left, 0.1))
+
+    def wait_for(self, predicate, timeout=math.inf):
+        """Spin until predicate() is truthy (its value) or timeout passes (its last value)."""
+        deadline = time.monotonic() + timeout
+        while not (value := predicate()) and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.05)
+        return value
+
+
+def absolute(name: str) -> str:
+    return name if name.startswith("/") else "/" + name
+
+
+def graph_nodes(node) -> list:
+    return sorted(absolute(f"{ns.rstrip('/')}/{name}")
+                  for name, ns in node.get_node_names_and_namespaces())
+
+
+# ---- topic ---------------------------------------------------------------------------------------
+
+def topic_list(args):
+    with Session() as session:
+        session.spin_for(args.spin_time)
+        for name, types in sorted(session.node.get_topic_names_and_types()):
+            if not topic_or_service_is_hidden(name):
+                print(f"{name} [{', '.join(types)}]" if args.show_types else name)
+
+
+def subscribe_to(session, args, callback, raw=False):
+    """Subscribe to args.topic once it is in the graph, with a QoS that matches its publishers."""
+    topic = absolute(args.topic)
+    type_name = session.wait_for(lambda: topic_type(session.node, topic), args.timeout)
+    if not type_name:
+        raise CliError(f"topic '{topic}' not found within {args.timeout} s")
+    try:
+        msg_type = import_message_type(type_name)
+    except ValueError as err:
+        raise CliError(str(err)) from None
+    qos = matching_qos(offered_qos(session.node, topic))
+    if args.qos_reliability:
+        qos.reliability = ReliabilityPolicy[args.qos_reliability.upper()]
+    session.node.create_subscription(msg_type, topic, callback, qos, raw=raw)
+
+
+def topic_echo(args):
+    shown = []
+
+    def show(msg):
+        print(message_to_yaml(msg), end="---\n", flush=True)
+        shown.append(True)
+
+    with Session() as session:
+        subscribe_to(session, args, show)
+        session.wait_for(lambda: args.once and shown)
+
+
+def topic_hz(args):
+    stamps = deque(maxlen=args.window)
+
+    with Session() as session:
+        subscribe_to(session, args, lambda _: stamps.append(time.monotonic_ns()), raw=True)
+        end = time.monotonic() + (args.duration or math.inf)
+        reported = None
+        while time.monotonic() < end:
+            session.spin_for(min(1.0, end - time.monotonic()))
+            latest = stamps[-1] if stamps else None
+            print(rate_report(stamps) if latest != reported else "no new messages", flush=True)
+            reported = latest
+
+
+def rate_report(stamps) -> str:
+    """ros2-topic-hz style statistics over the receive times (ns) in the window."""
+    if len(stamps) < 2:
+        return "no new messages"
+    intervals = np.diff(np.asarray(stamps)) * 1e-9
+    return (f"average rate: {1.0 / intervals.mean():.3f}\n"
+            f"\tmin: {intervals.min():.6f}s max: {intervals.max():.6f}s "
+            f"std dev: {intervals.std():.6f}s window: {len(stamps)}")
+
+
+# ---- node ----------------------------------------------------------------------------------------
+
+def node_list(args):
+    with Session() as session:
+        session.spin_for(args.spin_time)
+        own = session.node.get_fully_qualified_name()
+        for name in graph_nodes(session.node):
+            if name != own:
+                print(name)
+
+
+# ---- param ---------------------------------------------------------------------------------------
+
+def parameter_client(session, args) -> AsyncParameterClient:
+    name = absolute(args.node)
+    client = AsyncParameterClient(session.node, name)
+    if not session.wait_for(client.services_are_ready, args.timeout):
+        if name in graph_nodes(session.node):
+            raise CliError(f"node '{name}' offers no parameter services")
+        raise CliError(f"node '{name}' not found within {args.timeout} s")
+    return client
+
+
+def call(session, future, timeout):
+    if not session.wait_for(future.done, timeout):
+        raise CliError(f"no answer from the node within {timeout} s")
+    return future.result()
+
+
+def param_list(args):
+    with Session() as session:
+        client = parameter_client(session, args)
+        response = call(session, client.list_parameters(), args.timeout)
+    for name in sorted(response.result.names):
+        print(name)
+
+
+def param_get(args):
+    with Session() as session:
+        client = parameter_client(session, args)
+        response = call(session, client.get_parameters([args.name]), args.timeout)
+    value = response.values[0] if response.values else None
+    if value is None or value.type == ParameterType.PARAMETER_NOT_SET:
+        raise CliError(f"parameter '{args.name}' is not set on '{absolute(args.node)}'")
+    print(f"{VALUE_LABELS[value.type]}: {parameter_value_to_python(value)}")
+
+
+def param_set(args):
+    parameter = ParameterMsg(name=args.name, value=get_parameter_value(args.value))
+    with Session() as session:
+        client = parameter_client(session, args)
+        response = call(session, client.set_parameters([parameter]), args.timeout)
+    result = response.results[0]
+    if not result.successful:
+        raise CliError("Set parameter failed" + (f": {result.reason}" if result.reason else ""))
+    print("Set parameter successful")
+
+
+# ---- bag -----------------------------------------------------------------------------------------
+
+def bag_record(args):
+    if not args.topics and not args.all:
+        raise CliError("give the topics to record, or --all")
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    recorder = BagRecorder(args.output or default_bag_name(), args.topics, all_topics=args.all,
+                           use_sim_time=args.use_sim_time, node_name=f"puma_ros_{os.getpid()}",
+                           log=lambda line: print(line, flush=True))
+    try:
+        recorder.start()
+    except WriterError as err:
+        raise CliError(str(err)) from None
+    while not stop.wait(0.2):
+        pass
+    counts = recorder.stop()
+    print(f"Recorded {sum(counts.values())} messages to {recorder.output}")
+    for topic, count in sorted(counts.items()):
+        print(f"  {topic}: {count}")
+
+
+def bag_info_command(args):
+    try:
+        print(bag_info(args.path))
+    except (FileNotFoundError, ReaderError) as err:
+        raise CliError(str(err)) from None
+
+
+# ---- command line --------------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="puma_ros", description=__doc__.splitlines()[0])
+    groups = parser.add_subparsers(dest="group", required=True)
+    add_topic_commands(groups.add_parser("topic", help="list, echo, hz"))
+    node = groups.add_parser("node", help="list").add_subparsers(dest="command", required=True)
+    with_spin_time(node.add_parser("list")).set_defaults(func=node_list)
+    add_param_commands(groups.add_parser("param", help="list, get, set"))
+    add_bag_commands(groups.add_parser("bag", help="record, info"))
+    return parser
+
+
+def with_spin_time(parser):
+    parser.add_argument("--spin-time", type=float, default=2.0,
+                        help="seconds to collect the graph (default: 2)")
+    return parser
+
+
+def with_timeout(parser):
+    parser.add_argument("--timeout", type=float, default=5.0,
+                        help="seconds to wait for the topic or node to appear (default: 5)")
+    return parser
+
+
+def add_topic_commands(group):
+    commands = group.add_subparsers(dest="command", required=True)
+    listing = with_spin_time(commands.add_parser("list", help="topics in the graph"))
+    listing.add_argument("-t", "--show-types", action="store_true", help="also print the types")
+    listing.set_defaults(func=topic_list)
+    echo = with_timeout(commands.add_parser("echo", help="print messages as YAML"))
+    echo.add_argument("--once", action="store_true", help="exit after the first message")
+    hz = with_timeout(commands.add_parser("hz", help="print the publishing rate"))
+    hz.add_argument("--window", type=int, default=10000, help="messages in the statistics")
+    hz.add_argument("--duration", type=float, default=0.0, help="seconds, 0: until Ctrl-C")
+    for command, func in ((echo, topic_echo), (hz, topic_hz)):
+        command.add_argument("topic")
+        command.add_argument("--qos-reliability", choices=["reliable", "best_effort"],
+                             help="default: match the publishers")
+        command.set_defaults(func=func)
+
+
+def add_param_commands(group):
+    commands = group.add_subparsers(dest="command", required=True)
+    for name, func in (("list", param_list), ("get", param_get), ("set", param_set)):
+        command = with_timeout(commands.add_parser(name))
+        command.add_argument("node")
+        if name != "list":
+            command.add_argument("name")
+        if name == "set":
+            command.add_argument("value", help="YAML scalar or list, as for `ros2 param set`")
+        command.set_defaults(func=func)
+
+
+def add_bag_commands(group):
+    commands = group.add_subparsers(dest="command", required=True)
+    record = commands.add_parser("record", help="record topics into a rosbag2 directory (MCAP)")
+    record.add_argument("topics", nargs="*")
+    record.add_argument("-a", "--all", action="store_true", help="every topic, also later ones")
+    record.add_argument("-o", "--output", help="bag directory (default: rosbag2_<date-time>)")
+    record.add_argument("--use-sim-time", action="store_true", help="log time from /clock")
+    record.set_defaults(func=bag_record)
+    info = commands.add_parser("info", help="summary of a bag")
+    info.add_argument("path")
+    info.set_defaults(func=bag_info_command)
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except CliError as err:
+        print(f"puma_ros: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

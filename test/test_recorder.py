@@ -1,0 +1,175 @@
+"""`puma_ros bag record/info` and BagRecorder against real processes.
+
+The publisher (test/tool_nodes.py) streams the sim's four state topics at 1 kHz with header stamps
+k * 1 ms and counts what it published; the bag must hold exactly that, in order, and read back
+with rosbags and with the mcap ROS 2 reader.
+"""
+import os
+import signal
+import time
+
+import yaml
+from builtin_interfaces.msg import Time
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rclpy.duration import Duration
+from rosbags.rosbag2 import Reader
+from rosbags.typesys import Stores, get_typestore
+from rosgraph_msgs.msg import Clock
+from std_msgs.msg import String
+
+from puma_force_control.ros_common import CONTROL_QOS, JOINT_NAMES
+from puma_force_control.tools.recorder import BagRecorder
+from ros_helpers import Probe, start_process, stop_process
+from tool_nodes import PUMA_ROS, published_counts, run_cli, tool_command, tool_env, wait_for_line
+
+TYPES = {
+    "/joint_states": "sensor_msgs/msg/JointState",
+    "/ft_sensor/wrench": "geometry_msgs/msg/WrenchStamped",
+    "/contact/wrench": "geometry_msgs/msg/WrenchStamped",
+    "/tip_pose": "geometry_msgs/msg/PoseStamped",
+    "/trajectory/done": "std_msgs/msg/Bool",
+}
+STATE_TOPICS = [t for t in TYPES if t != "/trajectory/done"]
+MS = 1_000_000  # ns
+
+
+def read_rosbags(bag):
+    """topic -> [(log time, message)] and topic -> type, through rosbags' Reader."""
+    typestore = get_typestore(Stores.ROS2_KILTED)
+    messages, types = {}, {}
+    with Reader(bag) as reader:
+        for connection in reader.connections:
+            types[connection.topic] = connection.msgtype
+            messages[connection.topic] = []
+        for connection, stamp, data in reader.messages():
+            msg = typestore.deserialize_cdr(data, connection.msgtype)
+            messages[connection.topic].append((stamp, msg))
+    return messages, types
+
+
+def read_mcap(bag):
+    """topic -> [(log time, message)] and topic -> schema name, through mcap's ROS 2 decoder."""
+    messages, types = {}, {}
+    with open(next(bag.glob("*.mcap")), "rb") as stream:
+        reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            types[channel.topic] = schema.name
+            messages.setdefault(channel.topic, []).append((message.log_time, decoded))
+    return messages, types
+
+
+def header_ns(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def assert_contiguous_stream(messages, count):
+    """Stamps 0, 1 ms, 2 ms, ... : nothing lost, duplicated or reordered."""
+    assert [header_ns(m) for _, m in messages] == [k * MS for k in range(count)]
+
+
+def record(env, bag, *topics):
+    return start_process([*PUMA_ROS, "bag", "record", "-o", str(bag), *topics], env, "recorder")
+
+
+def test_recording_holds_every_published_message(ros_env, tmp_path):
+    env, bag = tool_env(ros_env), tmp_path / "bag"
+    start_ns = time.time_ns()
+    recorder = record(env, bag, "--all")  # topics appear later: picked up by the graph re-scan
+    publisher = start_process(
+        tool_command("publish", "--rate", "1000", "--duration", "3", "--wait-subscribers"),
+        env, "publisher")
+    try:
+        counts = published_counts(publisher)
+    finally:
+        code, output = stop_process(recorder)  # SIGINT
+        stop_process(publisher)
+    end_ns = time.time_ns()
+    assert code == 0, output
+    assert counts == {**dict.fromkeys(STATE_TOPICS, 3000), "/trajectory/done": 1}
+    assert "  /joint_states: 3000" in output
+
+    messages, types = read_rosbags(bag)
+    assert {t: types[t] for t in TYPES} == TYPES
+    for topic, count in counts.items():
+        assert len(messages[topic]) == count, topic
+        log_times = [stamp for stamp, _ in messages[topic]]
+        assert log_times == sorted(log_times)
+        assert start_ns <= log_times[0] and log_times[-1] <= end_ns
+    for topic in STATE_TOPICS:
+        assert_contiguous_stream(messages[topic], counts[topic])
+    assert list(messages["/joint_states"][0][1].name) == JOINT_NAMES
+    assert messages["/trajectory/done"][0][1].data is True
+
+    mcap_messages, schemas = read_mcap(bag)
+    assert {t: schemas[t] for t in TYPES} == TYPES
+    for topic in TYPES:
+        assert [s for s, _ in mcap_messages[topic]] == [s for s, _ in messages[topic]], topic
+    assert list(mcap_messages["/joint_states"][-1][1].name) == JOINT_NAMES
+
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert (info["version"], info["storage_identifier"]) == (9, "mcap")
+    offered = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"][0]
+               for t in info["topics_with_message_count"]}
+    assert offered["/joint_states"]["reliability"] == "reliable"
+    assert offered["/trajectory/done"]["durability"] == "transient_local"
+
+    summary = run_cli(["bag", "info", str(bag)], env)
+    assert summary.returncode == 0, summary.stderr
+    assert "Storage id:        mcap" in summary.stdout
+    joint_states = "Topic: /joint_states     | Type: sensor_msgs/msg/JointState | Count: 3000"
+    assert joint_states in summary.stdout
+
+
+def test_sigterm_stopped_recording_is_complete_and_readable(ros_env, tmp_path):
+    env, bag = tool_env(ros_env), tmp_path / "bag"
+    recorder = record(env, bag, *TYPES)
+    publisher = start_process(
+        tool_command("publish", "--rate", "1000", "--wait-subscribers"), env, "publisher")
+    try:
+        wait_for_line(publisher, "PUBLISHING")
+        time.sleep(1.0)
+        os.killpg(recorder.pid, signal.SIGTERM)  # mid-stream
+        code = recorder.wait(15)
+    finally:
+        _, output = stop_process(recorder)
+        stop_process(publisher)
+    assert code == 0, output
+
+    messages, _ = read_rosbags(bag)
+    mcap_messages, _ = read_mcap(bag)
+    info = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    in_metadata = {t["topic_metadata"]["name"]: t["message_count"]
+                   for t in info["topics_with_message_count"]}
+    for topic in STATE_TOPICS:
+        count = len(messages[topic])
+        assert count > 300, topic
+        assert len(mcap_messages[topic]) == in_metadata[topic] == count
+        assert_contiguous_stream(messages[topic], count)
+        assert f"  {topic}: {count}" in output
+
+
+def test_bag_recorder_api_logs_sim_time(ros_domain, tmp_path):
+    probe = Probe(ros_domain)
+    clock = probe.node.create_publisher(Clock, "/clock", CONTROL_QOS)
+    chatter = probe.node.create_publisher(String, "/chatter", CONTROL_QOS)
+    recorder = BagRecorder(tmp_path / "bag", ["/chatter"], use_sim_time=True,
+                           domain_id=ros_domain, log=lambda _: None).start()
+    try:
+        assert probe.wait_for(lambda: chatter.get_subscription_count()
+                              and clock.get_subscription_count())
+        sim_time = Clock(clock=Time(sec=42, nanosec=500_000_000))
+        for _ in range(5):  # let the recorder's clock take it
+            clock.publish(sim_time)
+            time.sleep(0.1)
+        for i in range(5):
+            chatter.publish(String(data=f"hello {i}"))
+        assert chatter.wait_for_all_acked(Duration(seconds=5))
+    finally:
+        counts = recorder.stop()
+        probe.close()
+    assert counts == {"/chatter": 5}
+    messages, types = read_rosbags(tmp_path / "bag")
+    assert types == {"/chatter": "std_msgs/msg/String"}
+    assert [(stamp, m.data) for stamp, m in messages["/chatter"]] == [
+        (42_500_000_000, f"hello {i}") for i in range(5)]

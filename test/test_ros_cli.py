@@ -1,0 +1,146 @@
+"""`puma_ros` topic/node/param commands against real node processes, plus its pure helpers.
+
+Each command is a new DDS participant, and discovering one takes 0.1 s to ~3 s on a loaded
+machine; independent commands therefore run side by side.
+"""
+import sys
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+import yaml
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import ByteMultiArray
+
+from puma_force_control.ros_common import JOINT_NAMES
+from puma_force_control.tools.introspection import (
+    import_message_type, message_to_dict, message_to_yaml)
+from puma_force_control.tools.ros_cli import rate_report
+from ros_helpers import start_process, stop_process
+from tool_nodes import run_cli, tool_command, tool_env, wait_for_line
+
+
+@pytest.fixture
+def env(ros_env):
+    return tool_env(ros_env)
+
+
+@pytest.fixture
+def start(env):
+    """Start a node process (a command line) that is stopped after the test."""
+    procs = []
+
+    def start_node(command, ready):
+        proc = start_process(command, env, command[-1])
+        procs.append(proc)
+        wait_for_line(proc, ready)
+        return proc
+
+    yield start_node
+    for proc in procs:
+        stop_process(proc)
+
+
+def publisher(rate=500):
+    return tool_command("publish", "--rate", str(rate))
+
+
+def run_all(commands, env):
+    with ThreadPoolExecutor(len(commands)) as pool:
+        return list(pool.map(lambda args: run_cli(args, env), commands))
+
+
+def assert_fails(result, message):
+    assert result.returncode == 1, result.stdout
+    assert message in result.stderr
+
+
+# ---- helpers, no processes -----------------------------------------------------------------------
+
+def test_message_types_resolve_from_graph_names():
+    assert import_message_type("sensor_msgs/msg/JointState") is JointState
+    assert import_message_type("geometry_msgs/WrenchStamped") is WrenchStamped
+    with pytest.raises(ValueError, match="not installed"):
+        import_message_type("sensor_msgs/msg/NoSuchThing")
+    with pytest.raises(ValueError, match="not a message type"):
+        import_message_type("JointState")
+
+
+def test_messages_become_ordered_plain_yaml():
+    msg = Imu()
+    msg.header.frame_id = "ft_sensor"
+    msg.orientation_covariance[0] = 1.5  # a fixed-size array: numpy in rclpy
+    fields = message_to_dict(msg)
+    assert list(fields)[:2] == ["header", "orientation"]
+    assert fields["header"] == {"stamp": {"sec": 0, "nanosec": 0}, "frame_id": "ft_sensor"}
+    assert fields["orientation_covariance"] == [1.5] + [0.0] * 8
+    joints = JointState(name=JOINT_NAMES, position=[0.5] * 6)
+    assert yaml.safe_load(message_to_yaml(joints))["position"] == [0.5] * 6
+    assert message_to_dict(ByteMultiArray(data=[b"\x01", b"\x02"]))["data"] == [1, 2]
+
+
+def test_rate_report_uses_receive_intervals():
+    stamps = np.arange(0, 1_000_000_001, 2_000_000)  # 500 Hz for 1 s
+    report = rate_report(stamps)
+    assert report.startswith("average rate: 500.000") and "window: 501" in report
+    assert rate_report(stamps[:1]) == "no new messages"
+
+
+# ---- against nodes -------------------------------------------------------------------------------
+
+def test_echo_once_prints_the_six_joint_names(env, start):
+    start(publisher(), "PUBLISHING")
+    result = run_cli(["topic", "echo", "--once", "/joint_states"], env)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.endswith("---\n")
+    documents = [d for d in yaml.safe_load_all(result.stdout) if d is not None]
+    assert len(documents) == 1
+    assert documents[0]["name"] == JOINT_NAMES
+    assert set(documents[0]) == {"header", "name", "position", "velocity", "effort"}
+
+
+def test_graph_listing_and_rate(env, start):
+    start(publisher(rate=500), "PUBLISHING")
+    topics, nodes, hz = run_all([["topic", "list", "-t", "--spin-time", "4"],
+                                 ["node", "list", "--spin-time", "4"],
+                                 ["topic", "hz", "/joint_states", "--duration", "3"]], env)
+    assert "/joint_states [sensor_msgs/msg/JointState]" in topics.stdout.splitlines()
+    assert "/tip_pose [geometry_msgs/msg/PoseStamped]" in topics.stdout.splitlines()
+    assert "/tool_test_publisher" in nodes.stdout.splitlines()
+    rates = [float(line.split()[-1]) for line in hz.stdout.splitlines()
+             if line.startswith("average rate:")]
+    assert rates and 350 < rates[-1] < 650, hz.stdout
+
+
+def test_param_set_swaps_the_algorithm_and_reports_the_refusal(env, start):
+    start(tool_command("param"), "READY")
+    assert run_cli(["param", "get", "algo_node", "algorithm"], env).stdout == \
+        "String value is: stiffness\n"
+    swapped = run_cli(["param", "set", "/algo_node", "algorithm", "hybrid"], env)
+    assert (swapped.returncode, swapped.stdout) == (0, "Set parameter successful\n")
+    refused, listing = run_all([["param", "set", "algo_node", "algorithm", "magic"],
+                                ["param", "list", "algo_node"]], env)
+    assert_fails(refused, "Set parameter failed: unknown algorithm 'magic'; choose one of")
+    assert {"algorithm", "gain"} <= set(listing.stdout.split())
+    assert run_cli(["param", "get", "algo_node", "algorithm"], env).stdout == \
+        "String value is: hybrid\n"
+
+
+def test_param_set_on_the_real_force_controller(env, start):
+    pytest.importorskip("puma_force_control.nodes.force_controller")
+    start([sys.executable, "-c", "import sys; from puma_force_control.nodes.force_controller "
+           "import main; sys.exit(main())"], "[INFO]")
+    swapped = run_cli(["param", "set", "force_controller", "algorithm", "stiffness"], env)
+    assert (swapped.returncode, swapped.stdout) == (0, "Set parameter successful\n")
+    assert run_cli(["param", "get", "force_controller", "algorithm"], env).stdout == \
+        "String value is: stiffness\n"
+    assert_fails(run_cli(["param", "set", "force_controller", "algorithm", "magic"], env),
+                 "Set parameter failed: unknown algorithm 'magic'")
+
+
+def test_missing_targets_fail_with_a_message(env):
+    topic, node = run_all([["topic", "echo", "/nowhere", "--timeout", "0.5"],
+                           ["param", "get", "ghost", "x", "--timeout", "0.5"]], env)
+    assert_fails(topic, "puma_ros: topic '/nowhere' not found within 0.5 s")
+    assert_fails(node, "puma_ros: node '/ghost' not found within 0.5 s")
