@@ -57,6 +57,7 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
         ("share/" + PACKAGE, ["package.xml"]),
         ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml") + glob("config/*.urdf"))),
         ("share/" + PACKAGE + "/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
+        ("share/" + PACKAGE + "/config/experiments", sorted(glob("config/experiments/*.yaml"))),
     ]
     if any(cmd in sys.argv for cmd in ("bdist_wheel", "editable_wheel")):
         data_files.append(("lib/" + PACKAGE, _wrapper_scripts()))
