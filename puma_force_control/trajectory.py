@@ -32,6 +32,11 @@ orientation from t = 0 instead, the thesis' case (fig. 5.12): a robot started mi
 ``initial_joint_positions`` of the simulator and of this task to such a pose) corrects its
 orientation while it already follows the path.
 
+``surface_offset`` puts the path that far behind the surface along its normal(s). The laws without
+a force set-point (stiffness, impedance) press only through such an overrun of the reference into
+the surface (thesis section 5.1: "the overrun into the surface is limited as K_F rises"); their
+scenarios use 5 mm. The force-tracking laws run the path on the surface (offset 0).
+
 Desired force F (what the tool applies to the environment): ``desired_force`` along the surface
 normal into the surface from t = 0, since the thesis presses from the start (an admittance law then
 pushes towards the wall already in free motion). ``force_profile``: constant, ramp (0 to
@@ -81,6 +86,7 @@ class TaskParameters:
     force_ramp_time: float = 1.0     # s
     force_amplitude: float = 5.0     # N
     force_frequency: float = 1.0     # Hz
+    surface_offset: float = 0.0      # m, the path lies this far behind the surface(s)
     align_during_approach: bool = True
     initial_joint_positions: tuple = tuple(float(q) for q in DEFAULT_INITIAL_JOINT_POSITIONS)
 
@@ -220,12 +226,14 @@ class Task:
 def _line_phases(params: TaskParameters):
     """(path, duration) of each path phase, the hand orientation, the force directions."""
     direction = (LINE_END - LINE_START) / np.linalg.norm(LINE_END - LINE_START)
-    line = Line(LINE_START, LINE_START + params.line_length * direction)
+    start = LINE_START + params.surface_offset * U1
+    line = Line(start, start + params.line_length * direction)
     return [(line, line.length / params.speed)], WALL_ORIENTATION, ((0.0, U1),)
 
 
 def _circle_phases(params: TaskParameters):
-    arc = Arc(PLANAR_CIRCLE_CENTRE, params.radius, U2, U3, math.pi / 2, math.pi / 2 + 2 * math.pi)
+    centre = PLANAR_CIRCLE_CENTRE + params.surface_offset * U1
+    arc = Arc(centre, params.radius, U2, U3, math.pi / 2, math.pi / 2 + 2 * math.pi)
     return [(arc, arc.length / params.speed)], WALL_ORIENTATION, ((0.0, U1),)
 
 
@@ -236,8 +244,10 @@ def _discontinuous_circle_phases(params: TaskParameters):
     half_time = params.switch_time - params.approach_time
     # Unfolded, the circle lies on the wall; its half beyond the seam (u2 offset > 0) is turned
     # onto the corner wall, where that offset runs along -u1.
-    on_wall = Arc(SEAM_CIRCLE_CENTRE, params.radius, U2, U3, math.pi / 2, 3 * math.pi / 2)
-    on_corner = Arc(SEAM_CIRCLE_CENTRE, params.radius, -U1, U3, 3 * math.pi / 2, 5 * math.pi / 2)
+    # surface_offset moves the seam line into both walls, so the folded path stays continuous
+    centre = SEAM_CIRCLE_CENTRE + params.surface_offset * (U1 + U2)
+    on_wall = Arc(centre, params.radius, U2, U3, math.pi / 2, 3 * math.pi / 2)
+    on_corner = Arc(centre, params.radius, -U1, U3, 3 * math.pi / 2, 5 * math.pi / 2)
     return ([(on_wall, half_time), (on_corner, half_time)], CORNER_ORIENTATION,
             ((0.0, U1), (params.switch_time, U2)))
 
@@ -255,6 +265,8 @@ def _check(params: TaskParameters):
     if params.force_profile not in FORCE_PROFILES:
         raise ValueError(f"unknown force_profile {params.force_profile!r}: "
                          f"expected one of {', '.join(FORCE_PROFILES)}")
+    if not 0.0 <= params.surface_offset <= 0.05:
+        raise ValueError(f"surface_offset must be in [0, 0.05] m, got {params.surface_offset}")
     for name in ("approach_time", "speed", "radius", "line_length", "force_ramp_time"):
         if not getattr(params, name) > 0.0:
             raise ValueError(f"{name} must be > 0, got {getattr(params, name)}")

@@ -200,3 +200,17 @@ def test_stream_replay_resends_the_whole_last_horizon():
     replay = stream.replay()
     assert [t for t, _ in replay.points] == [t for t, _ in latest.points]
     assert [t for t, _ in replay.forces] == [t for t, _ in latest.points]
+
+
+@pytest.mark.parametrize("task, normal", [("line", (1.0, 0.0, 0.0)), ("circle", (1.0, 0.0, 0.0)),
+                                          ("discontinuous_circle", (1.0, 1.0, 0.0))])
+def test_surface_offset_moves_the_path_behind_the_surface(task, normal):
+    from puma_force_control.trajectory import TaskParameters, task_from_parameters
+
+    on_surface = task_from_parameters(TaskParameters(task=task))
+    behind = task_from_parameters(TaskParameters(task=task, surface_offset=0.005))
+    for t in np.linspace(1.0, on_surface.path_end_time, 25):
+        shift = behind.sample(t).position - on_surface.sample(t).position
+        assert np.allclose(shift, 0.005 * np.array(normal), atol=1e-12)
+    with pytest.raises(ValueError, match="surface_offset"):
+        task_from_parameters(TaskParameters(task=task, surface_offset=-0.001))

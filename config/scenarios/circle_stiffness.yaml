@@ -17,4 +17,5 @@ trajectory:
   ros__parameters:
     task: circle
     duration: 6.5   # s
-    desired_force: 15.0   # N
+    desired_force: 15.0   # N (ignored by this law: it has no force set-point)
+    surface_offset: 0.005   # m: the path runs 5 mm inside the wall; this law presses only through it
