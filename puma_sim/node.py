@@ -1,0 +1,535 @@
+"""puma_sim: the PyBullet world (``puma_sim.world``) behind a thin rclpy node.
+
+Topics (QoS ``ros_common.CONTROL_QOS``: reliable, keep-last 10, volatile, see docs/architecture.md;
+/clock: reliable, keep-last 10, which rclpy's best-effort time-source subscription also matches):
+
+    publishes   /joint_states (position, velocity, effort = torque applied in the step that led
+                here), /ft_sensor/wrench (frame ft_sensor), /contact/wrench (ground-truth F, frame
+                world, force at the tool tip, zero torque), /tip_pose (world), /clock,
+                ~/statistics (diagnostic_msgs/DiagnosticStatus, latched, every second of wall time)
+    subscribes  /effort_controller/commands (Float64MultiArray, 6 torques in N m)
+    service     ~/reset (std_srvs/Trigger): back to the initial pose at the next step; time runs on
+
+Every message of step k carries t_k = k / rate_hz (sim time; the sim itself never uses
+use_sim_time); /joint_states is published last. A reset (service, or after a divergence) takes the
+place of a step: the clock never goes back and no stamp repeats.
+
+Modes
+    lockstep  publish state k, wait for the one command that answers it, apply it for one step.
+              Deterministic: no timing reaches the data. State 0 goes out only once a /joint_states
+              subscriber and a command publisher are matched. An answer missing for
+              ``lockstep_timeout`` s of wall time is reported (and counted) and the sim keeps
+              waiting; no state is ever published twice. With ``duration`` the sim awaits the
+              answer to its last state before exiting, so that none of it is lost.
+    realtime  steps paced to the wall clock by the loop's own deadlines (rclpy timers jitter by
+              tens of ms at 1 kHz): it waits for commands until each deadline minus BUSY_WAIT,
+              then spins. The last valid command is held. With no fresh command for
+              ``command_timeout`` s of sim time the watchdog holds the arm:
+              tau = G(q) - D qd, D = 2 WATCHDOG_WN diag M(q).
+
+Threading: the physics loop runs in the main thread and takes the commands itself, from its own
+rcl wait set (the command subscription's callback group is never served by an executor), so no
+executor sits between a command's arrival and the step. An executor in a second thread serves
+the reset service and the parameter services.
+
+Bad input never stops the sim: a command with the wrong length or a NaN/inf is rejected and the
+previous one held; torques beyond ``torque_limits`` are clamped; a diverged physics state is reset.
+Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
+fresh command / a held one / the watchdog's hold, rejected commands, clamped steps, missing-answer
+reports (lockstep), missed deadlines and schedule restarts (realtime), divergences, resets, and
+the achieved steps per second and real-time factor. The same figures are logged at exit.
+"""
+import math
+import sys
+import threading
+import time
+from dataclasses import replace
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.callback_groups import CallbackGroup
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from puma_force_control import geometry
+from puma_force_control.model import load_robot_parameters
+from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
+from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, fill_pose,
+                                           fill_wrench, seconds_to_stamp)
+from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld)
+
+CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                       reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+MODES = ("lockstep", "realtime")
+WATCHDOG_WN = 10.0     # rad/s: watchdog damping D = 2 WATCHDOG_WN diag M(q) (time constant 50 ms)
+BUSY_WAIT = 2.0e-4     # s: the realtime loop spins this last part of each period
+MAX_LAG_PERIODS = 20   # realtime: further behind, the schedule restarts (no catch-up burst)
+REPORT_PERIOD = 1.0    # s of wall time between two reports of one kind
+STATISTICS_PERIOD = 1.0
+WAIT_SLICE = 0.1       # s: lockstep waits in slices, so that shutdown is noticed
+RESET_WAIT = 2.0       # s: the reset service waits this long for the loop to apply the reset
+
+_PARAMS = load_robot_parameters()
+
+
+def _floats(low, high):
+    return dict(floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
+
+
+# name: (default, description, extra descriptor fields)
+PARAMETERS = {
+    "mode": ("realtime", "lockstep (deterministic, as fast as the loop allows) | realtime", {}),
+    "rate_hz": (1000.0, "physics and publishing rate (Hz)", _floats(10.0, 10000.0)),
+    "duration": (0.0, "stop after this much sim time and exit 0 (s); 0 = run until SIGINT",
+                 _floats(0.0, 1e9)),
+    "gui": (False, "open the PyBullet window (surfaces and a contact trace)", {}),
+    "initial_joint_positions": (list(map(float, DEFAULT_INITIAL_JOINT_POSITIONS)),
+                                "start and reset pose (rad, joint1..joint6)", {}),
+    "surface": ("planar", "none | planar (the wall x = wall_x) | discontinuous (wall + corner)",
+                {}),
+    "wall_x": (geometry.WALL_X, "position of the wall along u1 (m)", _floats(0.0, 2.0)),
+    "seam_y": (geometry.SEAM_Y, "discontinuous surface: the corner wall's plane y = seam_y (m)",
+               _floats(-1.0, 1.0)),
+    "sensor_stiffness": (5000.0, "k_S of eq. 4.16 (N/m)", _floats(1e-3, 1e12)),
+    "environment_stiffness": (1.0e6, "k_E of eq. 4.16 (N/m)", _floats(1e-3, 1e12)),
+    "contact_damping": (0.0, "damping on the interference rate (N s/m)", _floats(0.0, 1e9)),
+    "friction_coefficient": (0.0, "Coulomb friction coefficient (the thesis has none)",
+                             _floats(0.0, 10.0)),
+    "ft_noise_std": (0.0, "Gaussian noise of the F/T reading, per component (N, N m)",
+                     _floats(0.0, 1e3)),
+    "ft_lowpass_hz": (0.0, "first-order low-pass of the F/T reading (Hz); 0 = off",
+                      _floats(0.0, 1e5)),
+    "ft_noise_seed": (0, "seed of the F/T noise (a seeded run is reproducible)",
+                      dict(integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
+    "torque_limits": (list(map(float, _PARAMS.torque_limits)),
+                      "commands are clamped to +- these (N m, joint1..joint6)", {}),
+    "command_timeout": (0.02, "realtime: sim time without a fresh command before the watchdog "
+                              "holds the arm (s)", _floats(1e-4, 1e3)),
+    "lockstep_timeout": (1.0, "lockstep: wall time without an answer before reporting it (s)",
+                         _floats(1e-3, 1e3)),
+}
+
+
+class ParameterError(ValueError):
+    """A parameter value the sim cannot run with."""
+
+
+class _CallerPolled(CallbackGroup):
+    """A callback group no executor may serve: its entities are polled by their owner."""
+
+    def can_execute(self, entity):
+        return False
+
+    def beginning_execution(self, entity):
+        return False
+
+    def ending_execution(self, entity):
+        pass
+
+
+class Reporter:
+    """Throttled logging: one line per kind per REPORT_PERIOD, telling how many were suppressed.
+
+    (One call site per severity: rclpy refuses a call site whose severity changes.)
+    """
+
+    def __init__(self, logger):
+        self._logger = logger
+        self._last = {}
+        self._suppressed = {}
+
+    def info(self, kind, text):
+        if (text := self._due(kind, text)) is not None:
+            self._logger.info(text)
+
+    def warning(self, kind, text):
+        if (text := self._due(kind, text)) is not None:
+            self._logger.warning(text)
+
+    def error(self, kind, text):
+        if (text := self._due(kind, text)) is not None:
+            self._logger.error(text)
+
+    def _due(self, kind, text):
+        """``text`` (with the count of suppressed ones) if this kind may be logged now, or None."""
+        now = time.monotonic()
+        if now - self._last.get(kind, -math.inf) < REPORT_PERIOD:
+            self._suppressed[kind] = self._suppressed.get(kind, 0) + 1
+            return None
+        self._last[kind] = now
+        suppressed = self._suppressed.pop(kind, 0)
+        return text + (f" ({suppressed} more since the last report)" if suppressed else "")
+
+
+class SimNode(Node):
+    """Owns the world, the publishers and the command intake; ``run()`` is the physics loop."""
+
+    def __init__(self):
+        super().__init__("puma_sim")
+        self.config = self._read_parameters()
+        self.world = self._make_world(self.config)
+        self.model = PumaModel()
+        self.report = Reporter(self.get_logger())
+        self.counts = dict.fromkeys(
+            ("steps", "fresh_command_steps", "held_command_steps", "watchdog_steps",
+             "rejected_commands", "clamped_steps", "missing_answer_reports", "missed_deadlines",
+             "schedule_restarts", "divergences", "resets"), 0)
+        self._create_interfaces()
+        self._command = np.zeros(6)
+        self._fresh = False              # a valid command arrived since the last step
+        self._last_fresh_time = -math.inf
+        self._holding = False            # the watchdog holds the arm
+        self._reset_requested = threading.Event()
+        self._reset_done = threading.Event()
+        self._start_wall = None
+
+    # -- set-up ---------------------------------------------------------------------------------
+
+    def _read_parameters(self) -> dict:
+        for name, (default, description, extra) in PARAMETERS.items():
+            try:
+                self.declare_parameter(name, default, ParameterDescriptor(
+                    description=description, read_only=True, **extra))
+            except InvalidParameterTypeException as exc:
+                hint = " (write a decimal point, e.g. 500.0)" if isinstance(default, float) else ""
+                raise ParameterError(f"{name}: {exc}{hint}") from exc
+            except InvalidParameterValueException as exc:
+                raise ParameterError(f"{name}: {exc} ({description})") from exc
+        config = {name: self.get_parameter(name).value for name in PARAMETERS}
+        if config["mode"] not in MODES:
+            raise ParameterError(f"mode {config['mode']!r}: expected one of {', '.join(MODES)}")
+        for name in ("initial_joint_positions", "torque_limits"):
+            values = np.asarray(config[name], float)
+            if values.shape != (6,) or not np.isfinite(values).all():
+                raise ParameterError(f"{name} must be 6 finite numbers, got {config[name]}")
+            config[name] = values
+        if not (config["torque_limits"] > 0.0).all():
+            raise ParameterError(f"torque_limits must be positive, got {config['torque_limits']}")
+        if self.get_parameter("use_sim_time").value:
+            raise ParameterError("use_sim_time must not be set on puma_sim: it is the clock")
+        return config
+
+    @staticmethod
+    def _make_world(config) -> SimWorld:
+        offset = np.array([config["wall_x"] - geometry.WALL_X, 0.0, 0.0])
+        try:
+            surfaces = [_translated(s, offset)
+                        for s in geometry.surfaces_for(config["surface"], config["seam_y"])]
+            contact = ContactParameters(
+                sensor_stiffness=config["sensor_stiffness"],
+                environment_stiffness=config["environment_stiffness"],
+                damping=config["contact_damping"],
+                friction_coefficient=config["friction_coefficient"])
+            sensor = SensorParameters(noise_std=config["ft_noise_std"],
+                                      lowpass_hz=config["ft_lowpass_hz"],
+                                      seed=config["ft_noise_seed"])
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        return SimWorld(rate_hz=config["rate_hz"], surfaces=surfaces, contact=contact,
+                        sensor=sensor, torque_limits=config["torque_limits"],
+                        initial_joint_positions=config["initial_joint_positions"],
+                        gui=config["gui"])
+
+    def _create_interfaces(self):
+        self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self.ft_pub = self.create_publisher(WrenchStamped, "/ft_sensor/wrench", CONTROL_QOS)
+        self.contact_pub = self.create_publisher(WrenchStamped, "/contact/wrench", CONTROL_QOS)
+        self.tip_pub = self.create_publisher(PoseStamped, "/tip_pose", CONTROL_QOS)
+        self.joint_pub = self.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+        self.statistics_pub = self.create_publisher(DiagnosticStatus, "~/statistics", LATCHED_QOS)
+        self.command_sub = self.create_subscription(
+            Float64MultiArray, "/effort_controller/commands", lambda _: None, CONTROL_QOS,
+            callback_group=_CallerPolled())
+        self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
+        self.create_service(Trigger, "~/reset", self._on_reset)
+        # pre-allocated messages, refilled every step
+        self._clock_msg = Clock()
+        self._ft_msg = WrenchStamped()
+        self._ft_msg.header.frame_id = "ft_sensor"
+        self._contact_msg = WrenchStamped()
+        self._contact_msg.header.frame_id = "world"
+        self._tip_msg = PoseStamped()
+        self._tip_msg.header.frame_id = "world"
+        self._joint_msg = JointState(name=list(JOINT_NAMES))
+
+    # -- the loop -------------------------------------------------------------------------------
+
+    def run(self):
+        """Step until shutdown or ``duration``; returns normally in both cases."""
+        lockstep = self.config["mode"] == "lockstep"
+        self.get_logger().info(
+            f"{self.config['mode']} at {self.world.rate_hz:g} Hz, surface "
+            f"{self.config['surface']}, k_SE = {self.world.contact.stiffness:.1f} N/m")
+        if lockstep and not self._wait_for_peers():
+            return
+        self._start_wall = time.perf_counter()
+        self._next_statistics = self._start_wall + STATISTICS_PERIOD
+        deadline = self._start_wall
+        state = self.world.state
+        while rclpy.ok(context=self.context):
+            self._publish(state)
+            if self._finished(state):
+                if lockstep:
+                    self._await_last_answer()
+                return
+            if lockstep:
+                if not self._wait_for_answer(state):
+                    return
+            else:
+                deadline = self._pace(deadline)
+            state = self._advance(self._torque(state, lockstep))
+            self._maybe_publish_statistics()
+
+    def _await_last_answer(self):
+        """Lockstep, before exiting: the answer to the last state shows that the controller got it
+        (without it the process could exit before its last messages are delivered)."""
+        self._take_commands(self.config["lockstep_timeout"])
+
+    def _finished(self, state) -> bool:
+        duration = self.config["duration"]
+        return duration > 0.0 and state.time >= duration - 0.5 * self.world.dt
+
+    def _wait_for_peers(self) -> bool:
+        while rclpy.ok(context=self.context):
+            if (self.joint_pub.get_subscription_count() > 0
+                    and self.command_sub.get_publisher_count() > 0):
+                return True
+            self.report.info("peers", "lockstep: waiting for a /joint_states subscriber and an "
+                             "/effort_controller/commands publisher")
+            time.sleep(0.01)
+        return False
+
+    def _wait_for_answer(self, state) -> bool:
+        """Lockstep: block until a command arrives (True); False on shutdown."""
+        waited = 0.0
+        while rclpy.ok(context=self.context):
+            if self._take_commands(WAIT_SLICE):
+                return True
+            waited += WAIT_SLICE
+            if waited >= self.config["lockstep_timeout"]:
+                self.counts["missing_answer_reports"] += 1
+                self.report.warning(
+                    "missing", f"lockstep: no command answers the joint state of "
+                    f"t = {state.time:.3f} s after {waited:.1f} s; still waiting "
+                    f"({self.counts['missing_answer_reports']} reports so far)")
+                waited = 0.0
+        return False
+
+    def _pace(self, deadline) -> float:
+        """Realtime: take commands until the next deadline, then return it."""
+        deadline += self.world.dt
+        now = time.perf_counter()
+        if now > deadline:
+            self.counts["missed_deadlines"] += 1
+            if now - deadline > MAX_LAG_PERIODS * self.world.dt:
+                self.counts["schedule_restarts"] += 1
+                self.report.warning("lag", f"realtime: {now - deadline:.3f} s behind the wall "
+                                    "clock; restarting the schedule")
+                deadline = now
+        while (remaining := deadline - time.perf_counter() - BUSY_WAIT) > 0.0:
+            self._take_commands(remaining)
+        self._take_commands(0.0)
+        while time.perf_counter() < deadline:
+            pass
+        return deadline
+
+    def _take_commands(self, timeout) -> bool:
+        """Wait up to ``timeout`` s for commands; take every one waiting. True if one was valid
+        (it becomes the held command) or invalid (rejected: the held command stays)."""
+        ws = self._wait_set
+        ws.clear_entities()
+        ws.add_subscription(self.command_sub.handle)
+        ws.wait(int(timeout * 1e9))
+        if not ws.get_ready_entities("subscription"):
+            return False
+        received = False
+        sub = self.command_sub
+        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+            received = True
+            self._accept(taken[0].data)
+        return received
+
+    def _accept(self, data):
+        problem = _command_problem(data)
+        if problem:
+            self.counts["rejected_commands"] += 1
+            # throttled per problem, so that a different problem is always named
+            self.report.error(f"rejected: {problem}",
+                              f"command rejected ({problem}); holding the previous one")
+            return
+        self._command = np.array(data, float)
+        self._fresh = True
+
+    def _torque(self, state, lockstep):
+        """The torque for the next step: the held command, or the watchdog's hold."""
+        if self._fresh:
+            self._fresh = False
+            self.counts["fresh_command_steps"] += 1
+            self._last_fresh_time = state.time
+            if self._holding:
+                self._holding = False
+                self.get_logger().info(f"commands are back at t = {state.time:.3f} s")
+        else:
+            self.counts["held_command_steps"] += 1
+        if lockstep or state.time - self._last_fresh_time <= self.config["command_timeout"]:
+            return self._command
+        self._holding = True
+        self.counts["watchdog_steps"] += 1
+        self.report.warning(
+            "watchdog", f"no command for {self.config['command_timeout'] * 1e3:g} ms of sim time: "
+            "holding the arm (gravity compensation + joint damping)")
+        damping = 2.0 * WATCHDOG_WN * self.model.mass_matrix_diagonal(state.q)
+        return self.model.gravity_torque(state.q) - damping * state.qd
+
+    def _advance(self, tau):
+        """One step, or a reset in its place (requested, or because the physics diverged)."""
+        self.counts["steps"] += 1
+        if self._reset_requested.is_set():
+            return self._reset("reset requested")
+        try:
+            state = self.world.step(tau)
+        except PhysicsDivergence as exc:
+            self.counts["divergences"] += 1
+            self.report.error("diverged", f"physics diverged ({exc}); resetting")
+            return self._reset(None)
+        if self.world.saturated.any():
+            self.counts["clamped_steps"] += 1
+            joints = [JOINT_NAMES[i] for i in np.flatnonzero(self.world.saturated)]
+            self.report.warning("clamped", f"torque clamped to torque_limits on {joints}: "
+                                f"commanded {np.round(tau, 2).tolist()} N m")
+        return state
+
+    def _reset(self, reason):
+        """The initial pose, in place of the next step (the clock runs on)."""
+        state = self.world.reset(next_step=True)
+        self._command = self.model.gravity_torque(state.q)
+        self._last_fresh_time = state.time
+        self.counts["resets"] += 1
+        if reason:
+            self.get_logger().info(f"{reason}: back to the initial pose at t = {state.time:.3f} s")
+        self._reset_requested.clear()
+        self._reset_done.set()
+        return state
+
+    def _on_reset(self, request, response):
+        self._reset_done.clear()
+        self._reset_requested.set()
+        response.success = self._reset_done.wait(RESET_WAIT)
+        response.message = ("back at the initial pose" if response.success else
+                            f"the loop did not get to it within {RESET_WAIT} s (lockstep waiting "
+                            "for an answer?); it resets at its next step")
+        return response
+
+    # -- output ---------------------------------------------------------------------------------
+
+    def _publish(self, state):
+        """All topics of one step, one stamp; /joint_states last (it triggers the controller)."""
+        stamp = seconds_to_stamp(state.time)
+        self._clock_msg.clock = stamp
+        self.clock_pub.publish(self._clock_msg)
+        self._ft_msg.header.stamp = stamp
+        fill_wrench(self._ft_msg.wrench, state.ft_force, state.ft_torque)
+        self.ft_pub.publish(self._ft_msg)
+        self._contact_msg.header.stamp = stamp
+        fill_wrench(self._contact_msg.wrench, state.contact_force)
+        self.contact_pub.publish(self._contact_msg)
+        self._tip_msg.header.stamp = stamp
+        fill_pose(self._tip_msg.pose, state.tip_position, state.tip_rotation)
+        self.tip_pub.publish(self._tip_msg)
+        joints = self._joint_msg
+        joints.header.stamp = stamp
+        joints.position = state.q.tolist()
+        joints.velocity = state.qd.tolist()
+        joints.effort = state.tau.tolist()
+        self.joint_pub.publish(joints)
+
+    def statistics(self) -> dict:
+        wall = time.perf_counter() - self._start_wall if self._start_wall else 0.0
+        sim = self.world.time
+        return {"mode": self.config["mode"], "sim_time": round(sim, 6), "wall_time": round(wall, 3),
+                "real_time_factor": round(sim / wall, 3) if wall > 0 else 0.0,
+                "steps_per_second": round(self.counts["steps"] / wall, 1) if wall > 0 else 0.0,
+                **self.counts}
+
+    def _maybe_publish_statistics(self):
+        if time.perf_counter() >= self._next_statistics:
+            self._next_statistics += STATISTICS_PERIOD
+            self.publish_statistics()
+
+    def publish_statistics(self):
+        stats = self.statistics()
+        self.statistics_pub.publish(DiagnosticStatus(
+            level=DiagnosticStatus.OK, name="puma_sim", message=stats["mode"],
+            values=[KeyValue(key=k, value=str(v)) for k, v in stats.items()]))
+
+    def close(self):
+        self.world.close()
+
+
+def _command_problem(data):
+    """Why a torque command is unusable, or None."""
+    if len(data) != 6:
+        return f"{len(data)} values, expected 6 (joint1..joint6)"
+    bad = [JOINT_NAMES[i] for i, v in enumerate(data) if not math.isfinite(v)]
+    if bad:
+        return f"non-finite torque on {bad}"
+    return None
+
+
+def _translated(surface, offset):
+    """The surface moved by ``offset`` (the ``wall_x`` parameter moves every face along u1)."""
+    return replace(surface, point=tuple(np.asarray(surface.point, float) + offset))
+
+
+def _spin(executor):
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    try:
+        node = SimNode()
+    except ParameterError as exc:
+        rclpy.logging.get_logger("puma_sim").error(f"bad parameter: {exc}")
+        rclpy.try_shutdown()
+        return 2
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
+    spinner.start()
+    try:
+        node.run()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        try:
+            node.publish_statistics()
+        except _rclpy.RCLError:
+            pass  # SIGINT shut the context down first: the log line below still tells
+        stats = node.statistics()
+        # not the node's logger: after SIGINT its /rosout publisher is gone
+        rclpy.logging.get_logger("puma_sim.exit").info(
+            "statistics: " + ", ".join(f"{k} {v}" for k, v in stats.items()))
+        executor.shutdown(timeout_sec=1.0)
+        spinner.join(timeout=2.0)
+        node.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

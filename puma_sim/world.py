@@ -1,0 +1,463 @@
+"""PyBullet world of the thesis PUMA 560: arm, compliant surfaces, wrist F/T sensor (ROS-free).
+
+Units: SI throughout (m, rad, s, kg, N, N m). Frame ``world`` is thesis frame 0.
+
+Physics
+    The URDF (``config/puma560.urdf``) is loaded with its own inertias
+    (``URDF_USE_INERTIA_FROM_FILE``); link and joint damping are zeroed, the default velocity
+    motors are disabled and every step applies pure ``TORQUE_CONTROL`` for one fixed time step.
+    The URDF's +-2 pi joint limits get a zero limit force and PyBullet's joint-speed clamp is
+    raised out of reach: the thesis arm has no stops, no friction and no speed limit.
+
+Contact (thesis section 4.2)
+    No PyBullet collision is involved. Each step the tool tip's interference delta into every
+    surface box (``puma_force_control.geometry``) gives a normal force
+        F_n = max(0, k_SE delta + c d(delta)/dt),   k_SE = 1 / (1/k_E + 1/k_S)        (eq. 4.16)
+    (sensor and environment springs in series), plus, if ``friction_coefficient`` mu > 0, a
+    Coulomb-like tangential force of magnitude mu F_n against the tip's sliding velocity, smoothed
+    below ``friction_smoothing_velocity``. At the inside corner of the discontinuous surface both
+    boxes are penetrated and their forces add. The static force is therefore exactly
+    k_SE * interference.
+
+    Defaults: k_S = 5000 N/m, k_E = 1e6 N/m, so k_SE = 4975 N/m ~ k_S, as the thesis assumes
+    (k_E >> k_S). The thesis' 15 N is then 3.0 mm of interference: small against the paths, large
+    enough to resolve. The contact mode (the arm's effective mass at the tip along u1 is 2-5 kg
+    at the task poses) is then sqrt(k_SE / m) = 30-48 rad/s: slower than the wn = 50 rad/s joint
+    loop, so the inner loop can follow it, and well resolved at 1 kHz (omega dt < 0.05).
+
+Sign conventions
+    F (``SimState.contact_force``) is the force the tool applies to the environment, in world:
+    +15 N along u1 presses the wall x = 0.6 m. The environment pushes the tip with -F.
+
+    The F/T sensor sits at the wrist flange (frame ``ft_sensor``: origin of DH frame 6, its axes).
+    Like a real one it reports the wrench the tool exerts on the sensor, in its own axes, torques
+    about its origin. The tool (mass m_t, centre of mass c from the sensor origin, treated as a
+    point mass) moves with the hand; Newton for the tool gives
+        f_s (world) = m_t (g - a_c) - F
+        t_s (world) = c_w x m_t (g - a_c) - d_w x F
+    with a_c the tool's centre-of-mass acceleration over the last step, c_w = R c and d_w = R d
+    (d: sensor origin -> tool tip), R = C06. At rest out of contact the reading is the tool's
+    weight (m_t g rotated into the sensor frame); ``puma_force_control.force_sensing`` inverts
+    the static part. Optional: Gaussian noise of standard deviation ``noise_std`` on all six
+    components (N, N m), then a first-order low-pass at ``lowpass_hz``.
+
+Timing
+    State k is at t_k = k / rate_hz. ``step(tau)`` applies tau (clamped to the torque limits) and
+    the contact force of state k for one step and returns state k + 1. ``reset`` keeps the clock.
+"""
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from puma_force_control import kinematics
+from puma_force_control.model import load_robot_parameters, urdf_path
+from puma_force_control.rotations import matrix_to_quaternion
+
+JOINT_NAMES = tuple(f"joint{i}" for i in range(1, 7))
+TIP_LINK = "tool_tip"
+# PyBullet's link poses come in single precision; the URDF and the thesis kinematics must agree
+# to within that (a mismatch means a stale URDF).
+MODEL_AGREEMENT = 1e-6  # m
+# Above this joint speed (rad/s) the state is taken as diverged. A PUMA joint stays below 10 rad/s;
+# only a blown-up integration, or a controller saturating the light wrist (joint 6: 1e-4 kg m^2,
+# 21 N m gives 200 rad/s in 1 ms) for several steps, gets there.
+DIVERGENCE_SPEED = 1.0e3
+# PyBullet clamps joint speeds (default 100 rad/s): moved beyond the divergence check, where it
+# cannot hide a blow-up.
+PYBULLET_SPEED_CLAMP = 10.0 * DIVERGENCE_SPEED
+
+
+class PhysicsDivergence(RuntimeError):
+    """The physics produced a non-finite or runaway state; the world must be reset."""
+
+
+@dataclass(frozen=True)
+class ContactParameters:
+    """The compliant contact of thesis section 4.2."""
+
+    sensor_stiffness: float = 5000.0        # k_S (N/m)
+    environment_stiffness: float = 1.0e6    # k_E (N/m)
+    damping: float = 0.0                    # c on the interference rate (N s/m)
+    friction_coefficient: float = 0.0       # mu; the thesis has no dry friction
+    friction_smoothing_velocity: float = 0.01  # m/s: below it friction grows linearly with speed
+
+    def __post_init__(self):
+        for name in ("sensor_stiffness", "environment_stiffness", "friction_smoothing_velocity"):
+            if not getattr(self, name) > 0.0 or not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be positive and finite, got {getattr(self, name)}")
+        for name in ("damping", "friction_coefficient"):
+            if not getattr(self, name) >= 0.0 or not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name} must be >= 0 and finite, got {getattr(self, name)}")
+
+    @property
+    def stiffness(self) -> float:
+        """k_SE of eq. 4.16: sensor and environment in series."""
+        return 1.0 / (1.0 / self.environment_stiffness + 1.0 / self.sensor_stiffness)
+
+
+@dataclass(frozen=True)
+class SensorParameters:
+    """Imperfections of the wrist F/T sensor (all off by default)."""
+
+    noise_std: float = 0.0   # Gaussian noise per component (N, N m)
+    lowpass_hz: float = 0.0  # first-order low-pass cut-off (Hz); 0 = off
+    seed: int = 0            # of the noise generator: a seeded run is reproducible
+
+    def __post_init__(self):
+        if not self.noise_std >= 0.0 or not self.lowpass_hz >= 0.0:
+            raise ValueError("noise_std and lowpass_hz must be >= 0")
+
+
+@dataclass(frozen=True)
+class SimState:
+    """A snapshot of the world at one step (arrays are fresh copies)."""
+
+    step: int
+    time: float                # s, = step / rate_hz
+    q: np.ndarray              # joint positions (rad)
+    qd: np.ndarray             # joint velocities (rad/s)
+    tau: np.ndarray            # torques applied in the step that led here (N m), zero after reset
+    tip_position: np.ndarray   # world (m)
+    tip_rotation: np.ndarray   # C06, hand axes in world
+    contact_force: np.ndarray  # F, tool on environment, world (N); acts at the tip
+    ft_force: np.ndarray       # F/T reading, sensor frame (N)
+    ft_torque: np.ndarray      # F/T reading about the sensor origin, sensor frame (N m)
+
+    @property
+    def in_contact(self) -> bool:
+        return bool(self.contact_force.any())
+
+
+def contact_force(surfaces, contact: ContactParameters, position, velocity) -> np.ndarray:
+    """F (tool on environment, world) for a tip at ``position`` moving at ``velocity``."""
+    total = np.zeros(3)
+    for surface in surfaces:
+        normal = np.asarray(surface.normal, float)
+        # Surface.penetration costs ~20 us; most of the time the tip is in front of the face plane
+        if float((position - np.asarray(surface.point, float)) @ normal) >= 0.0:
+            continue
+        depth = surface.penetration(position)
+        if depth <= 0.0:
+            continue
+        normal_speed = float(velocity @ normal)  # = -d(depth)/dt
+        pressure = max(0.0, contact.stiffness * depth - contact.damping * normal_speed)
+        total -= pressure * normal  # the tool pushes the surface against its outward normal
+        if contact.friction_coefficient > 0.0:
+            sliding = velocity - normal_speed * normal
+            speed = math.sqrt(float(sliding @ sliding) + contact.friction_smoothing_velocity ** 2)
+            # the tool drags the surface along: on the robot the friction opposes sliding
+            total += (contact.friction_coefficient * pressure / speed) * sliding
+    return total
+
+
+class WristSensor:
+    """The F/T sensor model: rigid-tool Newton balance, optional noise and low-pass."""
+
+    def __init__(self, params: SensorParameters, dt, tool_mass, tool_com, gravity):
+        self.params = params
+        self.tool_mass = float(tool_mass)
+        self.tool_com = np.asarray(tool_com, float)        # c, sensor frame
+        self.gravity = np.array([0.0, 0.0, -float(gravity)])
+        self._rng = np.random.default_rng(params.seed)
+        self._alpha = 1.0 - math.exp(-2.0 * math.pi * params.lowpass_hz * dt)
+        self._filtered = None
+
+    def reset(self):
+        self._filtered = None
+
+    def measure(self, rotation, tip_offset, com_acceleration, force):
+        """(force, torque) in the sensor frame; ``tip_offset`` d in the sensor frame."""
+        inertial = self.tool_mass * (self.gravity - com_acceleration)
+        f_world = inertial - force
+        t_world = _cross(rotation @ self.tool_com, inertial) - _cross(rotation @ tip_offset, force)
+        reading = np.concatenate((rotation.T @ f_world, rotation.T @ t_world))
+        if self.params.noise_std > 0.0:
+            reading += self._rng.normal(0.0, self.params.noise_std, 6)
+        if self.params.lowpass_hz > 0.0:
+            if self._filtered is None:
+                self._filtered = reading
+            else:
+                self._filtered = self._filtered + self._alpha * (reading - self._filtered)
+            reading = self._filtered
+        return reading[:3].copy(), reading[3:].copy()
+
+
+@dataclass
+class _Kinematics:
+    """The tool tip's world pose and twist."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+    velocity: np.ndarray
+    angular_velocity: np.ndarray
+
+
+class SimWorld:
+    """The PUMA in PyBullet on the thesis surfaces; ``step(tau)`` advances one fixed step.
+
+    Usable in-process (benchmarks, experiments) or behind ``puma_sim.node``. Several worlds may
+    live in one process: every PyBullet call names this world's physics client.
+    """
+
+    def __init__(self, urdf=None, *, rate_hz=1000.0, surfaces=(), contact=ContactParameters(),
+                 sensor=SensorParameters(), torque_limits=None, initial_joint_positions=None,
+                 gui=False):
+        if not rate_hz > 0.0:
+            raise ValueError(f"rate_hz must be positive, got {rate_hz}")
+        params = load_robot_parameters()
+        self.rate_hz = float(rate_hz)
+        self.dt = 1.0 / self.rate_hz
+        self.surfaces = tuple(surfaces)
+        self.contact = contact
+        self.torque_limits = np.asarray(
+            params.torque_limits if torque_limits is None else torque_limits, float)
+        if self.torque_limits.shape != (6,) or not (self.torque_limits > 0.0).all():
+            raise ValueError(f"torque_limits must be 6 positive values, got {torque_limits}")
+        self.gravity = params.gravity
+        tool_com = (0.0, 0.0, params.tool_com - params.ft_sensor_offset)  # sensor frame
+        self.sensor = WristSensor(sensor, self.dt, params.tool_mass, tool_com, params.gravity)
+        self._client = p.connect(p.GUI if gui else p.DIRECT)
+        self._body = self._load_robot(str(urdf or urdf_path()))
+        self._joints = [self._joint_index(name) for name in JOINT_NAMES]
+        self._tip_link = self._link_index(TIP_LINK)
+        self._tip_offset = np.array([0.0, 0.0, params.tool_length - params.ft_sensor_offset])
+        self._trace = ContactTrace(self._client, self.surfaces) if gui else None
+        self._step = 0
+        self.initial_joint_positions = self._initial_pose(initial_joint_positions)
+        self.reset()
+        self._check_against_kinematics()
+
+    # -- set-up ---------------------------------------------------------------------------------
+
+    def _load_robot(self, urdf) -> int:
+        c = self._client
+        p.setTimeStep(self.dt, physicsClientId=c)
+        p.setGravity(0.0, 0.0, -self.gravity, physicsClientId=c)
+        body = p.loadURDF(urdf, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
+                          physicsClientId=c)
+        p.changeDynamics(body, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        for j in range(p.getNumJoints(body, physicsClientId=c)):
+            p.changeDynamics(body, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                             maxJointVelocity=PYBULLET_SPEED_CLAMP, physicsClientId=c)
+            if p.getJointInfo(body, j, physicsClientId=c)[2] == p.JOINT_REVOLUTE:
+                p.changeDynamics(body, j, jointLimitForce=0.0, physicsClientId=c)
+                # a velocity motor with zero force: disables PyBullet's default motor
+                p.setJointMotorControl2(body, j, p.VELOCITY_CONTROL, force=0.0, physicsClientId=c)
+        return body
+
+    def _names(self):
+        c = self._client
+        for j in range(p.getNumJoints(self._body, physicsClientId=c)):
+            info = p.getJointInfo(self._body, j, physicsClientId=c)
+            yield j, info[1].decode(), info[12].decode()
+
+    def _joint_index(self, name) -> int:
+        for j, joint, _ in self._names():
+            if joint == name:
+                return j
+        raise ValueError(f"the URDF has no joint {name!r}")
+
+    def _link_index(self, name) -> int:
+        for j, _, link in self._names():
+            if link == name:
+                return j  # PyBullet: link index = index of the joint that carries it
+        raise ValueError(f"the URDF has no link {name!r}")
+
+    def _check_against_kinematics(self):
+        link = p.getLinkState(self._body, self._tip_link, computeForwardKinematics=1,
+                              physicsClientId=self._client)
+        error = np.abs(np.array(link[4]) - self.state.tip_position).max()
+        if error > MODEL_AGREEMENT:
+            raise ValueError(f"the URDF's tool tip is {error:.2e} m off the thesis kinematics: "
+                             "regenerate config/puma560.urdf (puma_model_info --write-urdf)")
+
+    def _initial_pose(self, q):
+        if q is None:
+            # imported here: puma_force_control.robot pulls in Pinocchio, which the world needs not
+            from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS
+            q = DEFAULT_INITIAL_JOINT_POSITIONS
+        return _finite_vector("initial_joint_positions", q).copy()
+
+    # -- stepping -------------------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        return self._step * self.dt
+
+    @property
+    def physics_client(self) -> int:
+        """This world's PyBullet client id (for drawing or inspecting it)."""
+        return self._client
+
+    def reset(self, q=None, qd=None, *, next_step=False) -> SimState:
+        """Put the arm at q (default: the initial pose), at rest unless qd is given.
+
+        The clock is not set back. With ``next_step`` the reset takes the place of a step (the
+        time advances by dt), so that a stream of states never repeats a time stamp.
+        """
+        q = self.initial_joint_positions if q is None else _finite_vector("q", q)
+        qd = np.zeros(6) if qd is None else _finite_vector("qd", qd)
+        if next_step:
+            self._step += 1
+        for j, qj, qdj in zip(self._joints, q, qd):
+            p.resetJointState(self._body, j, float(qj), float(qdj), physicsClientId=self._client)
+        self.sensor.reset()
+        self.saturated = np.zeros(6, bool)
+        kin = self._tip_kinematics(q, qd)
+        self._com_velocity = self._tool_com_velocity(kin)
+        if self._trace:
+            self._trace.break_line()
+        self.state = self._snapshot(q.copy(), qd.copy(), np.zeros(6), kin, np.zeros(3))
+        return self.state
+
+    def step(self, tau) -> SimState:
+        """Apply tau (6,) N m, clamped to the torque limits, for one step; return the new state.
+
+        ``saturated`` then tells which joints were clamped.
+
+        Raises ValueError for a malformed tau and PhysicsDivergence if the state blew up (the
+        world must then be reset; the failed step did not advance the clock).
+        """
+        tau = _finite_vector("tau", tau)
+        applied = np.minimum(np.maximum(tau, -self.torque_limits), self.torque_limits)
+        self.saturated = applied != tau
+        c = self._client
+        p.setJointMotorControlArray(self._body, self._joints, p.TORQUE_CONTROL,
+                                    forces=applied.tolist(), physicsClientId=c)
+        force = self.state.contact_force
+        if force.any():
+            p.applyExternalForce(self._body, self._tip_link, (-force).tolist(),
+                                 self.state.tip_position.tolist(), p.WORLD_FRAME, physicsClientId=c)
+        p.stepSimulation(physicsClientId=c)
+        q, qd = self._read_joints()
+        self._step += 1
+        kin = self._tip_kinematics(q, qd)
+        com_velocity = self._tool_com_velocity(kin)
+        com_acceleration = (com_velocity - self._com_velocity) * self.rate_hz
+        self._com_velocity = com_velocity
+        self.state = self._snapshot(q, qd, applied, kin, com_acceleration)
+        if self._trace:
+            self._trace.add(self.state)
+        return self.state
+
+    def _read_joints(self):
+        states = p.getJointStates(self._body, self._joints, physicsClientId=self._client)
+        q = np.array([s[0] for s in states])
+        qd = np.array([s[1] for s in states])
+        t = self.time + self.dt
+        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+            raise PhysicsDivergence(f"non-finite joint state at t = {t:.3f} s: "
+                                    f"q = {q.tolist()}, qd = {qd.tolist()}")
+        if np.abs(qd).max() > DIVERGENCE_SPEED:
+            raise PhysicsDivergence(f"runaway joint speed at t = {t:.3f} s: qd = "
+                                    f"{np.round(qd, 1).tolist()} rad/s (limit {DIVERGENCE_SPEED})")
+        return q, qd
+
+    @staticmethod
+    def _tip_kinematics(q, qd) -> _Kinematics:
+        """From PyBullet's joint state (double precision) through eqs. 4.7-4.15 of the thesis:
+        the same chain as the URDF, without the single precision of PyBullet's link states."""
+        position, rotation = kinematics.forward_kinematics(q)
+        twist = kinematics.jacobian(q) @ qd
+        return _Kinematics(position, rotation, twist[:3], twist[3:])
+
+    def _tool_com_velocity(self, kin: _Kinematics):
+        """Velocity of the tool's centre of mass (rigid with the tip)."""
+        com_from_tip = kin.rotation @ (self.sensor.tool_com - self._tip_offset)
+        return kin.velocity + _cross(kin.angular_velocity, com_from_tip)
+
+    def _snapshot(self, q, qd, tau, kin, com_acceleration) -> SimState:
+        force = contact_force(self.surfaces, self.contact, kin.position, kin.velocity)
+        ft_force, ft_torque = self.sensor.measure(kin.rotation, self._tip_offset, com_acceleration,
+                                                  force)
+        return SimState(step=self._step, time=self.time, q=q, qd=qd, tau=tau,
+                        tip_position=kin.position, tip_rotation=kin.rotation, contact_force=force,
+                        ft_force=ft_force, ft_torque=ft_torque)
+
+    def close(self):
+        if self._client is not None and p.isConnected(self._client):
+            p.disconnect(self._client)
+        self._client = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class ContactTrace:
+    """GUI only: the surfaces as translucent boxes, and a trace of the tip on them whose line
+    width grows with the contact force."""
+
+    PERIOD = 0.01          # s of sim time between trace segments
+    WIDTH_PER_NEWTON = 0.2  # px/N: 15 N draws a 4 px line
+    MAX_WIDTH = 12.0
+    LIFT = 0.001           # m: drawn this far in front of the face, so that it stays visible
+
+    def __init__(self, client, surfaces):
+        self._client = client
+        self._surfaces = surfaces
+        self._last_point = None
+        self._last_time = -math.inf
+        for surface in surfaces:
+            self._draw_box(surface)
+
+    def _draw_box(self, surface):
+        point, normal, u, v = surface.arrays()
+        half = np.array([surface.thickness, surface.extent_u[1] - surface.extent_u[0],
+                         surface.extent_v[1] - surface.extent_v[0]]) / 2.0
+        centre = (point - normal * half[0] + u * (surface.extent_u[0] + half[1])
+                  + v * (surface.extent_v[0] + half[2]))
+        # box axes: x along -normal (into the material), y along u, z along v
+        rotation = np.column_stack((-normal, u, _cross(-normal, u)))
+        shape = p.createVisualShape(p.GEOM_BOX, halfExtents=half.tolist(),
+                                    rgbaColor=[0.6, 0.7, 0.8, 0.5], physicsClientId=self._client)
+        p.createMultiBody(baseMass=0.0, baseVisualShapeIndex=shape, basePosition=centre.tolist(),
+                          baseOrientation=matrix_to_quaternion(rotation).tolist(),
+                          physicsClientId=self._client)
+
+    def width(self, force_magnitude) -> float:
+        return min(self.MAX_WIDTH, 1.0 + self.WIDTH_PER_NEWTON * force_magnitude)
+
+    def break_line(self):
+        self._last_point = None
+
+    def add(self, state: SimState):
+        if state.time - self._last_time < self.PERIOD:
+            return
+        self._last_time = state.time
+        point = self.surface_point(state.tip_position)
+        if point is None or not state.in_contact:
+            self._last_point = None
+            return
+        if self._last_point is not None:
+            p.addUserDebugLine(self._last_point.tolist(), point.tolist(), [0.9, 0.1, 0.1],
+                               lineWidth=self.width(float(np.linalg.norm(state.contact_force))),
+                               physicsClientId=self._client)
+        self._last_point = point
+
+    def surface_point(self, position):
+        """The tip projected onto the face it penetrates most, lifted in front of it."""
+        depths = [(s.penetration(position), s) for s in self._surfaces]
+        depth, surface = max(depths, key=lambda d: d[0], default=(0.0, None))
+        if depth <= 0.0:
+            return None
+        return position + (depth + self.LIFT) * np.asarray(surface.normal, float)
+
+
+def _cross(a, b) -> np.ndarray:
+    """a x b of 3-vectors (np.cross costs ~10 us a call: too much for the 1 kHz loop)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2],
+                     a[0] * b[1] - a[1] * b[0]])
+
+
+def _finite_vector(name, value, size=6) -> np.ndarray:
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have {size} values, got shape {arr.shape}")
+    if not math.isfinite(arr.sum()):  # a NaN or inf anywhere makes the sum non-finite
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr

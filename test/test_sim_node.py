@@ -1,0 +1,313 @@
+"""puma_sim through real processes and real DDS: an in-test Probe plays the controller.
+
+Lockstep runs are deterministic, so most checks are exact: the Probe answers every joint state
+(from the state it got) and the sim's answers come back on the topics stamped with the step time.
+"""
+import threading
+import time
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rosgraph_msgs.msg import Clock
+from ros_helpers import Probe, node_command, start_process, stop_process
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+from std_srvs.srv import Trigger
+
+from puma_force_control.geometry import WALL_X
+from puma_force_control.robot import (DEFAULT_INITIAL_JOINT_POSITIONS, INITIAL_TOOL_ORIENTATION,
+                                      PumaModel)
+from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, pose_to_arrays,
+                                           stamp_to_seconds, wrench_to_arrays)
+from puma_force_control.rotations import rotation_error
+
+MODEL = PumaModel()
+G0 = MODEL.gravity_torque(DEFAULT_INITIAL_JOINT_POSITIONS)
+K_SE = 1.0 / (1.0 / 5000.0 + 1.0 / 1e6)
+STATE_TOPICS = {"/joint_states": JointState, "/ft_sensor/wrench": WrenchStamped,
+                "/contact/wrench": WrenchStamped, "/tip_pose": PoseStamped, "/clock": Clock}
+
+
+class Controller(Probe):
+    """Subscribes to every sim topic (messages kept by stamp) and, given a law, answers each
+    joint state with ``law(t, q, qd)`` (None: no answer)."""
+
+    def __init__(self, domain_id, law=None):
+        super().__init__(domain_id, "sim_test_controller")
+        self.law = law
+        self.messages = {topic: [] for topic in STATE_TOPICS}
+        self.statistics = {}
+        self.lock = threading.Lock()
+        self.command_pub = self.node.create_publisher(
+            Float64MultiArray, "/effort_controller/commands", CONTROL_QOS)
+        for topic, msg_type in STATE_TOPICS.items():
+            callback = self._on_joint_state if topic == "/joint_states" else self._keeper(topic)
+            self.node.create_subscription(msg_type, topic, callback, CONTROL_QOS)
+        self.node.create_subscription(DiagnosticStatus, "/puma_sim/statistics",
+                                      self._on_statistics, LATCHED_QOS)
+
+    def _keeper(self, topic):
+        def keep(msg):
+            with self.lock:
+                self.messages[topic].append(msg)
+        return keep
+
+    def _on_joint_state(self, msg):
+        with self.lock:
+            self.messages["/joint_states"].append(msg)
+        if self.law is None:
+            return
+        tau = self.law(stamp_to_seconds(msg.header.stamp), np.array(msg.position),
+                       np.array(msg.velocity))
+        if tau is not None:
+            # the sim matched our publisher before state 0; make sure we matched it too
+            self.wait_for(lambda: self.command_pub.get_subscription_count() > 0, 5.0, 0.001)
+            self.send(tau)
+
+    def _on_statistics(self, msg):
+        self.statistics = {kv.key: kv.value for kv in msg.values}
+
+    def send(self, values):
+        self.command_pub.publish(Float64MultiArray(data=[float(v) for v in values]))
+
+    def joint_states(self):
+        with self.lock:
+            return list(self.messages["/joint_states"])
+
+    def by_stamp(self, topic):
+        with self.lock:
+            return {stamp_to_seconds(m.header.stamp if topic != "/clock" else m.clock): m
+                    for m in self.messages[topic]}
+
+
+def start_sim(env, *params):
+    args = [arg for p in params for arg in ("-p", p)]
+    return start_process(node_command("puma_sim", *args), env, name="puma_sim")
+
+
+def finish(proc, timeout=30.0):
+    """Wait for a sim with ``duration`` to exit by itself; its return code and output."""
+    try:
+        proc.wait(timeout)
+    except Exception:
+        pass
+    return stop_process(proc)
+
+
+@pytest.fixture
+def controller(ros_domain):
+    probes = []
+
+    def make(law=None):
+        probes.append(Controller(ros_domain, law))
+        return probes[-1]
+
+    yield make
+    for probe in probes:
+        if probe.context.ok():
+            probe.close()
+
+
+def gravity_law(t, q, qd):
+    return MODEL.gravity_torque(q)
+
+
+def test_realtime_topics_watchdog_commands_reset_and_sigint(ros_env, controller):
+    probe = controller()
+    sim = start_sim(ros_env)
+    try:
+        assert probe.wait_for(lambda: len(probe.joint_states()) > 1500, 20.0), "no joint states"
+        # types and frames
+        for topic in STATE_TOPICS:
+            assert probe.messages[topic], f"nothing on {topic}"
+        assert probe.messages["/ft_sensor/wrench"][-1].header.frame_id == "ft_sensor"
+        assert probe.messages["/contact/wrench"][-1].header.frame_id == "world"
+        assert probe.messages["/tip_pose"][-1].header.frame_id == "world"
+        states = probe.joint_states()
+        assert list(states[-1].name) == JOINT_NAMES
+        # rate: stamps on the 1 ms grid, increasing, about real time. (A Python reader of five
+        # 1 kHz topics drops some when the machine is busy; lockstep runs check that none is lost.)
+        stamps = np.array([stamp_to_seconds(m.header.stamp) for m in states])
+        steps = np.diff(stamps * 1e3)
+        assert np.allclose(steps, np.round(steps), atol=1e-6) and (steps >= 1 - 1e-6).all()
+        for topic in STATE_TOPICS:
+            assert len(set(stamps) & set(probe.by_stamp(topic))) > 0.5 * len(stamps), topic
+        wall = time.monotonic()
+        t0 = stamps[-1]
+        probe.wait_for(lambda: False, 1.0)
+        sim_time = stamp_to_seconds(probe.joint_states()[-1].header.stamp) - t0
+        # paced to the wall clock: never faster; slower only if the (shared) machine is busy
+        rate = sim_time / (time.monotonic() - wall)
+        assert 0.5 < rate < 1.05
+        assert probe.wait_for(lambda: "steps_per_second" in probe.statistics, 3.0)
+        assert 500.0 < float(probe.statistics["steps_per_second"]) < 1010.0
+        # no commands: the watchdog holds the arm with the model's gravity torques
+        q0 = np.array(states[0].position)
+        last = probe.joint_states()[-1]
+        assert np.abs(np.array(last.position) - q0).max() < 1e-3
+        assert np.array(last.effort) == pytest.approx(MODEL.gravity_torque(last.position), abs=1e-6)
+        # commands are applied as they come: zero torques make the arm fall
+        for _ in range(300):
+            probe.send(np.zeros(6))
+            time.sleep(0.001)
+        fallen = probe.joint_states()[-1]
+        assert np.abs(np.array(fallen.position) - q0).max() > 1e-2
+        # reset: back at the initial pose, the clock runs on
+        client = probe.node.create_client(Trigger, "/puma_sim/reset")
+        assert client.wait_for_service(5.0)
+        future = client.call_async(Trigger.Request())
+        assert probe.wait_for(future.done, 5.0) and future.result().success
+        probe.wait_for(lambda: False, 0.1)
+        after = probe.joint_states()[-1]
+        assert np.abs(np.array(after.position) - q0).max() < 1e-3
+        assert stamp_to_seconds(after.header.stamp) > stamp_to_seconds(fallen.header.stamp)
+    finally:
+        code, output = stop_process(sim)
+    assert code == 0, output
+    assert "Traceback" not in output
+    assert "no command for 20 ms" in output and "commands are back" in output
+    assert "back to the initial pose" in output
+    assert "statistics:" in output
+
+
+def test_lockstep_gravity_hold_then_fall_as_the_model_predicts(ros_env, controller):
+    hold, fall = 1.0, 0.2
+    probe = controller(lambda t, q, qd: MODEL.gravity_torque(q) if t < hold - 1e-9 else np.zeros(6))
+    sim = start_sim(ros_env, "mode:=lockstep", f"duration:={hold + fall}")
+    code, output = finish(sim)
+    assert code == 0, output
+    states = {round(stamp_to_seconds(m.header.stamp), 6): m for m in probe.joint_states()}
+    assert len(states) == round((hold + fall) * 1000) + 1  # every step, none twice
+    for topic in STATE_TOPICS:  # every topic at every step, with the same stamps
+        assert set(probe.by_stamp(topic)) == {stamp_to_seconds(m.header.stamp)
+                                              for m in probe.joint_states()}, topic
+    q0 = np.array(states[0.0].position)
+    held = np.array([m.position for t, m in states.items() if t <= hold])
+    assert np.abs(held - q0).max() < 1e-3
+    # fall: integrate the model from the state at `hold` as PyBullet does (semi-implicit Euler)
+    q, qd = np.array(states[hold].position), np.array(states[hold].velocity)
+    for _ in range(round(fall * 1000)):
+        qd = qd + 1e-3 * MODEL.forward_dynamics(q, qd, np.zeros(6))
+        q = q + 1e-3 * qd
+    end = states[round(hold + fall, 6)]
+    assert np.abs(np.array(end.position) - q0).max() > 0.05
+    assert np.array(end.position) == pytest.approx(q, abs=1e-9)
+
+
+def push_law(force, target, wn=40.0):
+    """Operational-space pressing (see test_sim_world.cartesian_push), from the joint state."""
+    def law(t, q, qd):
+        p, R = MODEL.fk(q)
+        error = np.where(force != 0.0, 0.0, target - p)
+        error = np.concatenate((error, rotation_error(INITIAL_TOOL_ORIENTATION, R)))
+        J = MODEL.jacobian(q)
+        inertia = np.linalg.inv(J @ np.linalg.solve(MODEL.mass_matrix(q), J.T))
+        wrench = np.concatenate((force, np.zeros(3)))
+        wrench += inertia @ (wn**2 * error - 2.0 * wn * (J @ qd))
+        return MODEL.gravity_torque(q) + J.T @ wrench
+    return law
+
+
+def test_static_contact_stiffness_and_ft_reading_through_the_topics(ros_env, controller):
+    target = np.array([WALL_X, 0.0, 0.0])
+    q_start = MODEL.ik(target, INITIAL_TOOL_ORIENTATION, DEFAULT_INITIAL_JOINT_POSITIONS)
+    probe = controller(push_law(np.array([15.0, 0.0, 0.0]), target))
+    sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.8",
+                    "initial_joint_positions:=[" + ",".join(map(str, q_start)) + "]")
+    code, output = finish(sim)
+    assert code == 0, output
+    contact, ft, tips = (probe.by_stamp(topic)
+                         for topic in ("/contact/wrench", "/ft_sensor/wrench", "/tip_pose"))
+    t = 0.8
+    F, torque = wrench_to_arrays(contact[t].wrench)
+    p, R = pose_to_arrays(tips[t].pose)
+    assert F == pytest.approx([15.0, 0.0, 0.0], rel=5e-3, abs=1e-6)
+    assert F[0] == pytest.approx(K_SE * (p[0] - WALL_X), rel=5e-3)
+    assert not torque.any()
+    f_s, t_s = wrench_to_arrays(ft[t].wrench)
+    weight = MODEL.tool_mass * MODEL.gravity
+    assert f_s == pytest.approx(R.T @ (weight - F), abs=1e-3)
+    assert t_s == pytest.approx(np.cross(MODEL.tool_com, R.T @ weight)
+                                - np.cross([0.0, 0.0, 0.12], R.T @ F), abs=1e-3)
+
+
+def test_lockstep_bad_commands_and_a_missing_answer(ros_env, controller):
+    bad = {0.010: [float("nan")] * 6, 0.011: [1.0] * 5, 0.012: [1e6] * 6}
+    silent_at = 0.020
+    sent = threading.Event()
+
+    def law(t, q, qd):
+        t = round(t, 6)
+        if t == silent_at and not sent.is_set():
+            sent.set()
+            return None  # answered later, from the test
+        return bad.get(t, G0)
+
+    probe = controller(law)
+    sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.05", "lockstep_timeout:=0.3")
+    reached = probe.wait_for(lambda: any(round(stamp_to_seconds(m.header.stamp), 6) == silent_at
+                                         for m in probe.joint_states()), 20.0)
+    assert reached, stop_process(sim)[1]
+    time.sleep(0.8)  # the sim reports the missing answer, and keeps waiting
+    last = max(stamp_to_seconds(m.header.stamp) for m in probe.joint_states())
+    assert last == pytest.approx(silent_at)
+    probe.send(G0)
+    code, output = finish(sim)
+    assert code == 0, output
+    efforts = {round(stamp_to_seconds(m.header.stamp), 6): np.array(m.effort)
+               for m in probe.joint_states()}
+    # effort at t_k+1 = the torque applied in answer to state k
+    assert efforts[0.011] == pytest.approx(G0)    # NaN rejected: G0 held
+    assert efforts[0.012] == pytest.approx(G0)    # 5 values rejected: G0 held
+    assert efforts[0.013] == pytest.approx(MODEL.torque_limits)  # clamped
+    assert len(efforts) == 51
+    assert "non-finite torque" in output and "5 values, expected 6" in output
+    assert "torque clamped" in output
+    assert "no command answers the joint state of t = 0.020 s" in output
+    assert probe.wait_for(lambda: probe.statistics.get("rejected_commands") == "2", 5.0)
+    assert probe.statistics["clamped_steps"] == "1"
+    assert int(probe.statistics["missing_answer_reports"]) >= 1
+
+
+def test_lockstep_runs_are_bit_identical(ros_env, controller):
+    def law(t, q, qd):  # a joint PD around a moving target: the trajectory depends on every answer
+        target = DEFAULT_INITIAL_JOINT_POSITIONS + 0.2 * np.sin(10.0 * t)
+        M = MODEL.mass_matrix_diagonal(q)
+        return MODEL.gravity_torque(q) + M * (400.0 * (target - q) - 40.0 * qd)
+
+    runs = []
+    for _ in range(2):
+        probe = controller(law)
+        sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.3", "ft_noise_std:=0.1")
+        code, output = finish(sim)
+        assert code == 0, output
+        runs.append(np.array([list(m.position) + list(m.velocity)
+                              for m in probe.joint_states()]))
+        probe.close()
+    assert runs[0].shape == (301, 12)
+    assert np.array_equal(runs[0], runs[1])
+    assert np.abs(runs[0][:, :6] - DEFAULT_INITIAL_JOINT_POSITIONS).max() > 0.05  # it moved
+
+
+def test_divergence_is_reported_and_the_sim_resets(ros_env, controller):
+    q_inside = MODEL.ik(np.array([WALL_X + 0.002, 0.0, 0.0]), INITIAL_TOOL_ORIENTATION,
+                        DEFAULT_INITIAL_JOINT_POSITIONS)
+    probe = controller()
+    sim = start_sim(ros_env, "duration:=0.3", "sensor_stiffness:=1e9", "environment_stiffness:=1e9",
+                    "initial_joint_positions:=[" + ",".join(map(str, q_inside)) + "]")
+    code, output = finish(sim)
+    assert code == 0, output
+    assert "physics diverged" in output and "resetting" in output
+    for m in probe.joint_states():
+        assert np.isfinite(m.position).all() and np.abs(m.velocity).max() < 1e3
+
+
+@pytest.mark.parametrize("param, reason", [("surface:=curved", "surface 'curved'"),
+                                           ("mode:=fast", "mode 'fast'"),
+                                           ("sensor_stiffness:=-5.0", "sensor_stiffness")])
+def test_bad_parameters_are_refused_at_start(ros_env, param, reason):
+    code, output = finish(start_sim(ros_env, param), timeout=20.0)
+    assert code != 0
+    assert reason in output
