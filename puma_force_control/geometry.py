@@ -7,7 +7,8 @@ y = SEAM_Y facing -u2, that closes the first wall along the vertical seam x = 0.
 (an inside corner): a circle centred on the seam lies half on each wall. Behind the seam both
 boxes extend by their thickness, so the solid corner has no gap a tip could slip through.
 """
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -29,19 +30,30 @@ class Surface:
     thickness: float = 0.2
 
     def arrays(self):
+        """point, normal, tangent_u, tangent_v as numpy arrays (computed once)."""
+        return self._arrays
+
+    @cached_property
+    def _arrays(self):
         n = np.asarray(self.normal, float)
         u = np.asarray(self.tangent_u, float)
         return np.asarray(self.point, float), n, u, np.cross(n, u)
 
     def penetration(self, x) -> float:
         """Interference depth of point x into the box (m), 0 outside it."""
-        p, n, u, v = self.arrays()
-        d = np.asarray(x, float) - p
-        depth = -float(d @ n)
-        su, sv = float(d @ u), float(d @ v)
+        (px, py, pz), n, u, v = self._planes
+        dx, dy, dz = x[0] - px, x[1] - py, x[2] - pz
+        depth = -(dx * n[0] + dy * n[1] + dz * n[2])
+        su = dx * u[0] + dy * u[1] + dz * u[2]
+        sv = dx * v[0] + dy * v[1] + dz * v[2]
         inside = (0.0 < depth <= self.thickness and self.extent_u[0] <= su <= self.extent_u[1]
                   and self.extent_v[0] <= sv <= self.extent_v[1])
         return depth if inside else 0.0
+
+    @cached_property
+    def _planes(self):
+        """The same vectors as plain tuples: scalar math is cheaper than numpy on 3-vectors."""
+        return tuple(tuple(float(c) for c in a) for a in self._arrays)
 
 
 def planar_wall(seam_y=None) -> Surface:
