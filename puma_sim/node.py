@@ -39,6 +39,7 @@ fresh command / a held one / the watchdog's hold, rejected commands, clamped ste
 reports (lockstep), missed deadlines and schedule restarts (realtime), divergences, resets, and
 the achieved steps per second and real-time factor. The same figures are logged at exit.
 """
+import collections
 import math
 import sys
 import threading
@@ -78,6 +79,7 @@ REPORT_PERIOD = 1.0    # s of wall time between two reports of one kind
 STATISTICS_PERIOD = 1.0
 WAIT_SLICE = 0.1       # s: lockstep waits in slices, so that shutdown is noticed
 RESET_WAIT = 2.0       # s: the reset service waits this long for the loop to apply the reset
+LATENCY_SAMPLES = 100_000  # state -> command latencies kept for the statistics
 
 _PARAMS = load_robot_parameters()
 
@@ -192,6 +194,9 @@ class SimNode(Node):
         self._reset_requested = threading.Event()
         self._reset_done = threading.Event()
         self._start_wall = None
+        # state -> command latency: wall time from publishing a joint state to its first answer
+        self._state_published_at = None
+        self._latencies = collections.deque(maxlen=LATENCY_SAMPLES)
 
     # -- set-up ---------------------------------------------------------------------------------
 
@@ -355,6 +360,9 @@ class SimNode(Node):
         received = False
         sub = self.command_sub
         while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+            if self._state_published_at is not None:
+                self._latencies.append(time.perf_counter() - self._state_published_at)
+                self._state_published_at = None
             received = True
             self._accept(taken[0].data)
         return received
@@ -448,6 +456,7 @@ class SimNode(Node):
         joints.velocity = state.qd.tolist()
         joints.effort = state.tau.tolist()
         self.joint_pub.publish(joints)
+        self._state_published_at = time.perf_counter()
         self._contact_msg.header.stamp = stamp
         fill_wrench(self._contact_msg.wrench, state.contact_force)
         self.contact_pub.publish(self._contact_msg)
@@ -461,7 +470,16 @@ class SimNode(Node):
         return {"mode": self.config["mode"], "sim_time": round(sim, 6), "wall_time": round(wall, 3),
                 "real_time_factor": round(sim / wall, 3) if wall > 0 else 0.0,
                 "steps_per_second": round(self.counts["steps"] / wall, 1) if wall > 0 else 0.0,
-                **self.counts}
+                **self.counts, **self._latency_statistics()}
+
+    def _latency_statistics(self) -> dict:
+        """p50/p99/max of the state -> command latency (us) over the last LATENCY_SAMPLES."""
+        if not self._latencies:
+            return {}
+        lat = np.fromiter(self._latencies, float) * 1e6
+        return {"latency_p50_us": round(float(np.percentile(lat, 50)), 1),
+                "latency_p99_us": round(float(np.percentile(lat, 99)), 1),
+                "latency_max_us": round(float(lat.max()), 1), "latency_samples": len(lat)}
 
     def _maybe_publish_statistics(self):
         if time.perf_counter() >= self._next_statistics:
