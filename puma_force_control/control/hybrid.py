@@ -1,0 +1,108 @@
+"""Hybrid position/force control (Raibert & Craig; thesis 3.4, fig. 3.5, modified as fig. 5.49).
+
+    X_m    = (I - S) X + S X_D                           (fig. 5.49: the measured X, with the
+                                                          force axes set to the desired ones)
+    tau_pp = K_p (IK(X_D) - IK(X_m)) - K_v theta_dot + N  (fig. 5.49, eq. 5.2)
+    E      = S (F_D - F)
+    tau_pf = J^T (k_p E + k_i int E dt)                   (fig. 5.49: one PI in Cartesian space)
+    tau    = tau_pp + tau_pf                              (3.13)
+
+X_m zeroes the position error along the force-controlled axes, so the position loop leaves them
+to the force loop, while its damping K_v theta_dot still acts on every axis. The PI has no force
+feedforward, as in the thesis (with a small k_i an error remains for long, section 5.4). The
+integrator stores k_i int E dt (N), so retuning k_i live does not step the command.
+
+Until contact the law is plain position control (fig. 5.50), toward X_D pushed ``approach_depth``
+further along the desired force: the tasks put X_D on the undeformed surface, and position control
+alone would only graze it, never reaching the contact threshold (a guarded move). Contact starts
+when |S F| > ``contact_threshold_on`` and ends when |S F| has stayed below ``contact_threshold_off``
+for ``contact_dwell`` seconds: the hysteresis and the dwell keep a bouncing tip from chattering
+between the modes. On entering contact, and on a bumpless switch to this law, the integrator
+starts where tau_pp + tau_pf reproduces the previous command: the force axes of the wrench w
+with J^T w = tau_prev - tau_pp, exact when that command held a static contact (N + J^T F).
+"""
+import numpy as np
+
+from puma_force_control.control.base import (ControlLaw, Gain, force_from_torque,
+                                             position_subspace_torque)
+
+
+class HybridControl(ControlLaw):
+    name = "hybrid"
+    GAINS = {
+        "kp": Gain(10.0, "proportional gain of the force PI (N/N)", 0.0, 1000.0),
+        "ki": Gain(7.0, "integral gain of the force PI (1/s)", 0.0, 1000.0),
+        "contact_threshold_on": Gain(1.0, "|F| on the force axes that starts hybrid mode (N)",
+                                     0.0, 1000.0),
+        "contact_threshold_off": Gain(0.2, "|F| below which contact ends after the dwell (N)",
+                                      0.0, 1000.0),
+        "contact_dwell": Gain(0.05, "time |F| must stay below the off threshold (s)", 0.0, 10.0),
+        "approach_depth": Gain(0.005, "before contact, aim this far past X_D along F_D (m)",
+                               0.0, 0.1),
+    }
+
+    @staticmethod
+    def check_combination(gains):
+        if gains["contact_threshold_off"] > gains["contact_threshold_on"]:
+            return "contact_threshold_off must not exceed contact_threshold_on"
+        return None
+
+    def _reset(self, state, measurement, reference, torque):
+        s = reference.force_axes()
+        self._integral = np.zeros(3)
+        self._below_since = None
+        self.in_contact = self._force_along(s, measurement) > self.gains["contact_threshold_on"]
+        if self.in_contact:
+            self._start_integral(state, measurement, reference, s, torque)
+        self._last_torque = torque
+
+    def _step(self, state, measurement, reference, dt):
+        s = reference.force_axes()
+        self.modified_position = reference.position
+        error = s * (reference.force - measurement.force)  # E = F_D - F
+        self.force_error = error
+        if self._update_contact(measurement.t, self._force_along(s, measurement)):
+            self._start_integral(state, measurement, reference, s, self._last_torque)
+        if self.in_contact:
+            self._integral = s * (self._integral + self.gains["ki"] * error * dt)
+            force = self.gains["kp"] * error + self._integral  # the Cartesian PI (fig. 5.49)
+            tau_pp = position_subspace_torque(self.inner, state, reference, s)
+            torque = tau_pp + state.jacobian[:3].T @ force  # tau = tau_pp + tau_pf (3.13)
+        else:
+            self._integral = np.zeros(3)
+            push = s * reference.force
+            magnitude = float(np.linalg.norm(push))
+            target = reference.position
+            if magnitude > 0.0:
+                target = target + (self.gains["approach_depth"] / magnitude) * push
+            self.modified_position = target
+            torque = self.inner.torque(state, target, reference.rotation)
+        self._last_torque = torque
+        return torque
+
+    def _start_integral(self, state, measurement, reference, s, torque):
+        """Integrator with which the command equals ``torque`` (or holds the measured F)."""
+        if torque is None:
+            force = measurement.force
+        else:
+            tau_pp = position_subspace_torque(self.inner, state, reference, s)
+            force = force_from_torque(state, torque, tau_pp)
+        self._integral = s * (force - self.gains["kp"] * s * (reference.force - measurement.force))
+
+    @staticmethod
+    def _force_along(s, measurement):
+        return float(np.linalg.norm(s * measurement.force))
+
+    def _update_contact(self, t, magnitude) -> bool:
+        """Hysteresis with dwell; True on the step that enters contact."""
+        if not self.in_contact:
+            self.in_contact = magnitude > self.gains["contact_threshold_on"]
+            self._below_since = None
+            return self.in_contact
+        if magnitude >= self.gains["contact_threshold_off"]:
+            self._below_since = None
+        elif self._below_since is None:
+            self._below_since = t
+        elif t - self._below_since >= self.gains["contact_dwell"]:
+            self.in_contact = False
+        return False

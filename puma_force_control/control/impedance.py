@@ -1,0 +1,44 @@
+"""Position-based second order impedance control (thesis section 3.2, fig. 3.3, eq. 3.6).
+
+    M X_I'' + D X_I' + K X_I = -F + M X_D'' + D X_D' + K X_D,  X_I(0) = X_D(0)   (3.6)
+    tau = K_p (IK(X_I) - theta) - K_v theta_dot + N                                (5.2)
+
+With e = X_I - X_D, eq. 3.6 is M e'' + D e' + K e = -F: that is what is integrated, so X_I is
+exactly X_D without contact whatever the reference's acceleration. The target impedance is
+given as a second order system (section 5.2): K = M wn^2, D = 2 zeta wn M, zeta = 0.8,
+wn = 15 rad/s (also 6); the thesis does not state M, 1 kg is assumed. Steady state in contact:
+e = -F/K, so the force is Hogan's series-spring result with the servo's own compliance added.
+Bumpless switch: X_I starts at the X_D* that reproduces the last command and X_I' at the
+measured tip velocity.
+"""
+from puma_force_control.control.base import ControlLaw, Gain, SecondOrderFilter
+
+
+class ImpedanceControl(ControlLaw):
+    name = "impedance"
+    GAINS = {
+        "wn": Gain(15.0, "target impedance natural frequency (rad/s), K = M wn^2", 0.1, 500.0),
+        "zeta": Gain(0.8, "damping ratio of the target impedance, D = 2 zeta wn M", 0.0, 10.0),
+        "mass": Gain(20.0, "target inertia M (kg); not given in the thesis", 1e-3, 1000.0),
+    }
+
+    def __init__(self, inner, **gains):
+        self.filter = SecondOrderFilter()
+        super().__init__(inner, **gains)
+
+    def _configure(self):
+        g = self.gains
+        self._m = g["mass"]
+        self._d = 2.0 * g["zeta"] * g["wn"] * g["mass"]
+        self._k = g["wn"] ** 2 * g["mass"]
+
+    def _reset(self, state, measurement, reference, torque):
+        if torque is None:
+            self.filter.reset()  # X_I(0) = X_D(0), X_I'(0) = X_D'(0) (3.6)
+        else:
+            self.filter.reset(self.inner.equivalent_target(state, torque) - reference.position,
+                              state.tip_velocity - reference.velocity)
+
+    def _step(self, state, measurement, reference, dt):
+        e = self.filter.step(-measurement.force, self._m, self._d, self._k, dt)  # eq. 3.6
+        return self._position_step(state, reference, reference.position + e)

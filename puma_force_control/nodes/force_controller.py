@@ -1,0 +1,471 @@
+"""force_controller: the seven laws of puma_force_control.control behind one rclpy node.
+
+Each /joint_states message is answered by exactly one /effort_controller/commands message, computed
+from the inputs stamped for that joint state's time (sim time): the F/T sample with the same stamp
+and the reference the ReferenceBuffer has for that time. If one is still missing the answer waits
+for it (only the latest joint state is kept), at most ``input_wait_timeout`` seconds of wall time;
+then the node answers with a hold command (gravity compensation and PD to the position where the
+hold began), warns, and treats that input as stale: until it delivers again, joint states lacking
+it are answered with the hold at once. A lockstep simulator therefore never waits in vain, and the
+data of a lockstep run never depend on message timing.
+
+Parameters (all live; refused changes leave everything as it was, with the reason in the result):
+``algorithm`` (switches bumplessly at the next joint state: the new law starts from the state that
+reproduces the last command), ``<law>.<gain>`` for every law (control.ALGORITHMS[law].GAINS),
+``inner_loop.wn``, ``inner_loop.zeta``, ``error_mapping`` (ik | jacobian_inverse),
+``selected_axes`` (force-controlled world axes, e.g. "x"; empty: the non-zero axes of the desired
+force), ``tool_inertia_compensation`` (F is the F/T reading minus the tool's weight and, if true,
+its inertial force: see force_sensing), ``max_contact_force`` (|F| above it: back off along F
+until it is 10 % lower), ``input_wait_timeout`` and ``stale_timeout`` (a sim-time gap between
+joint states longer than this restarts the law from the current state, e.g. after a sim reset).
+"""
+import math
+import sys
+import time
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, String
+from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+from puma_force_control.control import ALGORITHMS, JointSpaceInnerLoop, Measurement
+from puma_force_control.control.base import ERROR_MAPPINGS
+from puma_force_control.force_sensing import ToolCompensation
+from puma_force_control.model import load_robot_parameters
+from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
+from puma_force_control.robot import PumaModel
+from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
+                                           fill_pose, fill_wrench)
+from puma_force_control.rotations import quaternion_to_matrix
+
+WORLD = "world"
+AXES = "xyz"
+# Over-force reaction: aim this far behind the tip, against F, until |F| < RELEASE * limit.
+BACKOFF_DISTANCE = 0.005
+OVERFORCE_RELEASE = 0.9
+WATCHDOG_PERIOD = 0.02
+WARN_PERIOD = 2.0
+SILENCE_REPORT = 2.0  # s of wall time without a joint state before saying so
+
+NODE_PARAMETERS = {
+    # name: (default, description, (low, high) or the allowed strings)
+    "inner_loop.wn": (50.0, "inner joint loop natural frequency (rad/s), K_p = wn^2 M (eq. 5.7)",
+                      (0.1, 1000.0)),
+    "inner_loop.zeta": (0.8, "inner joint loop damping ratio, K_v = 2 zeta wn M (eq. 5.6)",
+                        (0.0, 10.0)),
+    "error_mapping": ("ik", "Cartesian reference to joint space: ik (thesis) | jacobian_inverse",
+                      ERROR_MAPPINGS),
+    "selected_axes": ("", "force-controlled world axes, e.g. 'x' or 'xy'; empty: the non-zero "
+                      "axes of the desired force", None),
+    "tool_inertia_compensation": (True, "remove the tool's inertial force m_t a_c from the F/T "
+                                  "reading too, not only its weight", None),
+    "max_contact_force": (100.0, "|F| above which the tool backs off along F (N)", (0.0, 1e4)),
+    "input_wait_timeout": (0.5, "longest wall time an answer waits for its F/T sample and "
+                           "reference (s)", (0.001, 60.0)),
+    "stale_timeout": (0.1, "a sim-time gap between joint states longer than this restarts the "
+                      "law (s)", (0.001, 3600.0)),
+}
+
+
+def _descriptor(description, bounds=None, dynamic=False):
+    d = ParameterDescriptor(description=description, dynamic_typing=dynamic)
+    if isinstance(bounds, tuple) and all(isinstance(b, float) for b in bounds):
+        d.floating_point_range = [
+            FloatingPointRange(from_value=bounds[0], to_value=bounds[1], step=0.0)]
+    elif bounds:
+        d.additional_constraints = "one of: " + ", ".join(bounds)
+    return d
+
+
+def _parse_axes(text: str):
+    """'xz' -> [1, 0, 1]; '' -> None (from the desired force); ValueError otherwise."""
+    text = text.strip().lower()
+    if not text:
+        return None
+    if any(c not in AXES for c in text) or len(set(text)) != len(text):
+        raise ValueError(f"selected_axes must be letters of 'xyz' (each once) or empty, "
+                         f"got {text!r}")
+    return np.array([1.0 if a in text else 0.0 for a in AXES])
+
+
+def _gain_value(value):
+    """A per-axis parameter arrives as any array type (an empty one types as bytes)."""
+    return list(value) if isinstance(value, (list, tuple)) or hasattr(value, "tolist") else value
+
+
+class ForceController(Node):
+    def __init__(self, algorithm="admittance"):
+        super().__init__("force_controller")
+        self._declare_parameters(algorithm)
+        values = {name: self.get_parameter(name).value for name in self._parameter_names}
+        reason = self._validate(values)
+        if reason:
+            raise ValueError(f"invalid parameters: {reason}")
+
+        self.model = PumaModel()
+        self.inner = JointSpaceInnerLoop(self.model, values["inner_loop.wn"],
+                                         values["inner_loop.zeta"], values["error_mapping"])
+        self.laws = {name: cls(self.inner, **self._gains_of(name, values))
+                     for name, cls in ALGORITHMS.items()}
+        self.law = self.laws[values["algorithm"]]
+        self._requested = self.law
+        self._selection = _parse_axes(values["selected_axes"])
+        self._max_force = values["max_contact_force"]
+        self._wait_timeout = values["input_wait_timeout"]
+        self._stale_timeout = values["stale_timeout"]
+        params = load_robot_parameters()
+        self.sensing = ToolCompensation(
+            self.model, (0.0, 0.0, params.tool_length - params.ft_sensor_offset))
+        self._inertia_compensation = values["tool_inertia_compensation"]
+        self.buffer = ReferenceBuffer()
+
+        self._joint_names = None
+        self._joint_index = None
+        self._pending = None           # (t_ns, q, qd), the latest unanswered joint state
+        self._pending_since = None     # wall time the oldest unanswered joint state arrived
+        self._ft = {}                  # stamp ns -> F/T force reading (sensor frame)
+        self._stale = set()            # inputs that timed out and have not delivered since
+        self._last_t_ns = None
+        self._last_state_wall = None
+        self._silence_reported = False
+        self._last_torque = None
+        self._started = False
+        self._hold_q = None            # joint angles held while inputs are stale
+        self._backing_off = False
+        self._ik_failures = 0
+
+        self._command = Float64MultiArray()
+        self._pose_msg = PoseStamped()
+        self._pose_msg.header.frame_id = WORLD
+        self._error_msg = WrenchStamped()
+        self._error_msg.header.frame_id = WORLD
+
+        self.command_pub = self.create_publisher(
+            Float64MultiArray, "/effort_controller/commands", CONTROL_QOS)
+        self.algorithm_pub = self.create_publisher(String, "~/active_algorithm", LATCHED_QOS)
+        self.reference_pub = self.create_publisher(PoseStamped, "~/modified_reference", CONTROL_QOS)
+        self.error_pub = self.create_publisher(WrenchStamped, "~/force_error", CONTROL_QOS)
+        self.create_subscription(JointState, "/joint_states", self._on_joint_state, CONTROL_QOS)
+        self.create_subscription(WrenchStamped, "/ft_sensor/wrench", self._on_ft, CONTROL_QOS)
+        self.create_subscription(
+            MultiDOFJointTrajectory, "/reference/trajectory", self._on_trajectory, REFERENCE_QOS)
+        self.create_subscription(WrenchStamped, "/reference/wrench", self._on_wrench, REFERENCE_QOS)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        # wall clock on purpose: in lockstep, sim time stands still while an answer is deferred
+        self.create_timer(WATCHDOG_PERIOD, self._watchdog,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._publish_algorithm()
+        self.get_logger().info(f"force_controller ready, algorithm {self.law.name}")
+
+    # -- parameters ------------------------------------------------------------------------------
+    def _declare_parameters(self, algorithm):
+        names = ["algorithm"]
+        self.declare_parameter("algorithm", algorithm, _descriptor(
+            "active control law, switched bumplessly", tuple(ALGORITHMS)))
+        for name, (default, description, bounds) in NODE_PARAMETERS.items():
+            self.declare_parameter(name, default, _descriptor(description, bounds))
+            names.append(name)
+        for law_name, cls in ALGORITHMS.items():
+            for key, spec in cls.GAINS.items():
+                name = f"{law_name}.{key}"
+                if spec.per_axis:
+                    # dynamic typing: an empty array has no element type ([] declares as bytes)
+                    descriptor = _descriptor(
+                        f"{spec.description}; each in [{spec.low}, {spec.high}]", dynamic=True)
+                    self.declare_parameter(name, list(spec.default), descriptor)
+                else:
+                    bounds = (float(spec.low), float(spec.high))
+                    self.declare_parameter(name, float(spec.default),
+                                           _descriptor(spec.description, bounds))
+                names.append(name)
+        self._parameter_names = names
+
+    @staticmethod
+    def _gains_of(law_name, values):
+        prefix = law_name + "."
+        return {name[len(prefix):]: _gain_value(value) for name, value in values.items()
+                if name.startswith(prefix)}
+
+    def _validate(self, values) -> str:
+        """'' if ``values`` (name -> value, a subset) can be applied together, else why not."""
+        for name, value in values.items():
+            if name not in self._parameter_names:
+                continue
+            if name == "algorithm":
+                if value not in ALGORITHMS:
+                    return f"unknown algorithm {value!r}: one of {', '.join(ALGORITHMS)}"
+            elif name == "error_mapping":
+                if value not in ERROR_MAPPINGS:
+                    return f"unknown error_mapping {value!r}: one of {', '.join(ERROR_MAPPINGS)}"
+            elif name == "selected_axes":
+                try:
+                    _parse_axes(value)
+                except (ValueError, AttributeError) as exc:
+                    return str(exc)
+            elif name in NODE_PARAMETERS and isinstance(NODE_PARAMETERS[name][0], float):
+                low, high = NODE_PARAMETERS[name][2]
+                if not (isinstance(value, float) and low <= value <= high):
+                    return f"{name} must be a number in [{low}, {high}], got {value!r}"
+        for law_name, cls in ALGORITHMS.items():
+            gains = self._gains_of(law_name, values)
+            if not gains:
+                continue
+            law = getattr(self, "laws", {}).get(law_name)
+            reason = cls.validate_gains(gains, law.gains if law else None)
+            if reason:
+                return reason
+        return ""
+
+    def _on_set_parameters(self, parameters):
+        values = {p.name: p.value for p in parameters}
+        reason = self._validate(values)
+        if reason:
+            return SetParametersResult(successful=False, reason=reason)
+        for law_name, law in self.laws.items():
+            gains = self._gains_of(law_name, values)
+            if gains:
+                law.set_gains(**gains)
+        if any(k in values for k in ("inner_loop.wn", "inner_loop.zeta", "error_mapping")):
+            self.inner.configure(values.get("inner_loop.wn"), values.get("inner_loop.zeta"),
+                                 values.get("error_mapping"))
+        if "selected_axes" in values:
+            self._selection = _parse_axes(values["selected_axes"])
+        self._max_force = values.get("max_contact_force", self._max_force)
+        self._wait_timeout = values.get("input_wait_timeout", self._wait_timeout)
+        self._stale_timeout = values.get("stale_timeout", self._stale_timeout)
+        self._inertia_compensation = values.get("tool_inertia_compensation",
+                                                self._inertia_compensation)
+        if "algorithm" in values:
+            self._requested = self.laws[values["algorithm"]]
+        return SetParametersResult(successful=True)
+
+    # -- inputs ----------------------------------------------------------------------------------
+    def _on_joint_state(self, msg: JointState):
+        if msg.name != self._joint_names:
+            self._joint_names = list(msg.name)
+            self._joint_index = [self._joint_names.index(n) for n in JOINT_NAMES]
+        idx = self._joint_index
+        q = np.array([msg.position[i] for i in idx])
+        qd = np.array([msg.velocity[i] for i in idx]) if len(msg.velocity) else np.zeros(6)
+        now = time.monotonic()
+        if self._pending is not None:
+            # only in real-time mode (a lockstep simulator waits): the newest state counts
+            self.get_logger().warning(
+                f"joint state of t={self._pending[0] * 1e-9:.3f} s superseded before its inputs "
+                "came", throttle_duration_sec=WARN_PERIOD)
+        else:
+            self._pending_since = now
+        self._last_state_wall = now
+        self._silence_reported = False
+        self._pending = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, q, qd)
+        self._try_answer()
+
+    def _on_ft(self, msg: WrenchStamped):
+        f = msg.wrench.force
+        self._ft[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = (f.x, f.y, f.z)
+        if len(self._ft) > 1000:  # nobody asked for these (no joint states): keep the newest
+            for key in sorted(self._ft)[:-100]:
+                del self._ft[key]
+        self._stale.discard("F/T sample")
+        self._try_answer()
+
+    def _on_trajectory(self, msg: MultiDOFJointTrajectory):
+        t0 = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        points = []
+        for point in msg.points:
+            tf = point.transforms[0]
+            o = tf.rotation
+            vel = point.velocities[0] if point.velocities else None
+            acc = point.accelerations[0] if point.accelerations else None
+            points.append(Waypoint(
+                t0 + point.time_from_start.sec * 1_000_000_000 + point.time_from_start.nanosec,
+                (tf.translation.x, tf.translation.y, tf.translation.z),
+                quaternion_to_matrix((o.x, o.y, o.z, o.w)),
+                *(_xyz(vel.linear), _xyz(vel.angular)) if vel else (None, None),
+                *(_xyz(acc.linear), _xyz(acc.angular)) if acc else (None, None)))
+        try:
+            self.buffer.add_trajectory(points)
+        except ValueError as exc:
+            self.get_logger().error(f"trajectory refused: {exc}")
+            return
+        self._stale.discard("reference")
+        self._try_answer()
+
+    def _on_wrench(self, msg: WrenchStamped):
+        f = msg.wrench.force
+        stamp = msg.header.stamp
+        self.buffer.add_force(stamp.sec * 1_000_000_000 + stamp.nanosec, (f.x, f.y, f.z))
+        self._stale.discard("reference")
+        self._try_answer()
+
+    def _watchdog(self):
+        now = time.monotonic()
+        if self._pending is not None and now - self._pending_since > self._wait_timeout:
+            missing = self._missing(self._pending[0])
+            self._stale.update(missing)
+            t = self._pending[0] * 1e-9
+            what = "reference horizon ran dry" if "reference" in missing else "no F/T sample"
+            if len(missing) == 2:
+                what += " (and no F/T sample)"
+            self.get_logger().warning(
+                f"{what} at t={t:.3f} s: nothing within {self._wait_timeout} s, holding position",
+                throttle_duration_sec=WARN_PERIOD)
+            self._answer(hold=True)
+        elif (self._last_state_wall is not None and not self._silence_reported
+              and now - self._last_state_wall > SILENCE_REPORT):
+            self._silence_reported = True
+            self.get_logger().info(
+                f"no joint state for {SILENCE_REPORT} s (simulator paused or stopped?)")
+
+    # -- the control cycle -----------------------------------------------------------------------
+    def _missing(self, t_ns):
+        missing = []
+        if t_ns not in self._ft:
+            missing.append("F/T sample")
+        if not self.buffer.covers(t_ns * 1e-9):
+            missing.append("reference")
+        return missing
+
+    def _try_answer(self):
+        if self._pending is None:
+            return
+        missing = self._missing(self._pending[0])
+        if not missing:
+            self._answer(hold=False)
+        elif self._stale.issuperset(missing):
+            self._answer(hold=True)
+
+    def _answer(self, hold):
+        t_ns, q, qd = self._pending
+        self._pending = None
+        t = t_ns * 1e-9
+        dt = 0.0 if self._last_t_ns is None else (t_ns - self._last_t_ns) * 1e-9
+        self._last_t_ns = t_ns
+        torque = self._hold(q, qd) if hold else self._control(t_ns, q, qd, dt)
+        self._last_torque = torque
+        self._command.data = torque.tolist()
+        self.command_pub.publish(self._command)
+        if self.inner.failures != self._ik_failures:
+            self._ik_failures = self.inner.failures
+            self.get_logger().warning(
+                f"modified reference unreachable at t={t:.3f} s ({self._ik_failures} cycles so "
+                "far): keeping the last valid joint target", throttle_duration_sec=WARN_PERIOD)
+        for stamp in [s for s in self._ft if s <= t_ns]:
+            del self._ft[stamp]
+        self.buffer.prune(t)
+
+    def _hold(self, q, qd):
+        if self._hold_q is None:
+            self._hold_q = q.copy()
+        return self.inner.hold_torque(self.inner.observe(q, qd), self._hold_q)
+
+    def _control(self, t_ns, q, qd, dt):
+        t = t_ns * 1e-9
+        reference = self.buffer.sample(t, self._selection)
+        state = self.inner.observe(q, qd)
+        restart = not self._started or self._hold_q is not None or dt > self._stale_timeout
+        if restart:
+            self.sensing.reset()
+        acceleration = self.sensing.com_acceleration(t, state.rotation, state.jacobian @ qd)
+        force = self.sensing(state.rotation, self._ft[t_ns],
+                             acceleration if self._inertia_compensation else None)
+        measurement = Measurement(t, q, qd, force)
+        if restart or self._requested is not self.law:
+            if self._requested is not self.law:
+                self.get_logger().info(
+                    f"switching {self.law.name} -> {self._requested.name} at t={t:.3f} s")
+                self.law = self._requested
+                self._publish_algorithm()
+            self.law.reset(measurement, reference, None if not self._started else self._last_torque)
+            self._started, self._hold_q = True, None
+        magnitude = math.sqrt(float(force @ force))
+        limit = self._max_force * (OVERFORCE_RELEASE if self._backing_off else 1.0)
+        if magnitude > limit:
+            if not self._backing_off:
+                self.get_logger().error(
+                    f"contact force {magnitude:.1f} N exceeds max_contact_force "
+                    f"{self._max_force} N at t={t:.3f} s: backing off")
+            self._backing_off = True
+            retreat = state.position - (BACKOFF_DISTANCE / magnitude) * force
+            return self.inner.torque(state, retreat, reference.rotation)
+        if self._backing_off:
+            self._backing_off = False
+            self.get_logger().warning(
+                f"contact force back to {magnitude:.1f} N: resuming {self.law.name}")
+            self.law.reset(measurement, reference, self._last_torque)
+        torque = self.law.step(measurement, reference, dt, state)
+        self._publish_diagnostics(t_ns, reference)
+        return torque
+
+    def _publish_diagnostics(self, t_ns, reference):
+        # filling and publishing them costs as much as the law: only when someone listens
+        if (self.reference_pub.get_subscription_count() == 0
+                and self.error_pub.get_subscription_count() == 0):
+            return
+        stamp = self._pose_msg.header.stamp
+        stamp.sec, stamp.nanosec = divmod(t_ns, 1_000_000_000)
+        fill_pose(self._pose_msg.pose, self.law.modified_position, reference.rotation)
+        self.reference_pub.publish(self._pose_msg)
+        self._error_msg.header.stamp = stamp
+        fill_wrench(self._error_msg.wrench, self.law.force_error)
+        self.error_pub.publish(self._error_msg)
+
+    def _publish_algorithm(self):
+        self.algorithm_pub.publish(String(data=self.law.name))
+
+
+def _xyz(v):
+    return (v.x, v.y, v.z)
+
+
+def main(args=None, algorithm="admittance"):
+    rclpy.init(args=args)
+    try:
+        node = ForceController(algorithm)
+    except (ValueError, InvalidParameterValueException, InvalidParameterTypeException) as exc:
+        print(f"force_controller: {exc}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def main_stiffness(args=None):
+    return main(args, "stiffness")
+
+
+def main_impedance(args=None):
+    return main(args, "impedance")
+
+
+def main_admittance(args=None):
+    return main(args, "admittance")
+
+
+def main_hybrid(args=None):
+    return main(args, "hybrid")
+
+
+def main_hybrid_impedance(args=None):
+    return main(args, "hybrid_impedance")
+
+
+def main_explicit_force(args=None):
+    return main(args, "explicit_force")
+
+
+def main_implicit_force(args=None):
+    return main(args, "implicit_force")

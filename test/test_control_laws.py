@@ -1,0 +1,418 @@
+"""The seven laws without ROS: a point mass against a spring wall, and the real PumaModel.
+
+The point mass is a Cartesian robot: q = (x, y, z, rotation vector), J = I, M = diag(m, m, m,
+I, I, I), gravity along -z compensated by the model. The wall at x = X_E has stiffness K_E and
+pushes back with -F, F = (K_E max(0, x - X_E), 0, 0). Its inner loop is linear, so the servo is
+a spring of stiffness wn^2 m at the tip and each law's steady state is known in closed form.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from puma_force_control.control import ALGORITHMS, JointSpaceInnerLoop, Measurement, Reference
+from puma_force_control.control.base import Gain
+from puma_force_control.control.hybrid import HybridControl
+from puma_force_control.rotations import matrix_exp, matrix_log, rot_y
+
+MASS = 5.0
+X_E = 0.6
+K_E = 5000.0
+F_D = 15.0
+DT = 1e-3
+K_SERVO = 50.0 ** 2 * MASS  # K_p = wn^2 M seen at the tip (J = I)
+
+
+class PointMass:
+    """A model with the PumaModel protocol whose joints are the tip's Cartesian coordinates."""
+
+    def __init__(self, mass=MASS, inertia=0.05, g=9.81):
+        self.m = np.array([mass] * 3 + [inertia] * 3)
+        self.g = g
+        self.tool_mass = 0.0
+        self.tool_com = np.zeros(3)
+        self.gravity = np.array([0.0, 0.0, -g])
+
+    def fk(self, q):
+        return np.array(q[:3], float), matrix_exp(q[3:])
+
+    def ik(self, p, R, q_near):
+        if np.linalg.norm(p) > 10.0:
+            raise ValueError("out of reach")
+        return np.concatenate((p, matrix_log(R)))
+
+    def jacobian(self, q):
+        return np.eye(6)
+
+    def mass_matrix(self, q):
+        return np.diag(self.m)
+
+    def gravity_torque(self, q):
+        return np.array([0.0, 0.0, self.m[0] * self.g, 0.0, 0.0, 0.0])
+
+    def coriolis_torque(self, q, qd):
+        return np.zeros(6)
+
+    def nonlinear_torque(self, q, qd):
+        return self.gravity_torque(q)
+
+
+def wall_force(q):
+    return np.array([K_E * max(0.0, q[0] - X_E), 0.0, 0.0])
+
+
+def reference(x_d=X_E, force=F_D, t=0.0, vy=0.0):
+    return Reference(np.array([x_d, vy * t, 0.0]), np.eye(3), velocity=np.array([0.0, vy, 0.0]),
+                     force=np.array([force, 0.0, 0.0]))
+
+
+class Loop:
+    """Point mass + wall + one law, stepped in process (semi-implicit Euler, 1 kHz)."""
+
+    def __init__(self, name, x0=X_E - 0.02, mapping="ik", **gains):
+        self.model = PointMass()
+        self.inner = JointSpaceInnerLoop(self.model, error_mapping=mapping)
+        self.law = ALGORITHMS[name](self.inner, **gains)
+        self.q = np.array([x0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        self.qd = np.zeros(6)
+        self.t = 0.0
+        self.torque = None
+        self.forces = []
+
+    def measurement(self):
+        return Measurement(self.t, self.q.copy(), self.qd.copy(), wall_force(self.q))
+
+    def reset(self, ref, torque=None):
+        self.law.reset(self.measurement(), ref, torque)
+
+    def switch(self, name, ref, **gains):
+        self.law = ALGORITHMS[name](self.inner, **gains)
+        self.law.reset(self.measurement(), ref, self.torque)
+
+    def run(self, seconds, ref=reference, **ref_args):
+        for _ in range(int(round(seconds / DT))):
+            self.step(ref(t=self.t, **ref_args))
+        return self
+
+    def step(self, ref):
+        force = wall_force(self.q)
+        self.torque = self.law.step(self.measurement(), ref, DT)
+        applied = self.torque - self.model.gravity_torque(self.q)
+        acc = (applied - np.concatenate((force, np.zeros(3)))) / self.model.m
+        self.qd = self.qd + DT * acc
+        self.q = self.q + DT * self.qd
+        self.t += DT
+        self.forces.append(force[0])
+        return self.torque
+
+    @property
+    def force(self):
+        return wall_force(self.q)[0]
+
+
+def started(name, x_d=X_E, **gains):
+    loop = Loop(name, **gains)
+    loop.reset(reference(x_d))
+    return loop
+
+
+# -- steady states -------------------------------------------------------------------------------
+
+def test_stiffness_settles_at_the_compliance_equilibrium():
+    # springs in series: K_F, the servo, the wall (thesis 3.1, eq. 5.3)
+    k_f, x_d = 1e-4, X_E + 0.01
+    loop = started("stiffness", x_d, k_f=k_f).run(2.0, x_d=x_d)
+    expected = (x_d - X_E) / (1.0 / K_E + 1.0 / K_SERVO + k_f)
+    assert loop.force == pytest.approx(expected, rel=1e-3)
+    np.testing.assert_allclose(loop.law.modified_position, [x_d - k_f * loop.force, 0.0, 0.0],
+                               atol=1e-9)
+
+
+@pytest.mark.parametrize("wn", [15.0, 6.0])
+def test_impedance_gives_hogans_contact_force(wn):
+    # f = k_d k_e / (k_d + k_e) (x_r - x_e), k_d the target stiffness in series with the servo
+    x_d, mass = X_E + 0.01, 20.0
+    loop = started("impedance", x_d, wn=wn, zeta=0.8, mass=mass).run(6.0, x_d=x_d)
+    k_d = 1.0 / (1.0 / (mass * wn ** 2) + 1.0 / K_SERVO)
+    assert loop.force == pytest.approx(k_d * K_E / (k_d + K_E) * (x_d - X_E), rel=2e-3)
+
+
+def test_impedance_is_transparent_without_contact():
+    loop = Loop("impedance", x0=0.3)
+    loop.reset(reference(0.3))
+    loop.run(0.5, ref=lambda t: reference(0.3, t=t, vy=0.1))
+    np.testing.assert_allclose(loop.law.modified_position, [0.3, 0.1 * (loop.t - DT), 0.0],
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize("name, seconds", [
+    ("admittance", 3.0), ("hybrid", 10.0), ("explicit_force", 4.0), ("hybrid_impedance", 3.0)])
+def test_force_laws_reach_the_desired_force_with_zero_error(name, seconds):
+    loop = started(name).run(seconds)
+    assert loop.force == pytest.approx(F_D, abs=0.02)
+    assert abs(loop.law.force_error[0]) < 0.02
+    assert np.all(loop.law.force_error[1:] == 0.0)  # y, z are position-controlled
+
+
+def test_hybrid_with_thesis_gains_converges_slowly_without_feedforward():
+    # static balance in hybrid mode: F = (k_p F_D + I) / (1 + k_p), dI/dt = k_i (F_D - F):
+    # the error decays with time constant (1 + k_p) / k_i = 1.57 s (thesis 5.4: with small k_i
+    # an error remains)
+    loop = started("hybrid").run(3.0)
+    assert 12.0 < loop.force < F_D - 0.2
+    assert loop.law.in_contact
+
+
+@pytest.mark.parametrize("assumed", [K_E, 2.0 * K_E, 0.5 * K_E])
+def test_implicit_force_is_right_only_with_the_right_stiffness(assumed):
+    loop = started("implicit_force", stiffness=assumed).run(2.0)
+    servo = 1.0 / K_SERVO
+    expected = F_D * (servo + 1.0 / assumed) / (servo + 1.0 / K_E)
+    assert loop.force == pytest.approx(expected, rel=1e-3)
+    if assumed == K_E:
+        assert loop.force == pytest.approx(F_D, rel=1e-3)
+    else:
+        assert abs(loop.force - F_D) > 1.0
+
+
+def test_force_axes_follow_the_desired_force_and_the_override():
+    ref = Reference(np.zeros(3), np.eye(3), force=np.array([0.0, -15.0, 0.0]))
+    np.testing.assert_array_equal(ref.force_axes(), [0.0, 1.0, 0.0])
+    ref.selection = np.array([1.0, 0.0, 0.0])
+    np.testing.assert_array_equal(ref.force_axes(), [1.0, 0.0, 0.0])
+
+
+def test_admittance_tracks_the_tangential_reference_unchanged():
+    loop = started("admittance")
+    loop.run(2.0, vy=0.05)
+    target = loop.law.modified_position
+    assert target[1] == pytest.approx(0.05 * (loop.t - DT)) and target[2] == 0.0
+    assert loop.force == pytest.approx(F_D, abs=0.05)
+
+
+@pytest.mark.parametrize("mapping", ["ik", "jacobian_inverse"])
+def test_both_error_mappings_agree_on_the_linear_model(mapping):
+    loop = Loop("admittance", mapping=mapping)
+    loop.reset(reference())
+    loop.run(2.0)
+    assert loop.force == pytest.approx(F_D, abs=0.02)
+
+
+# -- bumpless switching --------------------------------------------------------------------------
+
+@pytest.mark.parametrize(
+    "target", ["impedance", "hybrid", "hybrid_impedance", "explicit_force", "admittance"])
+def test_switch_in_contact_is_bumpless(target):
+    loop = started("admittance").run(2.0)
+    before = loop.torque.copy()
+    loop.switch(target, reference())
+    after = loop.step(reference(t=loop.t))
+    assert np.abs(after - before).max() < 0.01 * np.abs(before).max()
+    loop.run(1.0)
+    forces = np.array(loop.forces[-1000:])
+    if target != "impedance":  # impedance has no force setpoint: it relaxes, but smoothly
+        assert np.all(np.abs(forces - F_D) < 0.2 * F_D)
+    assert np.all(np.abs(np.diff(forces)) < 0.5)
+
+
+def test_admittance_hybrid_explicit_chain_keeps_the_force():
+    loop = started("admittance").run(2.0)
+    for name in ("hybrid", "explicit_force"):
+        loop.switch(name, reference())
+        loop.run(1.0)
+    forces = np.array(loop.forces[2000:])
+    assert np.all(np.abs(forces - F_D) < 0.2 * F_D)
+
+
+# -- hybrid contact detection ---------------------------------------------------------------------
+
+def _hybrid_at(force, t, law, state):
+    measurement = Measurement(t, state, np.zeros(6), np.array([force, 0.0, 0.0]))
+    return law.step(measurement, reference(), DT)
+
+
+def test_hybrid_contact_has_hysteresis_and_dwell():
+    law = HybridControl(JointSpaceInnerLoop(PointMass()))
+    q = np.array([X_E, 0.0, 0.0, 0.0, 0.0, 0.0])
+    law.reset(Measurement(0.0, q, np.zeros(6)), reference())
+    assert not law.in_contact
+    _hybrid_at(0.9, 0.001, law, q)
+    assert not law.in_contact           # below the on threshold (1 N)
+    _hybrid_at(1.5, 0.002, law, q)
+    assert law.in_contact
+    _hybrid_at(0.5, 0.003, law, q)      # between the thresholds: stays in contact
+    assert law.in_contact
+    for k in range(40):                 # below 0.2 N for 40 ms < dwell (50 ms)
+        _hybrid_at(0.1, 0.004 + k * DT, law, q)
+    assert law.in_contact
+    _hybrid_at(0.5, 0.05, law, q)       # a touch resets the dwell
+    for k in range(60):
+        _hybrid_at(0.0, 0.051 + k * DT, law, q)
+    assert not law.in_contact
+
+
+def test_hybrid_enters_contact_without_a_torque_step():
+    loop = started("hybrid")
+    torques = [loop.step(reference(t=loop.t)) for _ in range(1500)]
+    assert loop.law.in_contact
+    entered = next(i for i, f in enumerate(loop.forces) if f > 1.0)  # the step that switched
+    change = [np.abs(torques[i] - torques[i - 1]).max() for i in range(entered - 3, entered + 1)]
+    # the switching step changes the command less than position control did per step before it
+    assert change[-1] < 0.5 * min(change[:-1])
+
+
+# -- gains ---------------------------------------------------------------------------------------
+
+def test_invalid_gains_are_refused_and_nothing_changes():
+    law = ALGORITHMS["admittance"](JointSpaceInnerLoop(PointMass()))
+    for gains in ({"kp": -1.0}, {"ki": math.nan}, {"kd": math.inf}, {"bogus": 1.0},
+                  {"kp": 0.001, "ki": -0.5}, {"kp_axes": [0.1, 0.2]}, {"kp_axes": "abc"}):
+        with pytest.raises(ValueError):
+            law.set_gains(**gains)
+    assert law.gains["kp"] == 0.0008 and law.gains["ki"] == 0.01
+    law.set_gains(kp_axes=[0.002, 0.0008, 0.0008])
+    np.testing.assert_allclose(law.axis_gain("kp"), [0.002, 0.0008, 0.0008])
+    law.set_gains(kp_axes=[])
+    np.testing.assert_allclose(law.axis_gain("kp"), [0.0008] * 3)
+    hybrid = HybridControl(JointSpaceInnerLoop(PointMass()))
+    with pytest.raises(ValueError, match="contact_threshold_off"):
+        hybrid.set_gains(contact_threshold_off=2.0)
+    hybrid.set_gains(contact_threshold_on=3.0, contact_threshold_off=2.0)
+
+
+def test_every_gain_has_a_description_and_a_valid_default():
+    for cls in ALGORITHMS.values():
+        assert cls.GAINS
+        for key, spec in cls.GAINS.items():
+            assert isinstance(spec, Gain) and spec.description
+            assert spec.check(spec.default) is None, (cls.name, key)
+        assert cls.validate_gains({}) is None
+
+
+def test_unreachable_reference_keeps_the_last_joint_target():
+    loop = started("stiffness")
+    loop.run(0.1)
+    failures = loop.inner.failures
+    far = Reference(np.array([100.0, 0.0, 0.0]), np.eye(3))
+    tau = loop.step(far)
+    assert np.all(np.isfinite(tau)) and loop.inner.failures == failures + 1
+
+
+# -- the real PUMA model -------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def puma():
+    from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
+
+    return PumaModel(), DEFAULT_INITIAL_JOINT_POSITIONS
+
+
+@pytest.mark.parametrize("mapping", ["ik", "jacobian_inverse"])
+def test_puma_inner_loop_with_zero_error_is_the_feedforward(puma, mapping):
+    model, q = puma
+    inner = JointSpaceInnerLoop(model, error_mapping=mapping)
+    p, R = model.fk(q)
+    qd = np.array([0.1, -0.2, 0.1, 0.3, -0.1, 0.2])
+    state = inner.observe(q, qd)
+    tau = inner.torque(state, p, R)
+    np.testing.assert_allclose(tau, model.nonlinear_torque(q, qd) - state.kv * qd, atol=1e-9)
+    rest = inner.torque(inner.observe(q, np.zeros(6)), p, R)
+    np.testing.assert_allclose(rest, model.gravity_torque(q), atol=1e-9)
+
+
+def test_puma_gains_follow_the_mass_matrix_diagonal(puma):
+    model, q = puma
+    state = JointSpaceInnerLoop(model, wn=50.0, zeta=0.8).observe(q, np.zeros(6))
+    m = np.diag(model.mass_matrix(q))
+    np.testing.assert_allclose(state.kp, 2500.0 * m)
+    np.testing.assert_allclose(state.kv, 80.0 * m)
+
+
+@pytest.mark.parametrize("mapping", ["ik", "jacobian_inverse"])
+@pytest.mark.parametrize("target", ["admittance", "impedance", "hybrid_impedance"])
+def test_puma_reset_reproduces_a_position_law_torque(puma, mapping, target):
+    """A reference-modifying law takes over the X_D* of the previous one (along the force axes)."""
+    model, q = puma
+    inner = JointSpaceInnerLoop(model, error_mapping=mapping)
+    p, R = model.fk(q)
+    ref = Reference(p + np.array([0.002, 0.0, 0.0]), R, force=np.array([F_D, 0.0, 0.0]))
+    qd = np.array([0.01, -0.02, 0.01, 0.0, 0.01, 0.0])
+    meas = Measurement(0.0, q, qd, np.array([12.0, 0.0, 0.0]))
+    previous = ALGORITHMS["stiffness"](inner, k_f=0.0)  # its X_D* is 3 mm further along x
+    pushed = Reference(ref.position + [0.003, 0.0, 0.0], R, force=ref.force)
+    tau_before = previous.step(meas, pushed, DT)
+    law = ALGORITHMS[target](inner)
+    law.reset(meas, ref, tau_before)
+    tau_after = law.step(meas, ref, 0.0)
+    np.testing.assert_allclose(tau_after, tau_before, rtol=0.0,
+                               atol=1e-7 * np.abs(tau_before).max())
+
+
+@pytest.mark.parametrize("mapping", ["ik", "jacobian_inverse"])
+@pytest.mark.parametrize("target", ["hybrid", "explicit_force"])
+def test_puma_reset_reproduces_a_static_contact_torque(puma, mapping, target):
+    """A torque-level force law takes over the contact force of a static equilibrium,
+    tau = G + J^T F, whatever law held it."""
+    model, q = puma
+    inner = JointSpaceInnerLoop(model, error_mapping=mapping)
+    p, R = model.fk(q)
+    ref = Reference(p + np.array([0.002, 0.0, 0.0]), R, force=np.array([F_D, 0.0, 0.0]))
+    meas = Measurement(0.0, q, np.zeros(6), np.array([12.0, 0.0, 0.0]))
+    tau_before = model.gravity_torque(q) + model.jacobian(q)[:3].T @ meas.force
+    law = ALGORITHMS[target](inner)
+    law.reset(meas, ref, tau_before)
+    tau_after = law.step(meas, ref, 0.0)
+    np.testing.assert_allclose(tau_after, tau_before, rtol=0.0,
+                               atol=1e-7 * np.abs(tau_before).max())
+
+
+def test_puma_closed_loop_admittance_reaches_the_force(puma):
+    """The law on the real model's dynamics (Pinocchio ABA) against the wall x = 0.6 m."""
+    model, q0 = puma
+    inner = JointSpaceInnerLoop(model)
+    law = ALGORITHMS["admittance"](inner)
+    p0, R = model.fk(q0)
+    ref = Reference(np.array([X_E, p0[1], p0[2]]), R, force=np.array([F_D, 0.0, 0.0]))
+    q, qd = q0.copy(), np.zeros(6)
+    law.reset(Measurement(0.0, q, qd), ref)
+    for k in range(1500):
+        p = model.fk(q)[0]
+        force = np.array([K_E * max(0.0, p[0] - X_E), 0.0, 0.0])
+        tau = law.step(Measurement(k * DT, q, qd, force), ref, DT)
+        qdd = model.forward_dynamics(q, qd, tau - model.jacobian(q)[:3].T @ force)
+        qd = qd + DT * qdd
+        q = q + DT * qd
+    assert force[0] == pytest.approx(F_D, abs=0.1)
+
+
+# -- F/T sensing ---------------------------------------------------------------------------------
+
+def test_tool_compensation_recovers_the_contact_force(puma):
+    from puma_force_control.force_sensing import ToolCompensation
+
+    model, _ = puma
+    tip = np.array([0.0, 0.0, 0.12])
+    sensing = ToolCompensation(model, tip)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        R = matrix_exp(rng.normal(size=3))
+        F, a_c = rng.normal(size=3) * 10.0, rng.normal(size=3) * 5.0
+        reading = R.T @ (model.tool_mass * (model.gravity - a_c) - F)  # the tool on the sensor
+        np.testing.assert_allclose(sensing(R, reading, a_c), F, atol=1e-12)
+    # tool pointing at the wall (+u1), at rest, no contact: the reading is the weight, F = 0
+    R = rot_y(math.pi / 2)
+    np.testing.assert_allclose(sensing(R, R.T @ (model.tool_mass * model.gravity)), 0.0, atol=1e-12)
+
+
+def test_tool_centre_of_mass_acceleration_is_a_velocity_difference(puma):
+    from puma_force_control.force_sensing import ToolCompensation
+
+    model, q = puma
+    sensing = ToolCompensation(model, (0.0, 0.0, 0.12))
+    R = model.fk(q)[1]
+    spin = np.concatenate((np.zeros(3), 2.0 * R[:, 2]))  # about the tool axis, on which the CoM is
+    assert np.all(sensing.com_acceleration(0.0, R, np.zeros(6)) == 0.0)
+    a = sensing.com_acceleration(0.001, R, spin + [0.01, 0.0, 0.0, 0.0, 0.0, 0.0])
+    np.testing.assert_allclose(a, [10.0, 0.0, 0.0], atol=1e-9)
+    sensing.reset()
+    assert np.all(sensing.com_acceleration(0.002, R, spin) == 0.0)

@@ -1,0 +1,421 @@
+"""force_controller through real processes.
+
+Part 1 needs only the controller: an in-test Probe plays the simulator (lockstep: one joint state
+and F/T sample per step, the next only after the command came back; the arm itself integrated
+with the model's forward dynamics against a spring wall at x = 0.6 m) and, with the real
+`trajectory` node driven by the Probe's /clock, the reference. Part 2 runs the full chain with
+the real simulator, once `puma_sim` exists.
+"""
+import math
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import Transform, WrenchStamped
+from rcl_interfaces.msg import ParameterType
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rosgraph_msgs.msg import Clock
+from ros_helpers import Probe, node_command, start_process, stop_process
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64MultiArray, String
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
+
+from puma_force_control.control import ALGORITHMS
+from puma_force_control.geometry import DESIRED_FORCE, WALL_X
+from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
+from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
+                                           make_wrench_stamped, seconds_to_stamp)
+from puma_force_control.rotations import matrix_to_quaternion
+
+REPO = Path(__file__).resolve().parent.parent
+DT = 0.001
+CONTACT_STIFFNESS = 1.0 / (1.0 / 5000.0 + 1.0 / 1e6)  # the simulator's default k_SE
+HAVE_SIM = (REPO / "puma_sim" / "node.py").is_file()
+
+
+class LockstepProbe(Probe):
+    """Simulator stand-in: the model's dynamics, a spring wall, the sim's topics, lockstep."""
+
+    def __init__(self, domain_id, wall_x=WALL_X):
+        super().__init__(domain_id, "fake_sim")
+        n = self.node
+        self.model = PumaModel()
+        self.wall_x = wall_x
+        self.q = DEFAULT_INITIAL_JOINT_POSITIONS.copy()
+        self.qd = np.zeros(6)
+        self.com_velocity = np.zeros(3)
+        self.step_index = 0
+        self.commands = []
+        self.active = []
+        self.log = []            # (t, tip x, F_x, command)
+        self.answered = threading.Event()
+        self.state_pub = n.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+        self.ft_pub = n.create_publisher(WrenchStamped, "/ft_sensor/wrench", CONTROL_QOS)
+        self.clock_pub = n.create_publisher(Clock, "/clock", CONTROL_QOS)
+        self.trajectory_pub = n.create_publisher(
+            MultiDOFJointTrajectory, "/reference/trajectory", REFERENCE_QOS)
+        self.wrench_pub = n.create_publisher(WrenchStamped, "/reference/wrench", REFERENCE_QOS)
+        n.create_subscription(
+            Float64MultiArray, "/effort_controller/commands", self._on_command, CONTROL_QOS)
+        n.create_subscription(String, "/force_controller/active_algorithm",
+                              lambda m: self.active.append(m.data), LATCHED_QOS)
+        self.params = AsyncParameterClient(n, "force_controller")
+
+    def _on_command(self, msg):
+        self.commands.append(np.array(msg.data))
+        self.answered.set()
+
+    def wait_connected(self, timeout=20.0, trajectory_node=False):
+        """Controller (and trajectory node) matched: a lost first /clock would starve the run."""
+        pubs = (self.state_pub, self.ft_pub, self.trajectory_pub, self.wrench_pub)
+        ok = self.wait_for(
+            lambda: all(p.get_subscription_count() > 0 for p in pubs)
+            and self.node.count_publishers("/effort_controller/commands") > 0, timeout)
+        assert ok, "force_controller did not connect"
+        assert self.params.wait_for_services(timeout)
+        if trajectory_node:
+            assert self.wait_for(
+                lambda: self.clock_pub.get_subscription_count() > 0
+                and self.node.count_publishers("/reference/trajectory") > 1, timeout)
+
+    def contact_force(self):
+        p = self.model.fk(self.q)[0]
+        return np.array([CONTACT_STIFFNESS * max(0.0, p[0] - self.wall_x), 0.0, 0.0]), p
+
+    def publish_state(self, t=None):
+        """Joint state and F/T reading (sensor frame) at step k: the sensor model of puma_sim,
+        R f_s = m_t (g - a_c) - F, a_c from the tool's centre-of-mass velocity over the step."""
+        t = self.step_index * DT if t is None else t
+        force, _ = self.contact_force()
+        R = self.model.fk(self.q)[1]
+        twist = self.model.jacobian(self.q) @ self.qd
+        com_velocity = twist[:3] + np.cross(twist[3:], R @ (self.model.tool_com - [0, 0, 0.12]))
+        com_acceleration = (com_velocity - self.com_velocity) / DT if self.step_index else 0.0
+        self.com_velocity = com_velocity
+        reading = R.T @ (self.model.tool_mass * (self.model.gravity - com_acceleration) - force)
+        js = JointState(name=JOINT_NAMES, position=self.q.tolist(), velocity=self.qd.tolist())
+        js.header.stamp = seconds_to_stamp(t)
+        self.clock_pub.publish(Clock(clock=seconds_to_stamp(t)))
+        self.ft_pub.publish(make_wrench_stamped(t, "ft_sensor", reading))
+        self.state_pub.publish(js)
+
+    def step(self, timeout=5.0):
+        """One lockstep cycle: publish, wait for the command, integrate."""
+        self.answered.clear()
+        count = len(self.commands)
+        self.publish_state()
+        answered = self.answered.wait(timeout) or len(self.commands) > count
+        assert answered, f"no command at step {self.step_index}"
+        tau = self.commands[-1]
+        force, p = self.contact_force()
+        self.log.append((self.step_index * DT, p[0], force[0], tau))
+        J = self.model.jacobian(self.q)
+        qdd = self.model.forward_dynamics(self.q, self.qd, tau - J[:3].T @ force)
+        self.qd = self.qd + DT * qdd
+        self.q = self.q + DT * self.qd
+        self.step_index += 1
+
+    def hold_reference(self, position, rotation, force=(0.0, 0.0, 0.0)):
+        """A single-point (hold) reference from t = 0 and a 'from now on' desired force."""
+        tf = Transform()
+        tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in position)
+        q = tf.rotation
+        q.x, q.y, q.z, q.w = (float(v) for v in matrix_to_quaternion(rotation))
+        msg = MultiDOFJointTrajectory(
+            joint_names=["tool_tip"], points=[MultiDOFJointTrajectoryPoint(transforms=[tf])])
+        msg.header.frame_id = "world"
+        self.trajectory_pub.publish(msg)
+        self.wrench_pub.publish(make_wrench_stamped(0.0, "world", force))
+
+    def set(self, name, value):
+        future = self.params.set_parameters([Parameter(name, value=value)])
+        assert self.wait_for(future.done, 10.0)
+        return future.result().results[0]
+
+    def get(self, name):
+        future = self.params.get_parameters([name])
+        assert self.wait_for(future.done, 10.0)
+        return future.result().values[0]
+
+
+@pytest.fixture
+def controller(ros_env, ros_domain):
+    procs = []
+
+    def start(*ros_args, executable="force_controller"):
+        proc = start_process(node_command(executable, *ros_args), ros_env, executable)
+        procs.append(proc)
+        return proc
+
+    yield start
+    for proc in procs:
+        stop_process(proc)
+
+
+@pytest.fixture
+def probe(ros_domain):
+    p = LockstepProbe(ros_domain)
+    yield p
+    p.close()
+
+
+def _start_pose():
+    return PumaModel().fk(DEFAULT_INITIAL_JOINT_POSITIONS)
+
+
+def test_answers_each_state_once_and_defers_until_reference(controller, probe):
+    proc = controller("-p", "input_wait_timeout:=5.0")
+    probe.wait_connected()
+    p, R = _start_pose()
+    probe.publish_state(0.0)
+    time.sleep(0.5)
+    assert probe.commands == [], "answered before the reference covered t = 0"
+    probe.hold_reference(p, R)
+    assert probe.wait_for(lambda: len(probe.commands) == 1, 5.0)
+    probe.q += 0.0  # same state: the next ones are plain lockstep steps
+    probe.step_index = 1
+    for _ in range(50):
+        probe.step()
+    time.sleep(0.2)
+    assert len(probe.commands) == 51  # exactly one per joint state
+    # holding the start pose: the arm stays put (gravity compensated, zero error)
+    assert np.abs(probe.q - DEFAULT_INITIAL_JOINT_POSITIONS).max() < 1e-3
+    assert probe.active[-1] == "admittance"
+    stop_process(proc)
+
+
+def test_missing_ft_sample_times_out_to_a_hold_command(controller, probe):
+    proc = controller("-p", "input_wait_timeout:=0.3", "-p", "algorithm:=stiffness")
+    probe.wait_connected()
+    p, R = _start_pose()
+    probe.hold_reference(p, R)
+    probe.step_index = 0
+    probe.step()
+    js = JointState(name=JOINT_NAMES, position=probe.q.tolist(), velocity=probe.qd.tolist())
+    js.header.stamp = seconds_to_stamp(0.5)
+    start = time.monotonic()
+    probe.state_pub.publish(js)  # no F/T sample for t = 0.5
+    assert probe.wait_for(lambda: len(probe.commands) == 2, 5.0)
+    waited = time.monotonic() - start
+    assert 0.25 < waited < 3.0
+    tau = probe.commands[-1]
+    assert np.all(np.isfinite(tau))
+    # hold = gravity compensation at rest
+    assert np.allclose(tau, probe.model.gravity_torque(probe.q), atol=1e-6)
+    _, out = stop_process(proc)
+    assert "no F/T sample at t=0.500" in out
+
+
+def test_parameters_are_validated_and_the_law_switches(controller, probe, ros_env):
+    proc = controller("--params-file", str(REPO / "config" / "controller_admittance.yaml"))
+    probe.wait_connected()
+    assert probe.get("admittance.kp").double_value == pytest.approx(0.0008)
+    refused = {
+        "algorithm": "no_such_law",
+        "admittance.kp": -1.0,
+        "admittance.ki": math.nan,
+        "hybrid.kp": 1e9,
+        "admittance.kp_axes": [0.001, 0.002],
+        "selected_axes": "xq",
+        "error_mapping": "magic",
+        "hybrid.contact_threshold_off": 5.0,   # above contact_threshold_on
+    }
+    for name, value in refused.items():
+        result = probe.set(name, value)
+        assert not result.successful, name
+        assert result.reason, name
+    assert probe.get("algorithm").string_value == "admittance"
+    assert probe.get("admittance.kp").double_value == pytest.approx(0.0008)
+    assert probe.get("admittance.kp_axes").type in (ParameterType.PARAMETER_BYTE_ARRAY,
+                                                      ParameterType.PARAMETER_DOUBLE_ARRAY)
+    assert probe.set("admittance.kp_axes", [0.002, 0.0008, 0.0008]).successful
+    assert probe.set("hybrid.kp", 12.0).successful
+    assert probe.get("hybrid.kp").double_value == 12.0
+
+    p, R = _start_pose()
+    probe.hold_reference(p, R)
+    probe.step()
+    assert probe.set("algorithm", "hybrid").successful
+    probe.step()
+    assert probe.wait_for(lambda: probe.active and probe.active[-1] == "hybrid", 5.0)
+    # the project's `ros2 param` stand-in reaches the same callback
+    bad = subprocess.run(node_command("puma_ros") + ["param", "set", "/force_controller",
+                                                     "algorithm", "nope"],
+                         env=ros_env, capture_output=True, text=True, timeout=30)
+    assert bad.returncode != 0 and "unknown algorithm" in bad.stderr
+    good = subprocess.run(node_command("puma_ros") + ["param", "set", "/force_controller",
+                                                      "algorithm", "implicit_force"],
+                          env=ros_env, capture_output=True, text=True, timeout=30)
+    assert good.returncode == 0, good.stderr
+    probe.step()
+    assert probe.wait_for(lambda: probe.active[-1] == "implicit_force", 5.0)
+    stop_process(proc)
+
+
+def test_excessive_contact_force_backs_off(controller, ros_domain):
+    """The tip starts 5 mm inside a wall (25 N > max_contact_force 20 N): back off, report."""
+    probe = LockstepProbe(ros_domain, wall_x=_start_pose()[0][0] - 0.005)
+    try:
+        proc = controller("-p", "algorithm:=stiffness", "-p", "max_contact_force:=20.0")
+        probe.wait_connected()
+        probe.hold_reference(*_start_pose())
+        for _ in range(600):
+            probe.step()
+        forces = np.array([f for _, _, f, _ in probe.log])
+        assert forces[0] > 20.0
+        assert forces[50:].max() < 20.0   # retreated, then stiffness settled below the limit
+        assert forces[-1] > 1.0          # and it is in contact again
+        _, out = stop_process(proc)
+        assert "exceeds max_contact_force" in out and "resuming stiffness" in out
+    finally:
+        probe.close()
+
+
+def _chain(controller, probe, ros_env, algorithm, steps, *extra):
+    """The controller (its thesis YAML) and the real trajectory node on the line task."""
+    traj = start_process(node_command("trajectory", "-p", "task:=line"), ros_env, "trajectory")
+    try:
+        controller("--params-file", str(REPO / "config" / f"controller_{algorithm}.yaml"), *extra)
+        probe.wait_connected(trajectory_node=True)
+        for _ in range(steps):
+            probe.step()
+    finally:
+        stop_process(traj)
+    return np.array([(t, x, f) for t, x, f, _ in probe.log])
+
+
+def test_closed_loop_with_trajectory_node(controller, probe, ros_env):
+    """Probe dynamics + real trajectory + real controller: the line task reaches F_D."""
+    log = _chain(controller, probe, ros_env, "admittance", 2000)
+    assert abs(log[-1, 2] - DESIRED_FORCE) < 0.02 * DESIRED_FORCE
+
+
+def test_lockstep_runs_are_reproducible(ros_env, ros_domain):
+    """Same inputs, same commands, bit for bit: nothing depends on message timing."""
+    runs = []
+    for _ in range(2):
+        probe = LockstepProbe(ros_domain)
+        procs = []
+        try:
+            for exe, args in (("trajectory", ("-p", "task:=line")), ("hybrid_controller", ())):
+                procs.append(start_process(node_command(exe, *args), ros_env, exe))
+            probe.wait_connected(trajectory_node=True)
+            for _ in range(1200):
+                probe.step()
+            runs.append(np.array(probe.commands))
+        finally:
+            for proc in procs:
+                stop_process(proc)
+            probe.close()
+    assert np.array_equal(runs[0], runs[1])
+
+
+# -- Part 2: the full chain with the real simulator --------------------------------------------
+
+full_chain = pytest.mark.skipif(not HAVE_SIM, reason="puma_sim is not there yet")
+
+
+class ChainProbe(Probe):
+    """Watches the ground truth F (/contact/wrench), the sim clock and /trajectory/done."""
+
+    def __init__(self, domain_id):
+        super().__init__(domain_id, "chain_probe")
+        n = self.node
+        self.forces = []  # (t, F world)
+        self.done = False
+        self.active = []
+        n.create_subscription(WrenchStamped, "/contact/wrench", self._on_contact, CONTROL_QOS)
+        n.create_subscription(Bool, "/trajectory/done", self._on_done, LATCHED_QOS)
+        n.create_subscription(String, "/force_controller/active_algorithm",
+                              lambda m: self.active.append(m.data), LATCHED_QOS)
+        self.params = AsyncParameterClient(n, "force_controller")
+
+    def _on_contact(self, msg):
+        f = msg.wrench.force
+        self.forces.append((msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9, f.x, f.y, f.z))
+
+    def _on_done(self, msg):
+        self.done = self.done or msg.data
+
+    @property
+    def now(self):
+        return self.forces[-1][0] if self.forces else 0.0
+
+    def set(self, name, value):
+        future = self.params.set_parameters([Parameter(name, value=value)])
+        assert self.wait_for(future.done, 10.0)
+        return future.result().results[0]
+
+    def window(self, t0, t1=math.inf):
+        f = np.array(self.forces)
+        return f[(f[:, 0] >= t0) & (f[:, 0] <= t1), 1]
+
+
+@pytest.fixture
+def chain(ros_env, ros_domain):
+    """Starts sim (lockstep, planar wall), trajectory (line) and controller for one algorithm."""
+    procs, probes = [], []
+
+    def start(algorithm, duration, *controller_args):
+        probe = ChainProbe(ros_domain)
+        probes.append(probe)
+        gains = REPO / "config" / f"controller_{algorithm}.yaml"
+        for exe, args in (
+                ("puma_sim", ("-p", "mode:=lockstep", "-p", "surface:=planar",
+                              "-p", f"duration:={duration + 0.5}")),
+                ("trajectory", ("-p", "task:=line", "-p", f"duration:={duration}")),
+                (f"{algorithm}_controller", ("--params-file", str(gains), *controller_args))):
+            procs.append(start_process(node_command(exe, *args), ros_env, exe))
+        return probe
+
+    yield start
+    outputs = [stop_process(p)[1] for p in procs]
+    for probe in probes:
+        probe.close()
+    for proc, out in zip(procs, outputs):
+        print(f"---- {proc.name}\n{out[-3000:]}")
+
+
+# Steady state on the line task (X_D on the undeformed wall): the laws with a force setpoint reach
+# F_D; stiffness and impedance have none, and their compliance equilibrium is F = 0. The hybrid
+# law's thesis PI (no feedforward) closes its last 1/(1 + k_p) of F_D with a 1.6 s time constant:
+# it gets a longer hold.
+STEADY = {  # algorithm: (expected F_x, tolerance, task duration)
+    "stiffness": (0.0, 0.5, 3.8), "impedance": (0.0, 0.5, 3.8), "admittance": (15.0, 0.3, 3.8),
+    "hybrid": (15.0, 0.4, 6.0), "hybrid_impedance": (15.0, 0.3, 3.8),
+    "explicit_force": (15.0, 0.5, 3.8), "implicit_force": (15.0, 0.5, 3.8),
+}
+
+
+@full_chain
+@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
+def test_each_law_reaches_its_steady_state_on_the_line(chain, algorithm):
+    expected, tolerance, duration = STEADY[algorithm]
+    probe = chain(algorithm, duration)
+    assert probe.wait_for(lambda: probe.done, 25.0), "task not done in time"
+    assert probe.active[-1] == algorithm
+    tail = probe.window(duration - 0.3, duration)
+    assert tail.size > 100
+    assert np.abs(tail - expected).max() < tolerance, \
+        f"F_x at the end: {tail.min():.2f} .. {tail.max():.2f} N"
+
+
+@full_chain
+def test_switching_in_contact_keeps_the_force_and_bad_values_change_nothing(chain):
+    duration = 3.8
+    probe = chain("admittance", duration)
+    for t_switch, law in ((1.8, "hybrid"), (2.6, "explicit_force")):
+        assert probe.wait_for(lambda: probe.now >= t_switch, 20.0)
+        for name, value in (("algorithm", "bogus"), ("explicit_force.kp", -2.0),
+                            ("admittance.ki", math.nan)):
+            assert not probe.set(name, value).successful
+        assert probe.set("algorithm", law).successful
+    assert probe.wait_for(lambda: probe.done, 20.0)
+    assert probe.active[-3:] == ["admittance", "hybrid", "explicit_force"]
+    forces = probe.window(1.5, duration)
+    print(f"F_x from 1.5 s on: {forces.min():.2f} .. {forces.max():.2f} N")
+    assert np.abs(forces - DESIRED_FORCE).max() < 0.2 * DESIRED_FORCE
