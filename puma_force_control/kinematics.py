@@ -8,7 +8,8 @@ Here d2 = s2 = 81.5 mm, a2 = 300 mm, d4 = s4 = 304.5 mm, d_p = 120 mm (table 4.1
 
 The inverse is solved analytically for the wrist point r = p - d_p C06 u3 (joints 1-3) and
 the ZYZ wrist (joints 4-6): 2 shoulder x 2 elbow x 2 wrist = 8 branches. The branch nearest to
-``q_near`` is returned with every angle wrapped to its nearest equivalent of ``q_near``.
+``q_near`` is returned with every angle wrapped to its nearest equivalent of ``q_near``;
+``inverse_kinematics_all`` returns all of them.
 Scalar ``math`` is used on purpose: these run in the 1 kHz loop, where numpy's per-call overhead
 on 3-vectors dominates.
 """
@@ -223,14 +224,27 @@ def inverse_kinematics_all(p, R, q_near=None):
 
 
 def inverse_kinematics(p, R, q_near):
-    """The branch nearest ``q_near`` (sum of squared joint differences), angles wrapped to it.
+    """The branch nearest ``q_near``, angles wrapped to it.
 
-    Raises ValueError for unreachable poses or bad input; never returns NaN.
+    Nearest is decided in two stages, which is what the 1 kHz loop can afford: the shoulder/elbow
+    branch nearest in joints 1-3, then the wrist branch nearest in joints 4-6 (sums of squared
+    differences). Raises ValueError for unreachable poses or bad input; never returns NaN.
     """
     near = _check_vector("q_near", q_near, 6)
-    best, best_cost = None, math.inf
-    for sol in _solve(_check_vector("p", p, 3), _check_rotation(R), near):
-        cost = sum((a - b) * (a - b) for a, b in zip(sol, near))
+    p = _check_vector("p", p, 3)
+    R = _check_rotation(R)
+    rx, ry, rz = (p[0] - DP * R[0][2], p[1] - DP * R[1][2], p[2] - DP * R[2][2])
+    best_arm, best_cost = None, math.inf
+    for q1, q2, q3 in _arm_solutions(rx, ry, rz):
+        arm = (_wrap_near(q1, near[0]), _wrap_near(q2, near[1]), _wrap_near(q3, near[2]))
+        cost = (arm[0] - near[0]) ** 2 + (arm[1] - near[1]) ** 2 + (arm[2] - near[2]) ** 2
         if cost < best_cost:
-            best, best_cost = sol, cost
-    return np.array(best)
+            best_arm, best_cost = arm, cost
+    q1, q2, q3 = best_arm
+    best, best_cost = None, math.inf
+    for q4, q5, q6 in _wrist_solutions(R, q1, q2 + q3, near[3]):
+        wrist = (_wrap_near(q4, near[3]), _wrap_near(q5, near[4]), _wrap_near(q6, near[5]))
+        cost = (wrist[0] - near[3]) ** 2 + (wrist[1] - near[4]) ** 2 + (wrist[2] - near[5]) ** 2
+        if cost < best_cost:
+            best, best_cost = wrist, cost
+    return np.array(best_arm + best)

@@ -47,6 +47,9 @@ class PointMass:
     def mass_matrix(self, q):
         return np.diag(self.m)
 
+    def mass_matrix_diagonal(self, q):
+        return self.m.copy()
+
     def gravity_torque(self, q):
         return np.array([0.0, 0.0, self.m[0] * self.g, 0.0, 0.0, 0.0])
 

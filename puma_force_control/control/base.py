@@ -19,7 +19,7 @@ Conventions (docs/architecture.md):
 
 The model is any object with the ``PumaModel`` protocol: ``fk(q) -> (p, R)``,
 ``ik(p, R, q_near) -> q`` (ValueError if unreachable), ``jacobian(q)`` (6x6, linear rows first),
-``mass_matrix(q)``, ``nonlinear_torque(q, qd)`` (G + C qd).
+``mass_matrix_diagonal(q)``, ``nonlinear_torque(q, qd)`` (G + C qd).
 """
 import math
 from dataclasses import dataclass, field
@@ -80,7 +80,7 @@ class ArmState:
         self._model = model
         self.q = q
         self.qd = qd
-        m = np.diagonal(model.mass_matrix(q))  # eqs. 5.6-5.7 take M diagonal
+        m = model.mass_matrix_diagonal(q)  # eqs. 5.6-5.7 take M diagonal
         self.kp = (wn * wn) * m  # K_p = wn^2 M (5.7)
         self.kv = (2.0 * zeta * wn) * m  # K_v = 2 zeta wn M (5.6)
         self.bias = model.nonlinear_torque(q, qd)  # N = G + C qd (fig. 3.1)
