@@ -87,7 +87,7 @@ def plot_drawn_path(run, path, title, discontinuous=False, max_width=6.0):
     ax.set_ylabel("u3 (m)")
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale()
-    ax.set_title(f"{title}\n(line width ~ contact force, peak {peak:.1f} N)")
+    ax.set_title(f"{title}\n(line width ~ contact force, peak {peak:.1f} N)", fontsize=9)
     ax.legend(fontsize=8)
     ax.grid(True, alpha=0.3)
     fig.tight_layout()

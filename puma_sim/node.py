@@ -119,11 +119,30 @@ PARAMETERS = {
                               "holds the arm (s)", _floats(1e-4, 1e3)),
     "lockstep_timeout": (1.0, "lockstep: wall time without an answer before reporting it (s)",
                          _floats(1e-3, 1e3)),
+    "lockstep_wait_for": (["/joint_states=1"],
+                          "lockstep: publish state 0 only once these topics have this many "
+                          "subscribers ('topic=count'), e.g. /clock=1 for the trajectory node "
+                          "and one more each for a recorder, so nothing is missed at start-up", {}),
 }
 
 
 class ParameterError(ValueError):
     """A parameter value the sim cannot run with."""
+
+
+PUBLISHED_TOPICS = ("/clock", "/ft_sensor/wrench", "/contact/wrench", "/tip_pose", "/joint_states")
+
+
+def _parse_wait_for(entries):
+    """['/clock=1', ...] -> [('/clock', 1), ...]; only topics this node publishes."""
+    out = []
+    for entry in entries:
+        topic, _, count = entry.partition("=")
+        if topic not in PUBLISHED_TOPICS or not count.isdigit():
+            raise ParameterError(f"lockstep_wait_for entry {entry!r}: expected 'topic=count' with "
+                                 f"a topic of {', '.join(PUBLISHED_TOPICS)}")
+        out.append((topic, int(count)))
+    return out
 
 
 class _CallerPolled(CallbackGroup):
@@ -220,6 +239,7 @@ class SimNode(Node):
             config[name] = values
         if not (config["torque_limits"] > 0.0).all():
             raise ParameterError(f"torque_limits must be positive, got {config['torque_limits']}")
+        config["lockstep_wait_for"] = _parse_wait_for(config["lockstep_wait_for"])
         if self.get_parameter("use_sim_time").value:
             raise ParameterError("use_sim_time must not be set on puma_sim: it is the clock")
         return config
@@ -305,12 +325,17 @@ class SimNode(Node):
         return duration > 0.0 and state.time >= duration - 0.5 * self.world.dt
 
     def _wait_for_peers(self) -> bool:
+        publishers = {p.topic_name: p for p in (self.clock_pub, self.ft_pub, self.contact_pub,
+                                                 self.tip_pub, self.joint_pub)}
+        wanted = [(publishers[topic], count) for topic, count in self.config["lockstep_wait_for"]]
         while rclpy.ok(context=self.context):
-            if (self.joint_pub.get_subscription_count() > 0
+            if (all(pub.get_subscription_count() >= n for pub, n in wanted)
                     and self.command_sub.get_publisher_count() > 0):
                 return True
-            self.report.info("peers", "lockstep: waiting for a /joint_states subscriber and an "
-                             "/effort_controller/commands publisher")
+            self.report.info("peers", "lockstep: waiting for an /effort_controller/commands "
+                             "publisher and subscribers: " + ", ".join(
+                                 f"{pub.topic_name} {pub.get_subscription_count()}/{n}"
+                                 for pub, n in wanted))
             time.sleep(0.01)
         return False
 

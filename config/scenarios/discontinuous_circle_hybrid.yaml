@@ -7,6 +7,8 @@
 puma_sim:
   ros__parameters:
     mode: lockstep
+    # state 0 waits for the controller and the trajectory node (its /clock subscription)
+    lockstep_wait_for: ["/joint_states=1", "/clock=1"]
     surface: discontinuous
     duration: 7.0   # s, past the task's end: the launcher stops all nodes on done
 

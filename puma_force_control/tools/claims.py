@@ -206,10 +206,12 @@ def claim_discontinuous(groups):
 def claim_bounce(groups):
     """After a contact loss the tip leaves faster than it came in (stiffness, impedance)."""
     evidence, speeds, found = [], [], False
-    for name in ("stiffness_line_kf", "impedance_line_wn", "discontinuous_all", "line_all", "circle_all"):
+    names = [n for n in ("stiffness_line_kf", "impedance_line_wn", "discontinuous_all", "line_all",
+                         "circle_all") if n in groups]
+    if not names:
+        return None
+    for name in names:
         runs = _results(groups, name)
-        if not runs:
-            continue
         for label, r in runs.items():
             if r.series is None or not any(a in (label + name) for a in ("stiffness", "impedance")):
                 continue

@@ -31,6 +31,10 @@ from puma_force_control.tools.run_data import load_run
 from puma_force_control.trajectory import TaskParameters, task_from_parameters
 
 DOMAIN_BASE = 102          # experiment domains start above the test suite's (1..90)
+# lockstep state 0 waits for the controller, the trajectory node and the recorder, so the bag
+# holds every step from t = 0
+RECORDED_START = {"lockstep_wait_for": ["/joint_states=2", "/clock=2", "/tip_pose=1",
+                                        "/contact/wrench=1"]}
 RUN_TIMEOUT = 180.0        # s of wall time for one run
 
 
@@ -133,7 +137,8 @@ def execute(spec: RunSpec, domain_id: int) -> RunResult:
     """One run through the real nodes: params file -> puma_launch --record -> metrics."""
     spec.directory.mkdir(parents=True, exist_ok=True)
     params_file = spec.directory / "params.yaml"
-    params_file.write_text(yaml.safe_dump(spec.params, sort_keys=False))
+    params = with_overrides(spec.params, {"puma_sim": RECORDED_START})
+    params_file.write_text(yaml.safe_dump(params, sort_keys=False))
     bag = spec.directory / "bag"
     if bag.exists():
         shutil.rmtree(bag)
