@@ -14,8 +14,10 @@ from puma_force_control.control.base import ControlLaw, Gain
 class StiffnessControl(ControlLaw):
     name = "stiffness"
     GAINS = {
-        # the thesis swept 0.0001 .. 0.01 and found the loop unstable above 0.01 (section 5.1)
-        "k_f": Gain(1e-4, "compliance K_F (m/N): X_D* = X_D - K_F F", 0.0, 0.01),
+        # the thesis swept 0.0001 .. 0.01 and found the loop unstable above 0.01 (section 5.1);
+        # larger values stay allowed so that the instability can be reproduced
+        "k_f": Gain(1e-4, "compliance K_F (m/N): X_D* = X_D - K_F F (thesis: unstable above 0.01)",
+                    0.0, 0.1),
     }
 
     def _step(self, state, measurement, reference, dt):
