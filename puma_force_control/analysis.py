@@ -94,6 +94,8 @@ def compute_metrics(run: RunSeries) -> RunMetrics:
     first = int(np.argmax(contact))
     t_contact = t[first]
     end = min(run.path_end, t[-1])
+    if end <= t_contact:  # first contact after the path: the window runs to the end of the run
+        end = t[-1]
     window = (t >= t_contact) & (t <= end)
     error = f_n[window] - f_d[window]
     target = float(np.median(f_d[window]))

@@ -121,7 +121,8 @@ PARAMETERS = {
                          _floats(1e-3, 1e3)),
     "lockstep_wait_for": (["/joint_states=1"],
                           "lockstep: publish state 0 only once these topics have this many "
-                          "subscribers ('topic=count'), e.g. /clock=1 for the trajectory node "
+                          "subscribers ('topic=count'), e.g. /clock=2 for the trajectory node (its own "
+                          "subscription and its time source's) "
                           "and one more each for a recorder, so nothing is missed at start-up", {}),
 }
 

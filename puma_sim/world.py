@@ -38,7 +38,7 @@ Sign conventions
     with a_c the tool's centre-of-mass acceleration over the last step, c_w = R c and d_w = R d
     (d: sensor origin -> tool tip), R = C06. At rest out of contact the reading is the tool's
     weight (m_t g rotated into the sensor frame); ``puma_force_control.force_sensing`` inverts
-    the static part. Optional: Gaussian noise of standard deviation ``noise_std`` on all six
+    it, inertial part included. Optional: Gaussian noise of standard deviation ``noise_std`` on all six
     components (N, N m), then a first-order low-pass at ``lowpass_hz``.
 
 Timing

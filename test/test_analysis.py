@@ -94,3 +94,11 @@ def test_figures_are_written(tmp_path):
     for name, draw in outputs.items():
         draw(tmp_path / name)
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_first_contact_after_the_path_still_gives_metrics():
+    f = np.where(np.arange(3000) >= 2500, 15.0, 0.0)
+    m = compute_metrics(series(f, path_end=2.0))
+    assert m.time_to_first_contact == pytest.approx(2.5)
+    assert m.steady_state_mean == pytest.approx(15.0)
+

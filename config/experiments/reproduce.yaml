@@ -71,9 +71,17 @@ groups:
     scenario: scenarios/line_implicit_force.yaml
     sweep: {node: force_controller, parameter: implicit_force.stiffness, values: [4975.124378109453, 2487.5621890547263]}
 
+  # The arm starts 0.43 m and 110 deg away from the reference's first pose (the tool pointing
+  # down instead of at the wall), and the reference reaches the wall 50 ms later.
   - name: error_mapping_large_error
     title: "Joint-space comparison through IK vs the inverse Jacobian, large initial Cartesian error"
     scenario: scenarios/line_admittance.yaml
     runs:
-      ik: {force_controller: {error_mapping: ik}, trajectory: {approach_time: 0.05}}
-      jacobian_inverse: {force_controller: {error_mapping: jacobian_inverse}, trajectory: {approach_time: 0.05}}
+      ik:
+        puma_sim: {initial_joint_positions: [0.9, -1.4, -2.0, 1.5, -0.2, 2.0]}
+        force_controller: {error_mapping: ik}
+        trajectory: {approach_time: 0.05}
+      jacobian_inverse:
+        puma_sim: {initial_joint_positions: [0.9, -1.4, -2.0, 1.5, -0.2, 2.0]}
+        force_controller: {error_mapping: jacobian_inverse}
+        trajectory: {approach_time: 0.05}

@@ -7,14 +7,16 @@
 puma_sim:
   ros__parameters:
     mode: lockstep
-    # state 0 waits for the controller and the trajectory node (its /clock subscription)
-    lockstep_wait_for: ["/joint_states=1", "/clock=1"]
+    # state 0 waits for the controller and the trajectory node (two /clock subscriptions: its
+    # own and its use_sim_time time source's)
+    lockstep_wait_for: ["/joint_states=1", "/clock=2"]
     surface: discontinuous
     duration: 7.0   # s, past the task's end: the launcher stops all nodes on done
 
 force_controller:
   ros__parameters:
     algorithm: admittance
+    input_wait_timeout: 30.0   # s: in lockstep, wait for late inputs rather than hold
     # Thesis section 5.3, fig. 5.44: kp = 0.002, ki = 0.01, kd = 1e-7 along u1. The thesis gives
     # the u2 gains only on its diagrams; the planar gains (kp = 0.0008, ki = 0.01, fig. 5.42) are
     # used there, softer than u1's as the switch's transient required. Axes u1, u2, u3.

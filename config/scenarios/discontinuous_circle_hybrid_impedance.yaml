@@ -7,14 +7,16 @@
 puma_sim:
   ros__parameters:
     mode: lockstep
-    # state 0 waits for the controller and the trajectory node (its /clock subscription)
-    lockstep_wait_for: ["/joint_states=1", "/clock=1"]
+    # state 0 waits for the controller and the trajectory node (two /clock subscriptions: its
+    # own and its use_sim_time time source's)
+    lockstep_wait_for: ["/joint_states=1", "/clock=2"]
     surface: discontinuous
     duration: 7.0   # s, past the task's end: the launcher stops all nodes on done
 
 force_controller:
   ros__parameters:
     algorithm: hybrid_impedance
+    input_wait_timeout: 30.0   # s: in lockstep, wait for late inputs rather than hold
 
 trajectory:
   ros__parameters:

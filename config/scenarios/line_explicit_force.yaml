@@ -6,17 +6,19 @@
 puma_sim:
   ros__parameters:
     mode: lockstep
-    # state 0 waits for the controller and the trajectory node (its /clock subscription)
-    lockstep_wait_for: ["/joint_states=1", "/clock=1"]
+    # state 0 waits for the controller and the trajectory node (two /clock subscriptions: its
+    # own and its use_sim_time time source's)
+    lockstep_wait_for: ["/joint_states=1", "/clock=2"]
     surface: planar
-    duration: 5.0   # s, past the task's end: the launcher stops all nodes on done
+    duration: 7.0   # s, past the task's end: the launcher stops all nodes on done
 
 force_controller:
   ros__parameters:
     algorithm: explicit_force
+    input_wait_timeout: 30.0   # s: in lockstep, wait for late inputs rather than hold
 
 trajectory:
   ros__parameters:
     task: line
-    duration: 4.0   # s
+    duration: 6.0   # s: the hold lets the slower laws (hybrid: (1 + kp)/ki = 1.6 s) settle
     desired_force: 15.0   # N

@@ -6,7 +6,8 @@
 With e = X_I - X_D, eq. 3.6 is M e'' + D e' + K e = -F: that is what is integrated, so X_I is
 exactly X_D without contact whatever the reference's acceleration. The target impedance is
 given as a second order system (section 5.2): K = M wn^2, D = 2 zeta wn M, zeta = 0.8,
-wn = 15 rad/s (also 6); the thesis does not state M, 1 kg is assumed. Steady state in contact:
+wn = 15 rad/s (also 6); the thesis does not state M: 20 kg (with 1 kg the tip bounces on
+the wall, the contact-loop poles being too fast for the 50 rad/s servo). Steady state in contact:
 e = -F/K, so the force is Hogan's series-spring result with the servo's own compliance added.
 Bumpless switch: X_I starts at the X_D* that reproduces the last command and X_I' at the
 measured tip velocity.

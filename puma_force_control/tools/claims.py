@@ -67,7 +67,10 @@ def claim_stiffness(groups):
         if contact.any():
             inside = f_n[contact]
             drifts.append(inside[-len(inside) // 10:].mean() < inside.max())
-    largest_unstable = not _stable(runs[labels[-1]]) or _m(runs[labels[-1]], "contact_losses") > 0
+    largest = runs[labels[-1]]
+    # a run that did not happen is no evidence: unstable means it ran and diverged or bounced
+    largest_unstable = largest.metrics is not None and (
+        largest.metrics.diverged or largest.metrics.contact_losses > 0)
     passed = decreasing and all(drifts) and largest_unstable
     evidence = ("steady force by K_F: " + ", ".join(f"{k}: {_f(v)} N" for k, v in zip(labels, means))
                 + f"; decreasing: {decreasing}; force below its peak at the end: {all(drifts)}; "
@@ -118,9 +121,12 @@ def claim_impedance(groups):
     o_high, o_low = free_overshoot(high.series), free_overshoot(low.series)
     f_high, f_low = _m(high, "steady_state_mean"), _m(low, "steady_state_mean")
     passed = o_low > o_high and f_low < f_high
+    note = (" (eq. 3.6 with F = 0 leaves X_I = X_D: the impedance filter is transparent in free "
+            "motion, so wn cannot change it there)" if abs(o_low - o_high) < 1e-6 else "")
     return Claim(3, "Impedance: lower wn gives more overshoot in free motion and lower contact force",
                  passed, f"free-motion deviation from the reference along u1: wn=15 {_f(o_high * 1000)} mm, "
-                         f"wn=6 {_f(o_low * 1000)} mm; steady force: wn=15 {_f(f_high)} N, wn=6 {_f(f_low)} N")
+                         f"wn=6 {_f(o_low * 1000)} mm; steady force: wn=15 {_f(f_high)} N, wn=6 {_f(f_low)} N"
+                         + note)
 
 
 def claim_set_point(groups):
@@ -246,12 +252,17 @@ def claim_error_mapping(groups):
     if not runs:
         return None
     ik, jac = runs.get("ik"), runs.get("jacobian_inverse")
-    ik_ok = _stable(ik) and _m(ik, "path_rmse") < 0.01
-    jac_ok = _stable(jac) and _m(jac, "path_rmse") < 0.01
+
+    def recovered(r):  # did not diverge and presses the set-point at the end
+        return _stable(r) and abs(_m(r, "steady_state_mean") - 15.0) < NO_TRACKING_BAND * 15.0
+
+    ik_ok, jac_ok = recovered(ik), recovered(jac)
     return Claim(9, "Comparing in joint space through IK stays stable for large Cartesian errors where the "
                     "inverse Jacobian does not", ik_ok and not jac_ok,
-                 f"IK: stable {ik_ok}, path RMSE {_f(_m(ik, 'path_rmse') * 1000)} mm; inverse Jacobian: "
-                 f"stable {jac_ok}, path RMSE {_f(_m(jac, 'path_rmse') * 1000)} mm")
+                 f"start 0.43 m and 110 deg off the reference: IK recovered {ik_ok} (path RMSE "
+                 f"{_f(_m(ik, 'path_rmse') * 1000)} mm, peak force {_f(_m(ik, 'max_force'))} N); inverse "
+                 f"Jacobian recovered {jac_ok} (path RMSE {_f(_m(jac, 'path_rmse') * 1000)} mm, peak force "
+                 f"{_f(_m(jac, 'max_force'))} N)")
 
 
 CLAIMS = (claim_stiffness, claim_decoupling, claim_impedance, claim_set_point, claim_hybrid_gains,

@@ -10,6 +10,7 @@ metrics and figures are computed from the recorded bag alone. OUT gets ``report.
 """
 import argparse
 import copy
+import queue
 import csv
 import math
 import os
@@ -33,7 +34,8 @@ from puma_force_control.trajectory import TaskParameters, task_from_parameters
 DOMAIN_BASE = 102          # experiment domains start above the test suite's (1..90)
 # lockstep state 0 waits for the controller, the trajectory node and the recorder, so the bag
 # holds every step from t = 0
-RECORDED_START = {"lockstep_wait_for": ["/joint_states=2", "/clock=2", "/tip_pose=1",
+# (/clock: the trajectory node's own subscription and its time source's, plus the recorder's)
+RECORDED_START = {"lockstep_wait_for": ["/joint_states=2", "/clock=3", "/tip_pose=1",
                                         "/contact/wrench=1"]}
 RUN_TIMEOUT = 180.0        # s of wall time for one run
 
@@ -90,6 +92,9 @@ def parse_sweep(text):
     parsed = [yaml.safe_load(v) for v in values.split(",") if v.strip()]
     if not parsed:
         raise ValueError(f"--sweep {text!r}: no values")
+    if any(isinstance(v, float) for v in parsed):
+        # '0,0.001' is a double sweep: ROS refuses an integer for a double parameter
+        parsed = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in parsed]
     return node, parameter, parsed
 
 
@@ -168,10 +173,17 @@ def run_all(groups, out_dir: Path, jobs: int):
         spec.directory = out_dir / "runs" / spec.group / _slug(spec.label)
     total, done = len(specs), [0]
     started = time.monotonic()
+    domains = queue.Queue()  # one ROS domain per worker: concurrent runs never share one
+    for k in range(jobs):
+        domains.put(DOMAIN_BASE + k)
 
     def work(index_spec):
         index, spec = index_spec
-        result = execute(spec, DOMAIN_BASE + index % max(jobs, 1))
+        domain = domains.get()
+        try:
+            result = execute(spec, domain)
+        finally:
+            domains.put(domain)
         done[0] += 1
         status = "ok" if not result.error else result.error
         print(f"[{done[0]:>3}/{total}] {spec.group} / {spec.label}: {result.wall_time:.1f} s, {status}",
