@@ -15,6 +15,10 @@ import numpy as np
 WALL_X = 0.6          # thesis: the planar surface is 0.6 m from O_0 along u1
 SEAM_Y = 0.1          # where the second plane of the discontinuous surface meets the wall
 DESIRED_FORCE = 15.0  # N, thesis chapter 5
+# Contact (thesis section 4.2): the simulator's defaults, and what implicit force control assumes.
+SENSOR_STIFFNESS = 5000.0        # k_S (N/m)
+ENVIRONMENT_STIFFNESS = 1.0e6    # k_E (N/m)
+CONTACT_STIFFNESS = 1.0 / (1.0 / SENSOR_STIFFNESS + 1.0 / ENVIRONMENT_STIFFNESS)  # k_SE, eq. 4.16
 
 
 @dataclass(frozen=True)

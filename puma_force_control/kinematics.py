@@ -18,6 +18,7 @@ import math
 import numpy as np
 
 from puma_force_control.model import load_robot_parameters
+from puma_force_control.rotations import rot_y
 
 _P = load_robot_parameters()
 D2 = float(_P.s[1])
@@ -248,3 +249,12 @@ def inverse_kinematics(p, R, q_near):
         if cost < best_cost:
             best, best_cost = wrist, cost
     return np.array(best_arm + best)
+
+
+# Start pose of every task: tool tip at (0.45, 0, 0) pointing along +u1 (toward the wall at
+# x = 0.6 m), elbow up. Solved once here from that pose so that it is exact; it lives here (not in
+# robot.py) so that the tasks and the simulator get it without loading the dynamics.
+INITIAL_TIP_POSITION = np.array([0.45, 0.0, 0.0])
+INITIAL_TOOL_ORIENTATION = rot_y(math.pi / 2)  # z6 = +u1, x6 = -u3, y6 = +u2
+DEFAULT_INITIAL_JOINT_POSITIONS = inverse_kinematics(
+    INITIAL_TIP_POSITION, INITIAL_TOOL_ORIENTATION, np.array([-0.25, -1.0, -2.7, -0.3, -1.0, 0.15]))

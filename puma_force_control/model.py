@@ -260,7 +260,7 @@ def _link_visual(params, i, rgba):
 def summary(params: RobotParameters = None) -> str:
     params = params or load_robot_parameters()
     from puma_force_control import dynamics, kinematics
-    from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS
+    from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 
     q0 = DEFAULT_INITIAL_JOINT_POSITIONS
     p, R = kinematics.forward_kinematics(q0)

@@ -9,15 +9,10 @@ import numpy as np
 
 from puma_force_control import kinematics
 from puma_force_control.dynamics import RobotDynamics
+# the tasks' start pose, re-exported: it lives in kinematics (no Pinocchio needed to get it)
+from puma_force_control.kinematics import (  # noqa: F401
+    DEFAULT_INITIAL_JOINT_POSITIONS, INITIAL_TIP_POSITION, INITIAL_TOOL_ORIENTATION)
 from puma_force_control.model import load_robot_parameters
-from puma_force_control.rotations import rot_y
-
-# Start pose of every task: tool tip at (0.45, 0, 0) pointing along +u1 (toward the wall at
-# x = 0.6 m), elbow up. Solved once here from that pose so that it is exact.
-INITIAL_TIP_POSITION = np.array([0.45, 0.0, 0.0])
-INITIAL_TOOL_ORIENTATION = rot_y(np.pi / 2)  # z6 = +u1, x6 = -u3, y6 = +u2
-DEFAULT_INITIAL_JOINT_POSITIONS = kinematics.inverse_kinematics(
-    INITIAL_TIP_POSITION, INITIAL_TOOL_ORIENTATION, np.array([-0.25, -1.0, -2.7, -0.3, -1.0, 0.15]))
 
 
 class PumaModel:

@@ -4,12 +4,12 @@ QoS choice (see docs/architecture.md): one reliable profile for all loop topics,
 """
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose, PoseStamped, Wrench, WrenchStamped
+from geometry_msgs.msg import Pose, Wrench, WrenchStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from puma_force_control.model import JOINT_NAMES  # noqa: F401  (re-exported for the nodes)
 from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_matrix
 
-JOINT_NAMES = [f"joint{i}" for i in range(1, 7)]
 
 # State and command topics of the loop.
 CONTROL_QOS = QoSProfile(
@@ -58,14 +58,6 @@ def fill_pose(msg: Pose, position, rotation) -> Pose:
     msg.position.x, msg.position.y, msg.position.z = (float(v) for v in position)
     qx, qy, qz, qw = matrix_to_quaternion(rotation)
     msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = qx, qy, qz, qw
-    return msg
-
-
-def make_pose_stamped(t: float, frame_id: str, position, rotation) -> PoseStamped:
-    msg = PoseStamped()
-    msg.header.stamp = seconds_to_stamp(t)
-    msg.header.frame_id = frame_id
-    fill_pose(msg.pose, position, rotation)
     return msg
 
 

@@ -88,8 +88,3 @@ def matrix_exp(w) -> np.ndarray:
         return np.eye(3) + skew(w)
     K = skew(w / angle)
     return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
-
-
-def slerp_matrix(R0, R1, s: float) -> np.ndarray:
-    """Geodesic interpolation from R0 (s=0) to R1 (s=1)."""
-    return matrix_exp(s * matrix_log(np.asarray(R1) @ np.asarray(R0).T)) @ np.asarray(R0)

@@ -54,7 +54,7 @@ import numpy as np
 
 from puma_force_control import kinematics
 from puma_force_control.geometry import DESIRED_FORCE, SEAM_Y, WALL_X
-from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS
+from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.rotations import matrix_exp, matrix_log, rot_y, rot_z
 
 TASKS = ("line", "circle", "discontinuous_circle")

@@ -64,7 +64,8 @@ from std_srvs.srv import Trigger
 
 from puma_force_control import geometry
 from puma_force_control.model import load_robot_parameters
-from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
+from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
+from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, fill_pose,
                                            fill_wrench, seconds_to_stamp)
 from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld)
@@ -102,8 +103,9 @@ PARAMETERS = {
     "wall_x": (geometry.WALL_X, "position of the wall along u1 (m)", _floats(0.0, 2.0)),
     "seam_y": (geometry.SEAM_Y, "discontinuous surface: the corner wall's plane y = seam_y (m)",
                _floats(-1.0, 1.0)),
-    "sensor_stiffness": (5000.0, "k_S of eq. 4.16 (N/m)", _floats(1e-3, 1e12)),
-    "environment_stiffness": (1.0e6, "k_E of eq. 4.16 (N/m)", _floats(1e-3, 1e12)),
+    "sensor_stiffness": (geometry.SENSOR_STIFFNESS, "k_S of eq. 4.16 (N/m)", _floats(1e-3, 1e12)),
+    "environment_stiffness": (geometry.ENVIRONMENT_STIFFNESS, "k_E of eq. 4.16 (N/m)",
+                              _floats(1e-3, 1e12)),
     "contact_damping": (0.0, "damping on the interference rate (N s/m)", _floats(0.0, 1e9)),
     "friction_coefficient": (0.0, "Coulomb friction coefficient (the thesis has none)",
                              _floats(0.0, 10.0)),

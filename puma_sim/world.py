@@ -51,11 +51,10 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from puma_force_control import kinematics
-from puma_force_control.model import load_robot_parameters, urdf_path
+from puma_force_control import geometry, kinematics
+from puma_force_control.model import JOINT_NAMES, load_robot_parameters, urdf_path
 from puma_force_control.rotations import matrix_to_quaternion
 
-JOINT_NAMES = tuple(f"joint{i}" for i in range(1, 7))
 TIP_LINK = "tool_tip"
 # PyBullet's link poses come in single precision; the URDF and the thesis kinematics must agree
 # to within that (a mismatch means a stale URDF).
@@ -77,8 +76,8 @@ class PhysicsDivergence(RuntimeError):
 class ContactParameters:
     """The compliant contact of thesis section 4.2."""
 
-    sensor_stiffness: float = 5000.0        # k_S (N/m)
-    environment_stiffness: float = 1.0e6    # k_E (N/m)
+    sensor_stiffness: float = geometry.SENSOR_STIFFNESS            # k_S (N/m)
+    environment_stiffness: float = geometry.ENVIRONMENT_STIFFNESS  # k_E (N/m)
     damping: float = 0.0                    # c on the interference rate (N s/m)
     friction_coefficient: float = 0.0       # mu; the thesis has no dry friction
     friction_smoothing_velocity: float = 0.01  # m/s: below it friction grows linearly with speed
@@ -275,9 +274,7 @@ class SimWorld:
 
     def _initial_pose(self, q):
         if q is None:
-            # imported here: puma_force_control.robot pulls in Pinocchio, which the world needs not
-            from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS
-            q = DEFAULT_INITIAL_JOINT_POSITIONS
+            q = kinematics.DEFAULT_INITIAL_JOINT_POSITIONS
         return _finite_vector("initial_joint_positions", q).copy()
 
     # -- stepping -------------------------------------------------------------------------------

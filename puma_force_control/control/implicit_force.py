@@ -12,9 +12,10 @@ force is F_D exactly when k_E is right; otherwise F = F_D (C + 1/k_assumed) / (C
 along the normal. No internal state: a switch to this law is not bumpless.
 """
 from puma_force_control.control.base import ControlLaw, Gain
+from puma_force_control.geometry import CONTACT_STIFFNESS
 
-# the simulator's default sensor and environment in series: 1 / (1/5000 + 1/1e6) N/m (eq. 4.16)
-DEFAULT_STIFFNESS = 1.0 / (1.0 / 5000.0 + 1.0 / 1e6)
+# the simulator's default sensor and environment in series (eq. 4.16)
+DEFAULT_STIFFNESS = CONTACT_STIFFNESS
 
 
 class ImplicitForceControl(ControlLaw):
