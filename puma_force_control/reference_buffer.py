@@ -3,8 +3,12 @@
 docs/architecture.md, "Reference streaming": trajectory horizons are lists of time-stamped points
 (tip position, hand orientation C06, linear/angular velocity and acceleration, world); a newer
 horizon replaces the overlapping part of the older ones, and a horizon of a single point means
-"hold this pose from its stamp on". Desired-force samples are interpolated linearly; the last one
-holds. A sample stamped 0 means "this force from now on".
+"hold this pose from its stamp on". The desired force is a zero-order hold: each sample holds from
+its stamp until the next one (no blend, so an axis switch such as the line task's u1 -> u2 at 3 s
+is sharp), and the last one holds. A sample stamped 0 means "this force from now on" (the initial
+or manual case): it covers every time until a stamped sample (t > 0) arrives, which ends that
+state, so from then on coverage again needs a sample at or after t (the trajectory node's first
+sample is stamped 0, its later ones are stamped).
 
 Between two points the position is a quintic Hermite polynomial through p, v, a at both ends, and
 the orientation is R(t) = exp(r(t)) R_0 with r a quintic Hermite on the rotation vector through
@@ -13,7 +17,7 @@ rotations about a fixed axis, such as the trajectory module's slerps; points are
 
 Time t is *covered* when both parts are known there: t lies between two trajectory points (or
 after a hold point), and a desired-force sample at or after t has arrived (or at or after the hold
-point, or a "from now on" sample). The controller answers a joint state only when its time is
+point, or a "from now on" sample not yet followed by a stamped one). The controller answers a joint state only when its time is
 covered, so in lockstep the data never depend on message timing. Times are handled in integer
 nanoseconds, so stamps on the simulator's grid compare exactly.
 """
@@ -110,25 +114,29 @@ class ReferenceBuffer:
         """A horizon: Waypoints in increasing time; replaces what overlaps it; one point = hold."""
         if not points:
             return
+        # validate before touching the buffer: a refused horizon leaves it as it was
+        for before, after in zip(points, points[1:]):
+            if after.t_ns <= before.t_ns:
+                raise ValueError("trajectory points must have strictly increasing times")
         first = points[0].t_ns
         keep = bisect.bisect_left(self._times, first)
         del self._points[keep:]
         del self._times[keep:]
         for point in points:
-            if self._times and point.t_ns <= self._times[-1]:
-                raise ValueError("trajectory points must have strictly increasing times")
             self._points.append(point)
             self._times.append(point.t_ns)
         self._hold = len(points) == 1
         self._segment_cache = {k: v for k, v in self._segment_cache.items() if k + 1 < keep}
 
     def add_force(self, t_ns: int, force):
-        """A desired-force sample F_D(t) (world); t_ns = 0 means "from now on"."""
+        """A desired-force sample F_D(t) (world), held until the next one; t_ns = 0 means "from now
+        on" until the first stamped sample, which ends that state."""
         force = np.asarray(force, float)
         if t_ns == 0:
             self._force_times, self._forces = [0], [force]
             self._force_from_now_on = True
             return
+        self._force_from_now_on = False
         keep = bisect.bisect_left(self._force_times, t_ns)
         del self._force_times[keep:]
         del self._forces[keep:]
@@ -192,12 +200,7 @@ class ReferenceBuffer:
     def _force_at(self, t_ns):
         times = self._force_times
         j = bisect.bisect_right(times, t_ns) - 1
-        if j < 0:
-            return self._forces[0]
-        if j == len(times) - 1:
-            return self._forces[j]
-        s = (t_ns - times[j]) / (times[j + 1] - times[j])
-        return self._forces[j] + s * (self._forces[j + 1] - self._forces[j])
+        return self._forces[max(j, 0)]  # zero-order hold (before the first sample: the first)
 
 
 def _vector(v):

@@ -235,6 +235,13 @@ def test_parameters_are_validated_and_the_law_switches(controller, probe, ros_en
     assert probe.set("admittance.kp_axes", [0.002, 0.0008, 0.0008]).successful
     assert probe.set("hybrid.kp", 12.0).successful
     assert probe.get("hybrid.kp").double_value == 12.0
+    assert probe.set("hybrid.kp", 10).successful  # an integer for a double gain
+    assert probe.get("hybrid.kp").type == ParameterType.PARAMETER_DOUBLE
+    assert probe.get("hybrid.kp").double_value == 10.0
+    assert probe.set("admittance.kp_axes", [0, 0, 0]).successful
+    assert probe.set("max_contact_force", 80).successful
+    assert not probe.set("max_contact_force", -1).successful
+    assert probe.set("hybrid.kp", 12.0).successful
 
     p, R = _start_pose()
     probe.hold_reference(p, R)
@@ -273,6 +280,48 @@ def test_excessive_contact_force_backs_off(controller, ros_domain):
         assert "exceeds max_contact_force" in out and "resuming stiffness" in out
     finally:
         probe.close()
+
+
+def test_malformed_messages_are_dropped_and_the_node_goes_on(controller, probe):
+    proc = controller("-p", "algorithm:=stiffness")
+    probe.wait_connected()
+    p, R = _start_pose()
+    probe.hold_reference(p, R)
+    for _ in range(3):
+        probe.step()
+    t = seconds_to_stamp(probe.step_index * DT)
+    bad_states = [
+        JointState(name=JOINT_NAMES[:5], position=probe.q[:5].tolist()),
+        JointState(name=JOINT_NAMES, position=probe.q[:4].tolist()),
+        JointState(name=JOINT_NAMES, position=probe.q.tolist(), velocity=[0.0, 0.0]),
+        JointState(name=JOINT_NAMES, position=[math.nan] + probe.q[1:].tolist()),
+    ]
+    for js in bad_states:
+        js.header.stamp = t
+        probe.state_pub.publish(js)
+    probe.ft_pub.publish(make_wrench_stamped(probe.step_index * DT, "ft_sensor",
+                                             [math.nan, 0.0, 0.0]))
+    no_transform = MultiDOFJointTrajectory(joint_names=["tool_tip"],
+                                           points=[MultiDOFJointTrajectoryPoint()])
+    zero_quaternion = MultiDOFJointTrajectory(
+        joint_names=["tool_tip"], points=[MultiDOFJointTrajectoryPoint(transforms=[Transform()])])
+    zero_quaternion.points[0].transforms[0].rotation.w = 0.0
+    for msg in (no_transform, zero_quaternion):
+        probe.trajectory_pub.publish(msg)
+    probe.wrench_pub.publish(make_wrench_stamped(0.0, "world", [math.nan, 0.0, 0.0]))
+    time.sleep(0.5)
+    assert len(probe.commands) == 3  # nothing answered the bad states
+    for _ in range(20):
+        probe.step()
+    assert len(probe.commands) == 23 and np.all(np.isfinite(probe.commands[-1]))
+    assert np.abs(probe.q - DEFAULT_INITIAL_JOINT_POSITIONS).max() < 1e-3  # still holding
+    assert proc.poll() is None
+    _, out = stop_process(proc)
+    for text in ("missing joints: joint6", "array lengths", "non-finite position",
+                 "F/T sample dropped: non-finite", "no transform", "zero quaternion",
+                 "desired wrench dropped"):
+        assert text in out, text
+    assert "Traceback" not in out
 
 
 def _chain(controller, probe, ros_env, algorithm, steps, *extra):

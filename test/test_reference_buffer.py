@@ -97,14 +97,29 @@ def test_single_point_holds_from_its_stamp_on():
     np.testing.assert_allclose(buffer.sample(0.05).position, quintic(0.05)[0], atol=1e-12)
 
 
-def test_force_is_linear_between_samples_and_holds_the_last():
+def test_force_is_a_zero_order_hold_and_the_last_sample_holds():
     buffer = ReferenceBuffer()
     buffer.add_trajectory([waypoint(0.0)])
     buffer.add_force(to_ns(1.0), [10.0, 0.0, 0.0])
     buffer.add_force(to_ns(2.0), [0.0, 20.0, 0.0])
-    np.testing.assert_allclose(buffer.sample(1.25).force, [7.5, 5.0, 0.0])
+    np.testing.assert_allclose(buffer.sample(1.25).force, [10.0, 0.0, 0.0])
+    np.testing.assert_allclose(buffer.sample(2.0 - 1e-9).force, [10.0, 0.0, 0.0])
+    np.testing.assert_allclose(buffer.sample(2.0).force, [0.0, 20.0, 0.0])
     np.testing.assert_allclose(buffer.sample(5.0).force, [0.0, 20.0, 0.0])
     np.testing.assert_allclose(buffer.sample(0.5).force, [10.0, 0.0, 0.0])
+
+
+def test_axis_switch_is_sharp():
+    """u1 -> u2 at 3 s (the line task): one axis force-controlled on each side, never both."""
+    buffer = ReferenceBuffer()
+    buffer.add_trajectory(horizon(2.95, 3.05))
+    for k in range(295, 306):
+        t = k * 0.01
+        buffer.add_force(to_ns(t), [15.0, 0.0, 0.0] if t < 3.0 - 1e-9 else [0.0, 15.0, 0.0])
+    assert np.array_equal(buffer.sample(3.0 - 1e-9).force_axes(), [1.0, 0.0, 0.0])
+    assert np.array_equal(buffer.sample(3.0).force_axes(), [0.0, 1.0, 0.0])
+    for t in np.arange(2.95, 3.05, 0.001):
+        assert buffer.sample(t).force_axes().sum() == 1.0
 
 
 def test_zero_stamp_force_applies_from_now_on():
@@ -113,6 +128,38 @@ def test_zero_stamp_force_applies_from_now_on():
     buffer.add_force(0, [0.0, 0.0, -5.0])
     assert buffer.covers(0.2)
     np.testing.assert_allclose(buffer.sample(0.1).force, [0.0, 0.0, -5.0])
+
+
+def test_a_stamped_sample_ends_from_now_on():
+    """The trajectory node stamps its first sample 0: later ones must be waited for again."""
+    buffer = ReferenceBuffer()
+    buffer.add_trajectory(horizon(0.0, 0.2))
+    buffer.add_force(0, [15.0, 0.0, 0.0])
+    buffer.add_force(to_ns(0.01), [16.0, 0.0, 0.0])
+    assert buffer.covers(0.01) and not buffer.covers(0.011)
+    np.testing.assert_allclose(buffer.sample(0.005).force, [15.0, 0.0, 0.0])
+    np.testing.assert_allclose(buffer.sample(0.01).force, [16.0, 0.0, 0.0])
+    buffer.add_force(to_ns(0.02), [17.0, 0.0, 0.0])
+    assert buffer.covers(0.02) and not buffer.covers(0.021)
+    np.testing.assert_allclose(buffer.sample(0.015).force, [16.0, 0.0, 0.0])
+    buffer.add_force(0, [1.0, 0.0, 0.0])  # a manual "from now on" again
+    assert buffer.covers(0.2)
+    np.testing.assert_allclose(buffer.sample(0.15).force, [1.0, 0.0, 0.0])
+
+
+def test_refused_horizon_leaves_the_buffer_unchanged():
+    buffer = filled(0.0, 0.2)
+    before = [buffer.sample(t).position for t in (0.05, 0.15, 0.2)]
+    bad = horizon(0.1, 0.3)
+    bad[5], bad[6] = bad[6], bad[5]  # times not increasing
+    with pytest.raises(ValueError):
+        buffer.add_trajectory(bad)
+    assert buffer.covers(0.2) and not buffer.covers_trajectory(0.21)
+    after = [buffer.sample(t).position for t in (0.05, 0.15, 0.2)]
+    np.testing.assert_allclose(after, before, atol=0)
+    with pytest.raises(ValueError):
+        buffer.add_trajectory([waypoint(0.1), waypoint(0.1)])  # equal times
+    assert buffer.covers(0.2)
 
 
 def test_selection_is_passed_through_and_forces_select_axes():

@@ -1,6 +1,7 @@
 """The seven position/force control laws (ROS-free), by the name the node's `algorithm` takes."""
 from puma_force_control.control.admittance import AdmittanceControl
 from puma_force_control.control.base import JointSpaceInnerLoop, Measurement, Reference
+from puma_force_control.control.cycle import ControlCycle
 from puma_force_control.control.explicit_force import ExplicitForceControl
 from puma_force_control.control.hybrid import HybridControl
 from puma_force_control.control.hybrid_impedance import HybridImpedanceControl
@@ -14,5 +15,5 @@ ALGORITHMS = {
                 HybridImpedanceControl, ExplicitForceControl, ImplicitForceControl)
 }
 
-__all__ = ["ALGORITHMS", "JointSpaceInnerLoop", "Measurement", "Reference",
+__all__ = ["ALGORITHMS", "ControlCycle", "JointSpaceInnerLoop", "Measurement", "Reference",
            *(law.__name__ for law in ALGORITHMS.values())]

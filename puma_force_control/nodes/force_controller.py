@@ -17,7 +17,13 @@ reproduces the last command), ``<law>.<gain>`` for every law (control.ALGORITHMS
 force), ``tool_inertia_compensation`` (F is the F/T reading minus the tool's weight and, if true,
 its inertial force: see force_sensing), ``max_contact_force`` (|F| above it: back off along F
 until it is 10 % lower), ``input_wait_timeout`` and ``stale_timeout`` (a sim-time gap between
-joint states longer than this restarts the law from the current state, e.g. after a sim reset).
+joint states longer than this restarts the law from the current state; a sim reset, which moves
+the clock by one step only, is caught as a discontinuity of the joint angles instead).
+
+The control cycle itself (sensing, over-force back-off, restart and bumpless switch) is
+``control.ControlCycle``; this node adds parameters, stamp matching and deferral, message
+conversion and publishing. Malformed messages (missing joints, short arrays, NaN, a trajectory
+point without a transform or with a zero quaternion) are dropped with a throttled error.
 """
 import math
 import sys
@@ -31,14 +37,13 @@ from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from puma_force_control.control import ALGORITHMS, JointSpaceInnerLoop, Measurement
+from puma_force_control.control import ALGORITHMS, ControlCycle
 from puma_force_control.control.base import ERROR_MAPPINGS
-from puma_force_control.force_sensing import ToolCompensation
-from puma_force_control.model import load_robot_parameters
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
@@ -47,9 +52,6 @@ from puma_force_control.rotations import quaternion_to_matrix
 
 WORLD = "world"
 AXES = "xyz"
-# Over-force reaction: aim this far behind the tip, against F, until |F| < RELEASE * limit.
-BACKOFF_DISTANCE = 0.005
-OVERFORCE_RELEASE = 0.9
 WATCHDOG_PERIOD = 0.02
 WARN_PERIOD = 2.0
 SILENCE_REPORT = 2.0  # s of wall time without a joint state before saying so
@@ -109,21 +111,19 @@ class ForceController(Node):
         if reason:
             raise ValueError(f"invalid parameters: {reason}")
 
-        self.model = PumaModel()
-        self.inner = JointSpaceInnerLoop(self.model, values["inner_loop.wn"],
-                                         values["inner_loop.zeta"], values["error_mapping"])
-        self.laws = {name: cls(self.inner, **self._gains_of(name, values))
-                     for name, cls in ALGORITHMS.items()}
-        self.law = self.laws[values["algorithm"]]
-        self._requested = self.law
+        self.cycle = ControlCycle(
+            PumaModel(), values["algorithm"],
+            law_gains={name: self._gains_of(name, values) for name in ALGORITHMS},
+            wn=values["inner_loop.wn"], zeta=values["inner_loop.zeta"],
+            error_mapping=values["error_mapping"],
+            tool_inertia_compensation=values["tool_inertia_compensation"],
+            max_contact_force=values["max_contact_force"], stale_timeout=values["stale_timeout"],
+            logger=self.get_logger())
+        self.model, self.inner, self.laws = self.cycle.model, self.cycle.inner, self.cycle.laws
         self._selection = _parse_axes(values["selected_axes"])
-        self._max_force = values["max_contact_force"]
         self._wait_timeout = values["input_wait_timeout"]
-        self._stale_timeout = values["stale_timeout"]
-        params = load_robot_parameters()
-        self.sensing = ToolCompensation(
-            self.model, (0.0, 0.0, params.tool_length - params.ft_sensor_offset))
-        self._inertia_compensation = values["tool_inertia_compensation"]
+        self._published_algorithm = None
+        self._reported = {}            # problem -> wall time of its last error message
         self.buffer = ReferenceBuffer()
 
         self._joint_names = None
@@ -132,13 +132,8 @@ class ForceController(Node):
         self._pending_since = None     # wall time the oldest unanswered joint state arrived
         self._ft = {}                  # stamp ns -> F/T force reading (sensor frame)
         self._stale = set()            # inputs that timed out and have not delivered since
-        self._last_t_ns = None
         self._last_state_wall = None
         self._silence_reported = False
-        self._last_torque = None
-        self._started = False
-        self._hold_q = None            # joint angles held while inputs are stale
-        self._backing_off = False
         self._ik_failures = 0
 
         self._command = Float64MultiArray()
@@ -157,12 +152,13 @@ class ForceController(Node):
         self.create_subscription(
             MultiDOFJointTrajectory, "/reference/trajectory", self._on_trajectory, REFERENCE_QOS)
         self.create_subscription(WrenchStamped, "/reference/wrench", self._on_wrench, REFERENCE_QOS)
+        self.add_pre_set_parameters_callback(self._integers_as_doubles)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         # wall clock on purpose: in lockstep, sim time stands still while an answer is deferred
         self.create_timer(WATCHDOG_PERIOD, self._watchdog,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_algorithm()
-        self.get_logger().info(f"force_controller ready, algorithm {self.law.name}")
+        self.get_logger().info(f"force_controller ready, algorithm {self.cycle.algorithm}")
 
     # -- parameters ------------------------------------------------------------------------------
     def _declare_parameters(self, algorithm):
@@ -223,6 +219,20 @@ class ForceController(Node):
                 return reason
         return ""
 
+    def _integers_as_doubles(self, parameters):
+        """`param set ... hybrid.kp 10` sends an integer: make it the declared double (and an
+        integer array a double array for the per-axis gains) before rclpy checks the type."""
+        converted = []
+        for p in parameters:
+            if p.name in self._parameter_names:
+                declared = self.get_parameter(p.name).type_
+                if p.type_ == Parameter.Type.INTEGER and declared == Parameter.Type.DOUBLE:
+                    p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+                elif p.type_ == Parameter.Type.INTEGER_ARRAY and p.name.endswith("_axes"):
+                    p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in p.value])
+            converted.append(p)
+        return converted
+
     def _on_set_parameters(self, parameters):
         values = {p.name: p.value for p in parameters}
         reason = self._validate(values)
@@ -237,23 +247,45 @@ class ForceController(Node):
                                  values.get("error_mapping"))
         if "selected_axes" in values:
             self._selection = _parse_axes(values["selected_axes"])
-        self._max_force = values.get("max_contact_force", self._max_force)
+        cycle = self.cycle
+        cycle.max_contact_force = values.get("max_contact_force", cycle.max_contact_force)
         self._wait_timeout = values.get("input_wait_timeout", self._wait_timeout)
-        self._stale_timeout = values.get("stale_timeout", self._stale_timeout)
-        self._inertia_compensation = values.get("tool_inertia_compensation",
-                                                self._inertia_compensation)
+        cycle.stale_timeout = values.get("stale_timeout", cycle.stale_timeout)
+        cycle.tool_inertia_compensation = values.get("tool_inertia_compensation",
+                                                     cycle.tool_inertia_compensation)
         if "algorithm" in values:
-            self._requested = self.laws[values["algorithm"]]
+            cycle.switch(values["algorithm"])
         return SetParametersResult(successful=True)
 
     # -- inputs ----------------------------------------------------------------------------------
+    def _drop(self, what, problem, detail=""):
+        """Refuse a malformed message: an error, at most once per WARN_PERIOD per problem."""
+        now = time.monotonic()
+        key = (what, problem)
+        if now - self._reported.get(key, -math.inf) >= WARN_PERIOD:
+            self._reported[key] = now
+            self.get_logger().error(f"{what} dropped: {problem}{detail}")
+
     def _on_joint_state(self, msg: JointState):
         if msg.name != self._joint_names:
-            self._joint_names = list(msg.name)
-            self._joint_index = [self._joint_names.index(n) for n in JOINT_NAMES]
+            names = list(msg.name)
+            missing = [n for n in JOINT_NAMES if n not in names]
+            if missing:
+                self._drop("joint state", "missing joints", f": {', '.join(missing)}")
+                return
+            self._joint_names = names
+            self._joint_index = [names.index(n) for n in JOINT_NAMES]
+        n = len(self._joint_names)
+        if len(msg.position) != n or len(msg.velocity) not in (0, n):
+            self._drop("joint state", "array lengths", f": {n} names, {len(msg.position)} "
+                       f"positions, {len(msg.velocity)} velocities")
+            return
         idx = self._joint_index
         q = np.array([msg.position[i] for i in idx])
         qd = np.array([msg.velocity[i] for i in idx]) if len(msg.velocity) else np.zeros(6)
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            self._drop("joint state", "non-finite position or velocity")
+            return
         now = time.monotonic()
         if self._pending is not None:
             # only in real-time mode (a lockstep simulator waits): the newest state counts
@@ -269,6 +301,9 @@ class ForceController(Node):
 
     def _on_ft(self, msg: WrenchStamped):
         f = msg.wrench.force
+        if not all(math.isfinite(v) for v in (f.x, f.y, f.z)):
+            self._drop("F/T sample", "non-finite force")
+            return
         self._ft[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = (f.x, f.y, f.z)
         if len(self._ft) > 1000:  # nobody asked for these (no joint states): keep the newest
             for key in sorted(self._ft)[:-100]:
@@ -279,7 +314,11 @@ class ForceController(Node):
     def _on_trajectory(self, msg: MultiDOFJointTrajectory):
         t0 = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         points = []
-        for point in msg.points:
+        for k, point in enumerate(msg.points):
+            problem = _point_problem(point)
+            if problem:
+                self._drop("trajectory", problem, f" (point {k})")
+                return
             tf = point.transforms[0]
             o = tf.rotation
             vel = point.velocities[0] if point.velocities else None
@@ -293,13 +332,16 @@ class ForceController(Node):
         try:
             self.buffer.add_trajectory(points)
         except ValueError as exc:
-            self.get_logger().error(f"trajectory refused: {exc}")
+            self._drop("trajectory", "refused", f": {exc}")
             return
         self._stale.discard("reference")
         self._try_answer()
 
     def _on_wrench(self, msg: WrenchStamped):
         f = msg.wrench.force
+        if not all(math.isfinite(v) for v in (f.x, f.y, f.z)):
+            self._drop("desired wrench", "non-finite force")
+            return
         stamp = msg.header.stamp
         self.buffer.add_force(stamp.sec * 1_000_000_000 + stamp.nanosec, (f.x, f.y, f.z))
         self._stale.discard("reference")
@@ -346,12 +388,17 @@ class ForceController(Node):
         t_ns, q, qd = self._pending
         self._pending = None
         t = t_ns * 1e-9
-        dt = 0.0 if self._last_t_ns is None else (t_ns - self._last_t_ns) * 1e-9
-        self._last_t_ns = t_ns
-        torque = self._hold(q, qd) if hold else self._control(t_ns, q, qd, dt)
-        self._last_torque = torque
+        if hold:
+            torque = self.cycle.hold(t, q, qd)
+        else:
+            reference = self.buffer.sample(t, self._selection)
+            torque = self.cycle.step(t, q, qd, self._ft[t_ns], reference)
         self._command.data = torque.tolist()
         self.command_pub.publish(self._command)
+        if self.cycle.algorithm != self._published_algorithm:
+            self._publish_algorithm()
+        if not hold:
+            self._publish_diagnostics(t_ns, reference)
         if self.inner.failures != self._ik_failures:
             self._ik_failures = self.inner.failures
             self.get_logger().warning(
@@ -361,49 +408,6 @@ class ForceController(Node):
             del self._ft[stamp]
         self.buffer.prune(t)
 
-    def _hold(self, q, qd):
-        if self._hold_q is None:
-            self._hold_q = q.copy()
-        return self.inner.hold_torque(self.inner.observe(q, qd), self._hold_q)
-
-    def _control(self, t_ns, q, qd, dt):
-        t = t_ns * 1e-9
-        reference = self.buffer.sample(t, self._selection)
-        state = self.inner.observe(q, qd)
-        restart = not self._started or self._hold_q is not None or dt > self._stale_timeout
-        if restart:
-            self.sensing.reset()
-        acceleration = self.sensing.com_acceleration(t, state.rotation, state.jacobian @ qd)
-        force = self.sensing(state.rotation, self._ft[t_ns],
-                             acceleration if self._inertia_compensation else None)
-        measurement = Measurement(t, q, qd, force)
-        if restart or self._requested is not self.law:
-            if self._requested is not self.law:
-                self.get_logger().info(
-                    f"switching {self.law.name} -> {self._requested.name} at t={t:.3f} s")
-                self.law = self._requested
-                self._publish_algorithm()
-            self.law.reset(measurement, reference, None if not self._started else self._last_torque)
-            self._started, self._hold_q = True, None
-        magnitude = math.sqrt(float(force @ force))
-        limit = self._max_force * (OVERFORCE_RELEASE if self._backing_off else 1.0)
-        if magnitude > limit:
-            if not self._backing_off:
-                self.get_logger().error(
-                    f"contact force {magnitude:.1f} N exceeds max_contact_force "
-                    f"{self._max_force} N at t={t:.3f} s: backing off")
-            self._backing_off = True
-            retreat = state.position - (BACKOFF_DISTANCE / magnitude) * force
-            return self.inner.torque(state, retreat, reference.rotation)
-        if self._backing_off:
-            self._backing_off = False
-            self.get_logger().warning(
-                f"contact force back to {magnitude:.1f} N: resuming {self.law.name}")
-            self.law.reset(measurement, reference, self._last_torque)
-        torque = self.law.step(measurement, reference, dt, state)
-        self._publish_diagnostics(t_ns, reference)
-        return torque
-
     def _publish_diagnostics(self, t_ns, reference):
         # filling and publishing them costs as much as the law: only when someone listens
         if (self.reference_pub.get_subscription_count() == 0
@@ -411,18 +415,36 @@ class ForceController(Node):
             return
         stamp = self._pose_msg.header.stamp
         stamp.sec, stamp.nanosec = divmod(t_ns, 1_000_000_000)
-        fill_pose(self._pose_msg.pose, self.law.modified_position, reference.rotation)
+        fill_pose(self._pose_msg.pose, self.cycle.modified_position, reference.rotation)
         self.reference_pub.publish(self._pose_msg)
         self._error_msg.header.stamp = stamp
-        fill_wrench(self._error_msg.wrench, self.law.force_error)
+        fill_wrench(self._error_msg.wrench, self.cycle.force_error)
         self.error_pub.publish(self._error_msg)
 
     def _publish_algorithm(self):
-        self.algorithm_pub.publish(String(data=self.law.name))
+        self._published_algorithm = self.cycle.algorithm
+        self.algorithm_pub.publish(String(data=self._published_algorithm))
 
 
 def _xyz(v):
     return (v.x, v.y, v.z)
+
+
+def _point_problem(point) -> str:
+    """'' if a MultiDOFJointTrajectoryPoint can be used, else what is wrong with it."""
+    if not point.transforms:
+        return "no transform"
+    tf = point.transforms[0]
+    o, p = tf.rotation, tf.translation
+    values = [p.x, p.y, p.z, o.x, o.y, o.z, o.w]
+    for twist in (point.velocities[:1], point.accelerations[:1]):
+        for v in twist:
+            values += [*_xyz(v.linear), *_xyz(v.angular)]
+    if not all(math.isfinite(v) for v in values):
+        return "non-finite value"
+    if not o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w > 1e-12:
+        return "zero quaternion"
+    return ""
 
 
 def main(args=None, algorithm="admittance"):

@@ -1,0 +1,206 @@
+"""One control cycle, from a joint state and an F/T reading to the torque command (ROS-free).
+
+What the force_controller node runs for every joint state it answers, without the ROS plumbing
+(parameters, stamp matching, deferral, messages), so an in-process loop runs the very same code::
+
+    cycle = ControlCycle(PumaModel(), "admittance", {"kp": 8e-4})   # + wn, zeta, error_mapping, ...
+    tau = cycle.step(t, q, qd, ft_force, reference)   # ft_force: F/T force reading, sensor frame
+    cycle.switch("hybrid")   # bumpless swap at the next step (starts from the last command)
+    cycle.restart()          # next step starts afresh (law state, sensing, IK target); bumpless=True
+                             # starts it from the last command instead (e.g. after a hold)
+    cycle.force, cycle.modified_position, cycle.force_error, cycle.backing_off   # diagnostics
+
+Each step: ``inner.observe(q, qd)`` -> tool centre-of-mass acceleration -> F
+(``force_sensing.ToolCompensation``; weight only if ``tool_inertia_compensation`` is false) ->
+``Measurement`` -> the law. Before the law:
+
+* restart / switch: the first step, a step after ``restart()`` or a detected discontinuity resets
+  the law (``torque=None``: fresh state); a switch, or a restart with ``bumpless=True``, resets the
+  new law with the last command, so the first command reproduces it.
+* discontinuity (e.g. a simulator reset, which moves the clock by just one step, so a time gap
+  never shows it): time does not advance, or some joint moved more than its velocity explains,
+  ``|wrap(q_k - q_k-1)| > max|qd| dt 10 + 1e-3`` rad; also a sim-time gap above ``stale_timeout``.
+  The cycle restarts afresh and logs a warning (once per event).
+* over-force: |F| > ``max_contact_force``: the inner loop aims ``BACKOFF_DISTANCE`` behind the tip,
+  against F, until |F| drops below ``OVERFORCE_RELEASE`` times the limit; then the law resumes,
+  reset bumplessly from the last command.
+
+``hold(t, q, qd, q_hold=None)`` is the node's hold command on stale inputs (gravity compensation and
+PD to the joint angles where the hold began); the step after a hold restarts bumplessly.
+"""
+import logging
+import math
+
+import numpy as np
+
+from puma_force_control.control.base import JointSpaceInnerLoop, Measurement, wrap_angles
+from puma_force_control.force_sensing import ToolCompensation
+
+BACKOFF_DISTANCE = 0.005
+OVERFORCE_RELEASE = 0.9
+# a joint step above max|qd| dt JUMP_FACTOR + JUMP_SLACK (rad) is a discontinuity
+JUMP_FACTOR = 10.0
+JUMP_SLACK = 1e-3
+
+
+class ControlCycle:
+    """The control cycle of one arm; see the module docstring.
+
+    ``algorithm``: a name of ``control.ALGORITHMS``; ``gains``: that law's gains; ``law_gains``:
+    {law name: gains} for the others (all seven laws exist, so a switch keeps their tuning).
+    ``tip_offset``: the tip in the sensor frame (default: the robot parameters' tool).
+    ``logger``: anything with info/warning/error (an rclpy logger, a logging.Logger).
+    """
+
+    def __init__(self, model, algorithm="admittance", gains=None, *, law_gains=None, wn=50.0,
+                 zeta=0.8, error_mapping="ik", tool_inertia_compensation=True,
+                 max_contact_force=100.0, stale_timeout=math.inf, tip_offset=None, logger=None):
+        from puma_force_control.control import ALGORITHMS  # the package imports this module
+        if algorithm not in ALGORITHMS:
+            raise ValueError(f"unknown algorithm {algorithm!r}: one of {', '.join(ALGORITHMS)}")
+        self.model = model
+        self.inner = JointSpaceInnerLoop(model, wn, zeta, error_mapping)
+        law_gains = dict(law_gains or {})
+        if gains:
+            law_gains[algorithm] = {**law_gains.get(algorithm, {}), **gains}
+        self.laws = {name: cls(self.inner, **law_gains.get(name, {}))
+                     for name, cls in ALGORITHMS.items()}
+        self.law = self.laws[algorithm]
+        self._requested = self.law
+        if tip_offset is None:
+            from puma_force_control.model import load_robot_parameters
+            params = load_robot_parameters()
+            tip_offset = (0.0, 0.0, params.tool_length - params.ft_sensor_offset)
+        self.sensing = ToolCompensation(model, tip_offset)
+        self.tool_inertia_compensation = bool(tool_inertia_compensation)
+        self.max_contact_force = float(max_contact_force)
+        self.stale_timeout = float(stale_timeout)
+        self.log = logger or logging.getLogger(__name__)
+        # diagnostics of the last step
+        self.force = np.zeros(3)
+        self.modified_position = np.zeros(3)
+        self.force_error = np.zeros(3)
+        self.backing_off = False
+        self.last_torque = None
+        self.restarts = 0          # restarts caused by discontinuities and gaps
+        self._started = False
+        self._restart = None       # None, "fresh" or "bumpless": what the next step does
+        self._last = None          # (t, q, qd) of the previous step or hold
+        self._hold_q = None
+
+    # -- control ---------------------------------------------------------------------------------
+    @property
+    def algorithm(self) -> str:
+        """The active law's name (a requested switch takes effect at the next step)."""
+        return self.law.name
+
+    def switch(self, algorithm):
+        """Swap to ``algorithm`` at the next step, bumplessly (from the last command)."""
+        if algorithm not in self.laws:
+            raise ValueError(f"unknown algorithm {algorithm!r}: one of {', '.join(self.laws)}")
+        self._requested = self.laws[algorithm]
+
+    def restart(self, bumpless=False):
+        """Start the law over at the next step: fresh (``bumpless`` false: law state, sensing
+        and the inner loop's last IK target forgotten) or from the last command."""
+        if bumpless and self._started and self._restart != "fresh":
+            self._restart = "bumpless"
+        else:
+            self._restart = "fresh"
+
+    def step(self, t, q, qd, ft_force, reference, dt=None) -> np.ndarray:
+        """tau (6,) for the state (t, q, qd), the F/T force reading ``ft_force`` (sensor frame)
+        and ``reference`` (control.Reference at t). ``dt`` defaults to t minus the last step's t
+        (0 on the first step and after a fresh restart)."""
+        q = np.asarray(q, float)
+        qd = np.asarray(qd, float)
+        self._check_continuity(t, q, qd)
+        restart = self._restart if self._started else "fresh"
+        if restart == "fresh":
+            self.sensing.reset()
+            self.inner._last_target = None  # noqa: SLF001 (no public reset on the inner loop)
+            dt = 0.0 if dt is None else dt
+        elif dt is None:
+            dt = t - self._last[0]
+        self._last = (t, q, qd)
+        state = self.inner.observe(q, qd)
+        acceleration = self.sensing.com_acceleration(t, state.rotation, state.jacobian @ qd)
+        force = self.sensing(state.rotation, ft_force,
+                             acceleration if self.tool_inertia_compensation else None)
+        self.force = force
+        measurement = Measurement(t, q, qd, force)
+        if restart or self._requested is not self.law:
+            if self._requested is not self.law:
+                self.log.info(f"switching {self.law.name} -> {self._requested.name} at t={t:.3f} s")
+                self.law = self._requested
+            self.law.reset(measurement, reference,
+                           None if restart == "fresh" else self.last_torque)
+            self._started, self._restart, self._hold_q = True, None, None
+            if restart == "fresh":
+                self.backing_off = False
+        torque = self._backoff_or_step(t, state, measurement, reference, force, dt)
+        self.last_torque = torque
+        return torque
+
+    def hold(self, t, q, qd, q_hold=None) -> np.ndarray:
+        """Gravity compensation and PD to ``q_hold`` (default: where the hold began) for the state
+        at t; the next step restarts the law bumplessly from this command (afresh if the states
+        were discontinuous)."""
+        q = np.asarray(q, float)
+        qd = np.asarray(qd, float)
+        self._check_continuity(t, q, qd)
+        if self._restart == "fresh":
+            self._hold_q = None
+        if q_hold is not None:
+            self._hold_q = np.array(q_hold, float)
+        elif self._hold_q is None:
+            self._hold_q = q.copy()
+        torque = self.inner.hold_torque(self.inner.observe(q, qd), self._hold_q)
+        self.restart(bumpless=True)
+        self._last = (t, q, qd)
+        self.last_torque = torque
+        return torque
+
+    # -- internals -------------------------------------------------------------------------------
+    def _check_continuity(self, t, q, qd):
+        if self._last is None or not self._started or self._restart == "fresh":
+            return
+        t_last, q_last, qd_last = self._last
+        dt = t - t_last
+        reason = None
+        if not dt > 0.0:
+            reason = f"time did not advance ({t_last:.6f} s -> {t:.6f} s)"
+        elif dt > self.stale_timeout:
+            reason = f"a {dt:.3f} s gap in the joint states"
+        else:
+            speed = max(float(np.max(np.abs(qd))), float(np.max(np.abs(qd_last))))
+            jump = float(np.max(np.abs(wrap_angles(q - q_last))))
+            if jump > speed * dt * JUMP_FACTOR + JUMP_SLACK:
+                reason = f"the joints jumped {jump:.4f} rad in {dt * 1e3:.3f} ms"
+        if reason:
+            self.restarts += 1
+            self.log.warning(f"discontinuity at t={t:.3f} s: {reason} (simulator reset?); "
+                             f"restarting {self._requested.name} from the current state")
+            self._restart = "fresh"
+
+    def _backoff_or_step(self, t, state, measurement, reference, force, dt):
+        magnitude = math.sqrt(float(force @ force))
+        limit = self.max_contact_force * (OVERFORCE_RELEASE if self.backing_off else 1.0)
+        if magnitude > limit:
+            if not self.backing_off:
+                self.log.error(
+                    f"contact force {magnitude:.1f} N exceeds max_contact_force "
+                    f"{self.max_contact_force} N at t={t:.3f} s: backing off")
+            self.backing_off = True
+            retreat = state.position - (BACKOFF_DISTANCE / magnitude) * force
+            self.modified_position = retreat
+            self.force_error = np.zeros(3)
+            return self.inner.torque(state, retreat, reference.rotation)
+        if self.backing_off:
+            self.backing_off = False
+            self.log.warning(f"contact force back to {magnitude:.1f} N: resuming {self.law.name}")
+            self.law.reset(measurement, reference, self.last_torque)
+        torque = self.law.step(measurement, reference, dt, state)
+        self.modified_position = self.law.modified_position
+        self.force_error = self.law.force_error
+        return torque

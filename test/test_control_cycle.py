@@ -1,0 +1,184 @@
+"""ControlCycle (no ROS): the node's cycle on the PUMA model against a spring wall."""
+import numpy as np
+import pytest
+
+from puma_force_control.control import ALGORITHMS, ControlCycle, JointSpaceInnerLoop, Reference
+from puma_force_control.control.base import Measurement
+from puma_force_control.force_sensing import ToolCompensation
+from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
+
+DT = 0.001
+K_WALL = 5000.0
+TIP = (0.0, 0.0, 0.12)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return PumaModel()
+
+
+class Arm:
+    """The model's forward dynamics, a spring wall at x = wall_x, the sim's F/T sensor model."""
+
+    def __init__(self, model, wall_x=None):
+        self.model = model
+        self.q = DEFAULT_INITIAL_JOINT_POSITIONS.copy()
+        self.qd = np.zeros(6)
+        p, self.R0 = model.fk(self.q)
+        self.p0 = p
+        self.wall_x = p[0] + 0.002 if wall_x is None else wall_x
+        self.k = 0
+        self._com_velocity = None
+
+    @property
+    def t(self):
+        return self.k * DT
+
+    def contact(self):
+        p = self.model.fk(self.q)[0]
+        return np.array([K_WALL * max(0.0, p[0] - self.wall_x), 0.0, 0.0])
+
+    def reading(self, extra_force=np.zeros(3)):
+        """F/T force reading (sensor frame) of the current state."""
+        m = self.model
+        R = m.fk(self.q)[1]
+        twist = m.jacobian(self.q) @ self.qd
+        v = twist[:3] + np.cross(twist[3:], R @ (m.tool_com - np.array(TIP)))
+        a = np.zeros(3) if self._com_velocity is None else (v - self._com_velocity) / DT
+        self._com_velocity = v
+        return R.T @ (m.tool_mass * (m.gravity - a) - self.contact() - extra_force)
+
+    def advance(self, tau):
+        force = self.contact()
+        J = self.model.jacobian(self.q)
+        qdd = self.model.forward_dynamics(self.q, self.qd, tau - J[:3].T @ force)
+        self.qd = self.qd + DT * qdd
+        self.q = self.q + DT * self.qd
+        self.k += 1
+
+    def reference(self, force=15.0):
+        return Reference(np.array([self.wall_x, self.p0[1], self.p0[2]]), self.R0,
+                         force=np.array([force, 0.0, 0.0]))
+
+
+def new_cycle(model, algorithm="admittance", **kwargs):
+    return ControlCycle(model, algorithm, tip_offset=TIP, **kwargs)
+
+
+def run(cycle, arm, steps, reference=None):
+    reference = reference or arm.reference()
+    torques = []
+    for _ in range(steps):
+        tau = cycle.step(arm.t, arm.q, arm.qd, arm.reading(), reference)
+        torques.append(tau)
+        arm.advance(tau)
+    return np.array(torques)
+
+
+def test_cycle_is_the_benchmark_sequence_bit_for_bit(model):
+    """observe -> a_c -> F -> Measurement -> law, reset on the first step with dt = 0."""
+    arm_a, arm_b = Arm(model), Arm(model)
+    cycle = new_cycle(model, "admittance", gains={"kp": 8e-4})
+    torques = run(cycle, arm_a, 30)
+    law = ALGORITHMS["admittance"](JointSpaceInnerLoop(model), kp=8e-4)
+    sensing = ToolCompensation(model, TIP)
+    reference = arm_b.reference()
+    for k in range(30):
+        state = law.inner.observe(arm_b.q, arm_b.qd)
+        a = sensing.com_acceleration(arm_b.t, state.rotation, state.jacobian @ arm_b.qd)
+        f = sensing(state.rotation, arm_b.reading(), a)
+        m = Measurement(arm_b.t, arm_b.q, arm_b.qd, f)
+        if k == 0:
+            law.reset(m, reference)
+        tau = law.step(m, reference, 0.0 if k == 0 else DT, state)
+        assert np.array_equal(tau, torques[k]), k
+        arm_b.advance(tau)
+    assert cycle.restarts == 0 and not cycle.backing_off
+    assert np.all(np.isfinite(cycle.force)) and cycle.force[0] > 0.0  # in contact
+    np.testing.assert_array_equal(cycle.modified_position, cycle.law.modified_position)
+    np.testing.assert_array_equal(cycle.force_error, cycle.law.force_error)
+
+
+@pytest.mark.parametrize("target", ["impedance", "hybrid_impedance"])  # stateful laws
+def test_switch_is_bumpless(model, target):
+    arm = Arm(model)
+    cycle = new_cycle(model, "admittance")
+    run(cycle, arm, 200)
+    reference = arm.reference()
+    before = cycle.step(arm.t, arm.q, arm.qd, arm.reading(), reference)
+    cycle.switch(target)
+    assert cycle.algorithm == "admittance"  # at the next step
+    arm.k += 1  # the same state one step later: the new law reproduces the last command
+    after = cycle.step(arm.t, arm.q, arm.qd, arm.reading(), reference)
+    assert cycle.algorithm == target and cycle.restarts == 0
+    scale = np.abs(before).max()
+    assert np.abs(after - before).max() < 0.05 * scale
+    with pytest.raises(ValueError):
+        cycle.switch("nope")
+
+
+def test_backs_off_above_max_contact_force_and_resumes_bumplessly(model):
+    arm = Arm(model, wall_x=10.0)  # no wall: the extra force is all the contact there is
+    cycle = new_cycle(model, "stiffness", max_contact_force=100.0)
+    reference = arm.reference(force=0.0)
+    cycle.step(arm.t, arm.q, arm.qd, arm.reading(), reference)
+    arm.k += 1
+    push = np.array([150.0, 0.0, 0.0])  # F along +x: retreat along -x
+    tau = cycle.step(arm.t, arm.q, arm.qd, arm.reading(push), reference)
+    assert cycle.backing_off
+    np.testing.assert_allclose(cycle.force, push, atol=1e-9)
+    p = model.fk(arm.q)[0]
+    np.testing.assert_allclose(cycle.modified_position, p - [0.005, 0.0, 0.0], atol=1e-12)
+    expected = cycle.inner.torque(cycle.inner.observe(arm.q, arm.qd), p - [0.005, 0.0, 0.0],
+                                  reference.rotation)
+    np.testing.assert_allclose(tau, expected, atol=1e-9)
+    arm.k += 1
+    cycle.step(arm.t, arm.q, arm.qd, arm.reading([95.0, 0.0, 0.0]), reference)
+    assert cycle.backing_off  # hysteresis: 10 % below the limit to release
+    arm.k += 1
+    cycle.step(arm.t, arm.q, arm.qd, arm.reading([50.0, 0.0, 0.0]), reference)
+    assert not cycle.backing_off
+    assert cycle.restarts == 0
+
+
+def test_discontinuity_restarts_afresh(model, caplog):
+    """A sim reset (clock moves one step, the joints jump back): the next command is a fresh
+    start's, bit for bit; continuous steps and holds are not discontinuities."""
+    arm = Arm(model)
+    cycle = new_cycle(model, "admittance")
+    run(cycle, arm, 150)
+    assert cycle.restarts == 0
+    cycle.inner._last_target = np.full(6, 9.0)  # a stale IK target must not survive
+    reset, twin = Arm(model), Arm(model)
+    reset.k = twin.k = arm.k  # the reset state, one step after the last one
+    fresh = new_cycle(model, "admittance")
+    with caplog.at_level("WARNING"):
+        torques = run(cycle, reset, 20)
+    assert cycle.restarts == 1
+    assert sum("discontinuity" in r.message for r in caplog.records) == 1
+    np.testing.assert_array_equal(run(fresh, twin, 20), torques)
+    assert cycle.inner._last_target is None or np.all(np.abs(cycle.inner._last_target) < 9.0)
+
+
+def test_time_not_advancing_restarts(model):
+    arm = Arm(model)
+    cycle = new_cycle(model, "stiffness")
+    run(cycle, arm, 10)
+    arm.k -= 1
+    cycle.step(arm.t, arm.q, arm.qd, arm.reading(), arm.reference())
+    assert cycle.restarts == 1
+    cycle.restart()
+    arm.k += 1
+    cycle.step(arm.t, arm.q, arm.qd, arm.reading(), arm.reference())
+    assert cycle.restarts == 1  # an explicit restart is not counted as a discontinuity
+
+
+def test_hold_then_bumpless_restart(model):
+    arm = Arm(model)
+    cycle = new_cycle(model, "admittance")
+    run(cycle, arm, 50)
+    hold = cycle.hold(arm.t, arm.q, arm.qd)
+    np.testing.assert_array_equal(cycle.last_torque, hold)
+    arm.advance(hold)
+    cycle.step(arm.t, arm.q, arm.qd, arm.reading(), arm.reference())
+    assert cycle.restarts == 0
