@@ -7,10 +7,11 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, Wrench, WrenchStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from puma_force_control.model import JOINT_NAMES  # noqa: F401  (re-exported for the nodes)
+from puma_force_control import model
 from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_matrix
 
 
+JOINT_NAMES = list(model.JOINT_NAMES)  # as JointState.name holds them
 # State and command topics of the loop.
 CONTROL_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=10,
