@@ -3,8 +3,10 @@
 QoS choice (see docs/architecture.md): one reliable profile for all loop topics, in both sim modes.
 """
 import numpy as np
+import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, Wrench, WrenchStamped
+from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from puma_force_control import model
@@ -66,3 +68,15 @@ def pose_to_arrays(msg: Pose):
     o = msg.orientation
     return (np.array([msg.position.x, msg.position.y, msg.position.z]),
             quaternion_to_matrix((o.x, o.y, o.z, o.w)))
+
+
+def spin_until_shutdown(node) -> int:
+    """Spin ``node`` until Ctrl-C or an external shutdown, then tear it down; returns 0."""
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -28,6 +28,7 @@ point without a transform or with a zero quaternion) are dropped with a throttle
 import math
 import sys
 import time
+from functools import partial
 
 import numpy as np
 import rclpy
@@ -35,7 +36,6 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
 from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -47,7 +47,7 @@ from puma_force_control.control.base import ERROR_MAPPINGS
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
-                                           fill_pose, fill_wrench)
+                                           fill_pose, fill_wrench, spin_until_shutdown)
 from puma_force_control.rotations import quaternion_to_matrix
 
 WORLD = "world"
@@ -455,39 +455,14 @@ def main(args=None, algorithm="admittance"):
         print(f"force_controller: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_until_shutdown(node)
 
 
-def main_stiffness(args=None):
-    return main(args, "stiffness")
-
-
-def main_impedance(args=None):
-    return main(args, "impedance")
-
-
-def main_admittance(args=None):
-    return main(args, "admittance")
-
-
-def main_hybrid(args=None):
-    return main(args, "hybrid")
-
-
-def main_hybrid_impedance(args=None):
-    return main(args, "hybrid_impedance")
-
-
-def main_explicit_force(args=None):
-    return main(args, "explicit_force")
-
-
-def main_implicit_force(args=None):
-    return main(args, "implicit_force")
+# one console script per law: the same node, starting with that law
+main_stiffness = partial(main, algorithm="stiffness")
+main_impedance = partial(main, algorithm="impedance")
+main_admittance = partial(main, algorithm="admittance")
+main_hybrid = partial(main, algorithm="hybrid")
+main_hybrid_impedance = partial(main, algorithm="hybrid_impedance")
+main_explicit_force = partial(main, algorithm="explicit_force")
+main_implicit_force = partial(main, algorithm="implicit_force")

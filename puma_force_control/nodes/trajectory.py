@@ -18,7 +18,6 @@ from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Transform, Twist, WrenchStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import PublisherEventCallbacks
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -27,7 +26,7 @@ from std_msgs.msg import Bool
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from puma_force_control.ros_common import (LATCHED_QOS, REFERENCE_QOS, make_wrench_stamped,
-                                           seconds_to_stamp)
+                                           seconds_to_stamp, spin_until_shutdown)
 from puma_force_control.rotations import matrix_to_quaternion
 from puma_force_control.trajectory import (ReferenceStream, StreamSettings, TaskParameters,
                                            task_from_parameters)
@@ -140,11 +139,4 @@ def main(args=None):
         rclpy.logging.get_logger("trajectory").fatal(str(exc))
         rclpy.try_shutdown()
         return 1
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return spin_until_shutdown(node)
