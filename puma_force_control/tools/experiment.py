@@ -167,7 +167,7 @@ def execute(spec: RunSpec, domain_id: int) -> RunResult:
     return result
 
 
-def run_all(groups, out_dir: Path, jobs: int):
+def run_all(groups, out_dir: Path, jobs: int, domain_base: int = DOMAIN_BASE):
     specs = [spec for g in groups for spec in g.runs]
     for spec in specs:
         spec.directory = out_dir / "runs" / spec.group / _slug(spec.label)
@@ -175,7 +175,7 @@ def run_all(groups, out_dir: Path, jobs: int):
     started = time.monotonic()
     domains = queue.Queue()  # one ROS domain per worker: concurrent runs never share one
     for k in range(jobs):
-        domains.put(DOMAIN_BASE + k)
+        domains.put(domain_base + k)
 
     def work(index_spec):
         index, spec = index_spec
@@ -297,6 +297,9 @@ def parse_args(argv=None):
     parser.add_argument("--jobs", type=int, default=None,
                         help="runs in parallel, each on its own ROS_DOMAIN_ID (default: cores - 1)")
     parser.add_argument("--only", nargs="+", metavar="GROUP", help="reproduce: only these groups")
+    parser.add_argument("--domain-base", type=int, default=DOMAIN_BASE,
+                        help=f"ROS_DOMAIN_ID of the first worker, the others follow (default "
+                             f"{DOMAIN_BASE}); give two campaigns on one machine different bases")
     return parser.parse_args(argv)
 
 
@@ -326,7 +329,7 @@ def main(argv=None) -> int:
         title = f"Experiment {name}"
     out_dir = Path(args.output or Path("output") / Path(args.target).stem)
     out_dir.mkdir(parents=True, exist_ok=True)
-    results = run_all(groups, out_dir, jobs)
+    results = run_all(groups, out_dir, jobs, args.domain_base)
     claims = write_report(groups, out_dir, title, "puma_experiment " + " ".join(argv or sys.argv[1:]))
     failed = [r for r in results if r.error]
     print(f"report: {out_dir / 'report.md'}  figures: {out_dir / 'figures'}  bags: {out_dir / 'runs'}")
