@@ -12,7 +12,7 @@ CONTACT_ON = 0.5         # N: |F| above this is contact
 CONTACT_OFF = 0.1        # N: below this (after contact) the contact is lost (hysteresis)
 SETTLING_BAND = 0.02     # +-2 % of F_D
 IMPACT_WINDOW = 0.2      # s after first contact (and around the corner) for the peak force
-STEADY_FRACTION = 0.25   # the last quarter of the contact window is "steady state"
+STEADY_FRACTION = 0.25   # the last quarter of the contact window (to the run's end) is "steady"
 
 
 @dataclass
@@ -93,9 +93,8 @@ def compute_metrics(run: RunSeries) -> RunMetrics:
                           float(np.nanmax(f_abs)), diverged)
     first = int(np.argmax(contact))
     t_contact = t[first]
-    end = min(run.path_end, t[-1])
-    if end <= t_contact:  # first contact after the path: the window runs to the end of the run
-        end = t[-1]
+    # the contact window runs to the end of the run: the hold after the path still presses
+    end = t[-1]
     window = (t >= t_contact) & (t <= end)
     error = f_n[window] - f_d[window]
     target = float(np.median(f_d[window]))

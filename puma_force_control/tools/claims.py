@@ -54,9 +54,14 @@ def claim_stiffness(groups):
     if not runs:
         return None
     labels = list(runs)
-    means = [_m(runs[k], "steady_state_mean") for k in labels]
+    def steady(k):  # a run that never touched the wall pressed 0 N
+        if runs[k].metrics is not None and math.isnan(runs[k].metrics.time_to_first_contact):
+            return 0.0
+        return _m(runs[k], "steady_state_mean")
+
+    means = [steady(k) for k in labels]
     stable = [k for k in labels if _stable(runs[k])]
-    stable_means = [_m(runs[k], "steady_state_mean") for k in stable]
+    stable_means = [steady(k) for k in stable]
     decreasing = len(stable_means) >= 2 and all(a > b for a, b in zip(stable_means, stable_means[1:]))
     # drift toward zero: over the contact window the force falls from its peak
     drifts = []
@@ -269,5 +274,37 @@ CLAIMS = (claim_stiffness, claim_decoupling, claim_impedance, claim_set_point, c
           claim_hybrid_later, claim_discontinuous, claim_bounce, claim_error_mapping)
 
 
+# Why a claim can fail in this simulation (reported with the numbers when it does).
+WHY_NOT = {
+    1: "K_F k_SE ~ 100 at K_F = 0.02: a stiff position servo with a force-to-position feedback K_F "
+       "stays stable in continuous time (it only loses damping, zeta / sqrt(1 + K_F k_SE)); here the "
+       "tip floats on the wall at ~0 N instead. The thesis' instability above 0.01 points at its "
+       "simulation (solver step, sensor dynamics), which this one does not have.",
+    2: "the joint-space PD is not decoupled in Cartesian space: another normal force means other "
+       "joint torques, which move the tangential path by a millimetre or two through the arm's "
+       "coupled inertia (the path lags the reference by ~8 mm anyway: the inner loop has no "
+       "velocity feedforward).",
+    3: "with F = 0 eq. 3.6 gives X_I = X_D exactly, so the impedance filter cannot change free "
+       "motion; only the contact force depends on wn.",
+    4: "hybrid with the thesis' PI (kp = 10, ki = 7) converges with a time constant (1 + kp)/ki = "
+       "1.6 s and is still a few per cent short at the end of the run.",
+    5: "with the position subspace removed along the normal, the force loop J^T (kp E + ki int E) "
+       "against the compliant wall is first order: no gain set overshoots, so the ki trend of the "
+       "thesis' figures 5.50/5.53 cannot appear.",
+    6: "",
+    7: "the reference stops at the seam (a 90 deg corner keeps a continuous velocity only by "
+       "stopping) with the tool on the corner bisector, so the force laws cross it with little "
+       "transient; the thesis' reference turned the corner at speed.",
+    8: "the inner loop's damping (K_v = 2 zeta wn M) acts with or without contact, so the tip does "
+       "not leave the wall faster than it came.",
+    9: "away from singular configurations and with the torque limits, the inverse-Jacobian mapping "
+       "still points the right way even for a 0.43 m / 110 deg error; both recover.",
+}
+
+
 def evaluate_claims(groups: dict) -> list:
-    return [c for c in (check(groups) for check in CLAIMS) if c is not None]
+    claims = [c for c in (check(groups) for check in CLAIMS) if c is not None]
+    for claim in claims:
+        if not claim.passed and WHY_NOT.get(claim.number):
+            claim.evidence += f". Why not here: {WHY_NOT[claim.number]}"
+    return claims

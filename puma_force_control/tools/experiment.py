@@ -158,16 +158,23 @@ def execute(spec: RunSpec, domain_id: int) -> RunResult:
     if code != 0:
         result.error = f"puma_launch exited {code} (see {spec.directory / 'launch.log'})"
         return result
+    return analyze(spec, result)
+
+
+def analyze(spec: RunSpec, result: RunResult = None) -> RunResult:
+    """Metrics of a recorded run, from its bag alone."""
+    result = result or RunResult(spec, 0, 0.0)
     try:
         path_start, path_end, switch = task_timeline(spec.params)
-        result.series = load_run(bag, path_start, path_end, switch, labels={"run": spec.label})
+        result.series = load_run(spec.directory / "bag", path_start, path_end, switch,
+                                 labels={"run": spec.label})
         result.metrics = compute_metrics(result.series)
     except Exception as exc:  # a broken run is reported, the campaign goes on
         result.error = f"analysis failed: {exc}"
     return result
 
 
-def run_all(groups, out_dir: Path, jobs: int, domain_base: int = DOMAIN_BASE):
+def run_all(groups, out_dir: Path, jobs: int, domain_base: int = DOMAIN_BASE, from_bags=False):
     specs = [spec for g in groups for spec in g.runs]
     for spec in specs:
         spec.directory = out_dir / "runs" / spec.group / _slug(spec.label)
@@ -179,11 +186,14 @@ def run_all(groups, out_dir: Path, jobs: int, domain_base: int = DOMAIN_BASE):
 
     def work(index_spec):
         index, spec = index_spec
-        domain = domains.get()
-        try:
-            result = execute(spec, domain)
-        finally:
-            domains.put(domain)
+        if from_bags:
+            result = analyze(spec)
+        else:
+            domain = domains.get()
+            try:
+                result = execute(spec, domain)
+            finally:
+                domains.put(domain)
         done[0] += 1
         status = "ok" if not result.error else result.error
         print(f"[{done[0]:>3}/{total}] {spec.group} / {spec.label}: {result.wall_time:.1f} s, {status}",
@@ -297,6 +307,8 @@ def parse_args(argv=None):
     parser.add_argument("--jobs", type=int, default=None,
                         help="runs in parallel, each on its own ROS_DOMAIN_ID (default: cores - 1)")
     parser.add_argument("--only", nargs="+", metavar="GROUP", help="reproduce: only these groups")
+    parser.add_argument("--from-bags", action="store_true",
+                        help="do not run: recompute the report from the bags already in the output folder")
     parser.add_argument("--domain-base", type=int, default=DOMAIN_BASE,
                         help=f"ROS_DOMAIN_ID of the first worker, the others follow (default "
                              f"{DOMAIN_BASE}); give two campaigns on one machine different bases")
@@ -329,7 +341,7 @@ def main(argv=None) -> int:
         title = f"Experiment {name}"
     out_dir = Path(args.output or Path("output") / Path(args.target).stem)
     out_dir.mkdir(parents=True, exist_ok=True)
-    results = run_all(groups, out_dir, jobs, args.domain_base)
+    results = run_all(groups, out_dir, jobs, args.domain_base, args.from_bags)
     claims = write_report(groups, out_dir, title, "puma_experiment " + " ".join(argv or sys.argv[1:]))
     failed = [r for r in results if r.error]
     print(f"report: {out_dir / 'report.md'}  figures: {out_dir / 'figures'}  bags: {out_dir / 'runs'}")
