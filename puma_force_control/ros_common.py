@@ -15,8 +15,10 @@ from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_mat
 
 JOINT_NAMES = list(model.JOINT_NAMES)  # as JointState.name holds them
 # State and command topics of the loop.
+# Depth 100: a subscriber stalled for up to 0.1 s at 1 kHz (a recorder on a loaded machine) still
+# gets every sample; the loop itself never has more than one in flight.
 CONTROL_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=10,
+    history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 # Reference horizons and wrench samples: every one must arrive, in order.
 REFERENCE_QOS = QoSProfile(

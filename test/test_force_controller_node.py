@@ -414,10 +414,14 @@ def chain(ros_env, ros_domain):
         probes.append(probe)
         gains = REPO / "config" / f"controller_{algorithm}.yaml"
         for exe, args in (
+                # as the scenarios: state 0 waits for the trajectory node, and the controller waits
+                # for late inputs instead of holding, so a loaded machine changes nothing
                 ("puma_sim", ("-p", "mode:=lockstep", "-p", "surface:=planar",
+                              "-p", 'lockstep_wait_for:=["/joint_states=1", "/clock=2"]',
                               "-p", f"duration:={duration + 0.5}")),
                 ("trajectory", ("-p", "task:=line", "-p", f"duration:={duration}")),
-                (f"{algorithm}_controller", ("--params-file", str(gains), *controller_args))):
+                (f"{algorithm}_controller", ("--params-file", str(gains), "-p",
+                                             "input_wait_timeout:=30.0", *controller_args))):
             procs.append(start_process(node_command(exe, *args), ros_env, exe))
         return probe
 
