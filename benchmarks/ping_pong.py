@@ -8,6 +8,10 @@ Variant (give it to both sides): ``--no-event-handlers`` creates the publisher a
 without rclpy's default QoS-event handlers (which every default subscription and publisher adds
 to each wait of the executor). (rclpy.experimental's EventsExecutor was tried too: with this
 rclpy wheel an echo spun by it never answered, so it is not offered.)
+
+``--waitset`` (both sides): no executor at all; each side waits on its own rcl wait set holding
+just its one subscription and takes the messages itself, the way puma_sim takes its commands.
+The difference to the default is what rclpy's executor costs per message.
 """
 import argparse
 import json
@@ -18,6 +22,7 @@ import numpy as np
 import rclpy
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from sensor_msgs.msg import JointState
 
 from puma_force_control.ros_common import CONTROL_QOS
@@ -28,6 +33,43 @@ def _events(default_handlers):
         return {}, {}
     return ({"event_callbacks": PublisherEventCallbacks(use_default_callbacks=False)},
             {"event_callbacks": SubscriptionEventCallbacks(use_default_callbacks=False)})
+
+
+class _Taker:
+    """Waits on an rcl wait set with one subscription and takes its messages (no executor)."""
+
+    def __init__(self, node, sub):
+        self.sub = sub
+        self.wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+
+    def take(self, timeout_sec):
+        ws, sub = self.wait_set, self.sub
+        ws.clear_entities()
+        ws.add_subscription(sub.handle)
+        ws.wait(int(timeout_sec * 1e9))
+        out = []
+        if ws.get_ready_entities("subscription"):
+            while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+                out.append(taken[0])
+        return out
+
+
+def echo_waitset(default_handlers=True):
+    rclpy.init()
+    node = rclpy.create_node("bench_echo")
+    pub_kw, sub_kw = _events(default_handlers)
+    pub = node.create_publisher(JointState, "/bench/pong", CONTROL_QOS, **pub_kw)
+    sub = node.create_subscription(JointState, "/bench/ping", lambda _: None, CONTROL_QOS,
+                                   **sub_kw)
+    taker = _Taker(node, sub)
+    try:
+        while rclpy.ok():
+            for msg in taker.take(0.1):
+                pub.publish(msg)
+    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()
 
 
 def echo(default_handlers=True):
@@ -46,7 +88,7 @@ def echo(default_handlers=True):
         rclpy.try_shutdown()
 
 
-def measure(count, warmup=200, default_handlers=True):
+def measure(count, warmup=200, default_handlers=True, waitset=False):
     rclpy.init()
     node = rclpy.create_node("bench_ping")
     executor = SingleThreadedExecutor()
@@ -54,8 +96,9 @@ def measure(count, warmup=200, default_handlers=True):
     pub_kw, sub_kw = _events(default_handlers)
     pub = node.create_publisher(JointState, "/bench/ping", CONTROL_QOS, **pub_kw)
     received = []
-    node.create_subscription(JointState, "/bench/pong", lambda m: received.append(1), CONTROL_QOS,
-                             **sub_kw)
+    sub = node.create_subscription(JointState, "/bench/pong", lambda m: received.append(1),
+                                   CONTROL_QOS, **sub_kw)
+    taker = _Taker(node, sub) if waitset else None
     deadline = time.monotonic() + 20.0
     while (pub.get_subscription_count() == 0 or node.count_publishers("/bench/pong") == 0) \
             and time.monotonic() < deadline:
@@ -68,7 +111,10 @@ def measure(count, warmup=200, default_handlers=True):
         start = time.perf_counter()
         pub.publish(msg)
         while len(received) == before:
-            executor.spin_once(timeout_sec=1.0)
+            if taker:
+                received.extend(taker.take(1.0))
+            else:
+                executor.spin_once(timeout_sec=1.0)
         if i >= warmup:
             latencies.append(time.perf_counter() - start)
     rclpy.try_shutdown()
@@ -83,12 +129,13 @@ def main(argv=None):
     parser.add_argument("role", choices=["echo", "measure"])
     parser.add_argument("--count", type=int, default=5000)
     parser.add_argument("--no-event-handlers", action="store_true")
+    parser.add_argument("--waitset", action="store_true")
     args = parser.parse_args(argv)
     handlers = not args.no_event_handlers
     if args.role == "echo":
-        echo(handlers)
+        (echo_waitset if args.waitset else echo)(handlers)
     else:
-        print(json.dumps(measure(args.count, default_handlers=handlers)))
+        print(json.dumps(measure(args.count, default_handlers=handlers, waitset=args.waitset)))
     return 0
 
 
