@@ -2,11 +2,15 @@
 
 QoS choice (see docs/architecture.md): one reliable profile for all loop topics, in both sim modes.
 """
+import threading
+
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, Wrench, WrenchStamped
-from rclpy.executors import ExternalShutdownException
+from rclpy.callback_groups import CallbackGroup
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from puma_force_control import model
@@ -70,6 +74,80 @@ def pose_to_arrays(msg: Pose):
     o = msg.orientation
     return (np.array([msg.position.x, msg.position.y, msg.position.z]),
             quaternion_to_matrix((o.x, o.y, o.z, o.w)))
+
+
+class CallerPolled(CallbackGroup):
+    """A callback group no executor may serve: its subscriptions are read by a SubscriptionPoller.
+    """
+
+    def can_execute(self, entity):
+        return False
+
+    def beginning_execution(self, entity):
+        return False
+
+    def ending_execution(self, entity):
+        pass
+
+
+class SubscriptionPoller:
+    """Waits on a few subscriptions (created with ``callback_group=CallerPolled()``) in its own
+    rcl wait set and takes their messages.
+
+    Why: an rclpy executor rebuilds its wait set over every entity of the node (parameter
+    services, timers, events) for each message, 0.2-0.4 ms of CPU at 1 kHz; this wait set holds
+    only the loop's inputs, so a message reaches its handler in tens of microseconds.
+    """
+
+    def __init__(self, node, subscriptions):
+        self._subscriptions = list(subscriptions)
+        self._wait_set = _rclpy.WaitSet(len(self._subscriptions), 0, 0, 0, 0, 0,
+                                        node.context.handle)
+
+    def wait(self, timeout: float) -> bool:
+        """Block up to ``timeout`` s until one of the subscriptions has a message; True if so."""
+        ws = self._wait_set
+        ws.clear_entities()
+        for sub in self._subscriptions:
+            ws.add_subscription(sub.handle)
+        ws.wait(int(timeout * 1e9))
+        return bool(ws.get_ready_entities("subscription"))
+
+    @staticmethod
+    def take(sub):
+        """The next message waiting on ``sub``, or None."""
+        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        return None if taken is None else taken[0]
+
+
+def run_with_spinner(node, loop, on_exit=None) -> int:
+    """Run ``loop()`` (a node's own input loop) in this thread while an executor in a second
+    thread serves the node's callbacks (parameters, services); Ctrl-C or an external shutdown
+    end both. Then ``on_exit()``, and the node is torn down. Returns loop()'s code, 0 if None."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
+    spinner.start()
+    code = 0
+    try:
+        code = loop() or 0
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if on_exit is not None:
+            on_exit()
+        executor.shutdown(timeout_sec=1.0)
+        spinner.join(timeout=2.0)
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+def _spin(executor):
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
 
 
 def spin_until_shutdown(node) -> int:

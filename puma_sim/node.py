@@ -5,8 +5,12 @@ Topics (QoS ``ros_common.CONTROL_QOS``: reliable, keep-last 10, volatile, see do
 
     publishes   /joint_states (position, velocity, effort = torque applied in the step that led
                 here), /ft_sensor/wrench (frame ft_sensor), /contact/wrench (ground-truth F, frame
-                world, force at the tool tip, zero torque), /tip_pose (world), /clock,
+                world, force at the tool tip, zero torque), /tip_pose (world): every step;
+                /clock at ``clock_rate_hz`` (on every rate_hz / clock_rate_hz-th step, like
+                gazebo's publish_rate: each /clock costs every use_sim_time node a callback);
                 ~/statistics (diagnostic_msgs/DiagnosticStatus, latched, every second of wall time)
+                The ground-truth topics (/contact/wrench, /tip_pose) are filled and published
+                only while someone subscribes (a delivery costs ~0.1 ms of CPU here).
     subscribes  /effort_controller/commands (Float64MultiArray, 6 torques in N m)
     service     ~/reset (std_srvs/Trigger): back to the initial pose at the next step; time runs on
 
@@ -51,9 +55,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -66,8 +68,9 @@ from puma_force_control import geometry
 from puma_force_control.model import load_robot_parameters
 from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.robot import PumaModel
-from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, fill_pose,
-                                           fill_wrench, seconds_to_stamp)
+from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
+                                           SubscriptionPoller, fill_pose, fill_wrench,
+                                           run_with_spinner, seconds_to_stamp)
 from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld)
 
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -93,6 +96,8 @@ def _floats(low, high):
 PARAMETERS = {
     "mode": ("realtime", "lockstep (deterministic, as fast as the loop allows) | realtime", {}),
     "rate_hz": (1000.0, "physics and publishing rate (Hz)", _floats(10.0, 10000.0)),
+    "clock_rate_hz": (100.0, "/clock publishing rate (Hz); rate_hz must be a whole multiple of it",
+                      _floats(0.1, 10000.0)),
     "duration": (0.0, "stop after this much sim time and exit 0 (s); 0 = run until SIGINT",
                  _floats(0.0, 1e9)),
     "gui": (False, "open the PyBullet window (surfaces and a contact trace)", {}),
@@ -146,19 +151,6 @@ def _parse_wait_for(entries):
                                  f"a topic of {', '.join(PUBLISHED_TOPICS)}")
         out.append((topic, int(count)))
     return out
-
-
-class _CallerPolled(CallbackGroup):
-    """A callback group no executor may serve: its entities are polled by their owner."""
-
-    def can_execute(self, entity):
-        return False
-
-    def beginning_execution(self, entity):
-        return False
-
-    def ending_execution(self, entity):
-        pass
 
 
 class Reporter:
@@ -243,6 +235,11 @@ class SimNode(Node):
         if not (config["torque_limits"] > 0.0).all():
             raise ParameterError(f"torque_limits must be positive, got {config['torque_limits']}")
         config["lockstep_wait_for"] = _parse_wait_for(config["lockstep_wait_for"])
+        ratio = config["rate_hz"] / config["clock_rate_hz"]
+        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
+            raise ParameterError(f"clock_rate_hz {config['clock_rate_hz']:g} must divide rate_hz "
+                                 f"{config['rate_hz']:g} (e.g. {config['rate_hz'] / 10:g})")
+        config["clock_every"] = round(ratio)
         if self.get_parameter("use_sim_time").value:
             raise ParameterError("use_sim_time must not be set on puma_sim: it is the clock")
         return config
@@ -277,8 +274,8 @@ class SimNode(Node):
         self.statistics_pub = self.create_publisher(DiagnosticStatus, "~/statistics", LATCHED_QOS)
         self.command_sub = self.create_subscription(
             Float64MultiArray, "/effort_controller/commands", lambda _: None, CONTROL_QOS,
-            callback_group=_CallerPolled())
-        self._wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, self.context.handle)
+            callback_group=CallerPolled())
+        self._poller = SubscriptionPoller(self, [self.command_sub])
         self.create_service(Trigger, "~/reset", self._on_reset)
         # pre-allocated messages, refilled every step
         self._clock_msg = Clock()
@@ -379,20 +376,15 @@ class SimNode(Node):
     def _take_commands(self, timeout) -> bool:
         """Wait up to ``timeout`` s for commands; take every one waiting. True if one was valid
         (it becomes the held command) or invalid (rejected: the held command stays)."""
-        ws = self._wait_set
-        ws.clear_entities()
-        ws.add_subscription(self.command_sub.handle)
-        ws.wait(int(timeout * 1e9))
-        if not ws.get_ready_entities("subscription"):
+        if not self._poller.wait(timeout):
             return False
         received = False
-        sub = self.command_sub
-        while (taken := sub.handle.take_message(sub.msg_type, sub.raw)) is not None:
+        while (msg := self._poller.take(self.command_sub)) is not None:
             if self._state_published_at is not None:
                 self._latencies.append(time.perf_counter() - self._state_published_at)
                 self._state_published_at = None
             received = True
-            self._accept(taken[0].data)
+            self._accept(msg.data)
         return received
 
     def _accept(self, data):
@@ -473,8 +465,9 @@ class SimNode(Node):
         right after the F/T reading it pairs with; the ground-truth topics, which no controller
         needs, follow while the controller computes (15-30 % more lockstep steps/s)."""
         stamp = seconds_to_stamp(state.time)
-        self._clock_msg.clock = stamp
-        self.clock_pub.publish(self._clock_msg)
+        if state.step % self.config["clock_every"] == 0:
+            self._clock_msg.clock = stamp
+            self.clock_pub.publish(self._clock_msg)
         self._ft_msg.header.stamp = stamp
         fill_wrench(self._ft_msg.wrench, state.ft_force, state.ft_torque)
         self.ft_pub.publish(self._ft_msg)
@@ -485,12 +478,14 @@ class SimNode(Node):
         joints.effort = state.tau.tolist()
         self.joint_pub.publish(joints)
         self._state_published_at = time.perf_counter()
-        self._contact_msg.header.stamp = stamp
-        fill_wrench(self._contact_msg.wrench, state.contact_force)
-        self.contact_pub.publish(self._contact_msg)
-        self._tip_msg.header.stamp = stamp
-        fill_pose(self._tip_msg.pose, state.tip_position, state.tip_rotation)
-        self.tip_pub.publish(self._tip_msg)
+        if self.contact_pub.get_subscription_count():
+            self._contact_msg.header.stamp = stamp
+            fill_wrench(self._contact_msg.wrench, state.contact_force)
+            self.contact_pub.publish(self._contact_msg)
+        if self.tip_pub.get_subscription_count():
+            self._tip_msg.header.stamp = stamp
+            fill_pose(self._tip_msg.pose, state.tip_position, state.tip_rotation)
+            self.tip_pub.publish(self._tip_msg)
 
     def statistics(self) -> dict:
         wall = time.perf_counter() - self._start_wall if self._start_wall else 0.0
@@ -539,13 +534,6 @@ def _translated(surface, offset):
     return replace(surface, point=tuple(np.asarray(surface.point, float) + offset))
 
 
-def _spin(executor):
-    try:
-        executor.spin()
-    except ExternalShutdownException:
-        pass
-
-
 def main(args=None) -> int:
     rclpy.init(args=args)
     try:
@@ -554,15 +542,8 @@ def main(args=None) -> int:
         rclpy.logging.get_logger("puma_sim").error(f"bad parameter: {exc}")
         rclpy.try_shutdown()
         return 2
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    spinner = threading.Thread(target=_spin, args=(executor,), daemon=True)
-    spinner.start()
-    try:
-        node.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
+
+    def report_and_close():
         try:
             node.publish_statistics()
         except _rclpy.RCLError:
@@ -571,12 +552,9 @@ def main(args=None) -> int:
         # not the node's logger: after SIGINT its /rosout publisher is gone
         rclpy.logging.get_logger("puma_sim.exit").info(
             "statistics: " + ", ".join(f"{k} {v}" for k, v in stats.items()))
-        executor.shutdown(timeout_sec=1.0)
-        spinner.join(timeout=2.0)
         node.close()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    return run_with_spinner(node, node.run, on_exit=report_and_close)
 
 
 if __name__ == "__main__":

@@ -82,6 +82,12 @@ class Controller(Probe):
                     for m in self.messages[topic]}
 
 
+def clock_steps(stamps, clock_rate_hz=100.0):
+    """The stamps at which the sim publishes /clock (its default clock_rate_hz, 1 kHz steps)."""
+    every = round(1000.0 / clock_rate_hz)
+    return [t for t in stamps if round(t * 1000.0) % every == 0]
+
+
 def start_sim(env, *params):
     args = [arg for p in params for arg in ("-p", p)]
     return start_process(node_command("puma_sim", *args), env, name="puma_sim")
@@ -133,7 +139,8 @@ def test_realtime_topics_watchdog_commands_reset_and_sigint(ros_env, controller)
         steps = np.diff(stamps * 1e3)
         assert np.allclose(steps, np.round(steps), atol=1e-6) and (steps >= 1 - 1e-6).all()
         for topic in STATE_TOPICS:
-            assert len(set(stamps) & set(probe.by_stamp(topic))) > 0.5 * len(stamps), topic
+            expected = clock_steps(stamps) if topic == "/clock" else stamps
+            assert len(set(expected) & set(probe.by_stamp(topic))) > 0.5 * len(expected), topic
         wall = time.monotonic()
         t0 = stamps[-1]
         probe.wait_for(lambda: False, 1.0)
@@ -180,9 +187,10 @@ def test_lockstep_gravity_hold_then_fall_as_the_model_predicts(ros_env, controll
     assert code == 0, output
     states = {round(stamp_to_seconds(m.header.stamp), 6): m for m in probe.joint_states()}
     assert len(states) == round((hold + fall) * 1000) + 1  # every step, none twice
-    for topic in STATE_TOPICS:  # every topic at every step, with the same stamps
-        assert set(probe.by_stamp(topic)) == {stamp_to_seconds(m.header.stamp)
-                                              for m in probe.joint_states()}, topic
+    stamps = [stamp_to_seconds(m.header.stamp) for m in probe.joint_states()]
+    for topic in STATE_TOPICS:  # every topic at every step (/clock at 100 Hz), the same stamps
+        expected = clock_steps(stamps) if topic == "/clock" else stamps
+        assert set(probe.by_stamp(topic)) == set(expected), topic
     q0 = np.array(states[0.0].position)
     held = np.array([m.position for t, m in states.items() if t <= hold])
     assert np.abs(held - q0).max() < 1e-3
@@ -306,7 +314,8 @@ def test_divergence_is_reported_and_the_sim_resets(ros_env, controller):
 
 @pytest.mark.parametrize("param, reason", [("surface:=curved", "surface 'curved'"),
                                            ("mode:=fast", "mode 'fast'"),
-                                           ("sensor_stiffness:=-5.0", "sensor_stiffness")])
+                                           ("sensor_stiffness:=-5.0", "sensor_stiffness"),
+                                           ("clock_rate_hz:=300.0", "must divide rate_hz")])
 def test_bad_parameters_are_refused_at_start(ros_env, param, reason):
     code, output = finish(start_sim(ros_env, param), timeout=20.0)
     assert code != 0

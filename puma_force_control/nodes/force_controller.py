@@ -22,11 +22,17 @@ the clock by one step only, is caught as a discontinuity of the joint angles ins
 
 The control cycle itself (sensing, over-force back-off, restart and bumpless switch) is
 ``control.ControlCycle``; this node adds parameters, stamp matching and deferral, message
-conversion and publishing. Malformed messages (missing joints, short arrays, NaN, a trajectory
+conversion and publishing.
+
+Threading: ``run()`` (the main thread) takes the four input topics from its own rcl wait set
+(ros_common.SubscriptionPoller) and answers; no executor sits between a joint state and its
+command. An executor in a second thread serves the parameter services; a parameter change and a
+control cycle exclude each other (one lock), so a cycle never sees half a change. Malformed messages (missing joints, short arrays, NaN, a trajectory
 point without a transform or with a zero quaternion) are dropped with a throttled error.
 """
 import math
 import sys
+import threading
 import time
 from functools import partial
 
@@ -34,7 +40,6 @@ import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
-from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -47,12 +52,13 @@ from puma_force_control.control.base import ERROR_MAPPINGS
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
-                                           fill_pose, fill_wrench, spin_until_shutdown)
+                                           CallerPolled, SubscriptionPoller, fill_pose,
+                                           fill_wrench, run_with_spinner)
 from puma_force_control.rotations import quaternion_to_matrix
 
 WORLD = "world"
 AXES = "xyz"
-WATCHDOG_PERIOD = 0.02
+WATCHDOG_PERIOD = 0.02  # s of wall time: deferred answers are checked at least this often
 WARN_PERIOD = 2.0
 SILENCE_REPORT = 2.0  # s of wall time without a joint state before saying so
 
@@ -147,16 +153,21 @@ class ForceController(Node):
         self.algorithm_pub = self.create_publisher(String, "~/active_algorithm", LATCHED_QOS)
         self.reference_pub = self.create_publisher(PoseStamped, "~/modified_reference", CONTROL_QOS)
         self.error_pub = self.create_publisher(WrenchStamped, "~/force_error", CONTROL_QOS)
-        self.create_subscription(JointState, "/joint_states", self._on_joint_state, CONTROL_QOS)
-        self.create_subscription(WrenchStamped, "/ft_sensor/wrench", self._on_ft, CONTROL_QOS)
-        self.create_subscription(
-            MultiDOFJointTrajectory, "/reference/trajectory", self._on_trajectory, REFERENCE_QOS)
-        self.create_subscription(WrenchStamped, "/reference/wrench", self._on_wrench, REFERENCE_QOS)
+        # taken by run() in this order: a joint state's F/T sample and reference come first
+        polled = CallerPolled()
+        self._inputs = [
+            (self.create_subscription(WrenchStamped, "/ft_sensor/wrench", _unused, CONTROL_QOS,
+                                      callback_group=polled), self._on_ft),
+            (self.create_subscription(WrenchStamped, "/reference/wrench", _unused, REFERENCE_QOS,
+                                      callback_group=polled), self._on_wrench),
+            (self.create_subscription(MultiDOFJointTrajectory, "/reference/trajectory", _unused,
+                                      REFERENCE_QOS, callback_group=polled), self._on_trajectory),
+            (self.create_subscription(JointState, "/joint_states", _unused, CONTROL_QOS,
+                                      callback_group=polled), self._on_joint_state)]
+        self._poller = SubscriptionPoller(self, [sub for sub, _ in self._inputs])
+        self._lock = threading.Lock()  # a control cycle or a parameter change, never both
         self.add_pre_set_parameters_callback(self._integers_as_doubles)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        # wall clock on purpose: in lockstep, sim time stands still while an answer is deferred
-        self.create_timer(WATCHDOG_PERIOD, self._watchdog,
-                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_algorithm()
         self.get_logger().info(f"force_controller ready, algorithm {self.cycle.algorithm}")
 
@@ -234,6 +245,10 @@ class ForceController(Node):
         return converted
 
     def _on_set_parameters(self, parameters):
+        with self._lock:
+            return self._apply_parameters(parameters)
+
+    def _apply_parameters(self, parameters):
         values = {p.name: p.value for p in parameters}
         reason = self._validate(values)
         if reason:
@@ -256,6 +271,22 @@ class ForceController(Node):
         if "algorithm" in values:
             cycle.switch(values["algorithm"])
         return SetParametersResult(successful=True)
+
+    # -- the input loop --------------------------------------------------------------------------
+    def run(self):
+        """Take inputs and answer joint states until shutdown (the node's main thread)."""
+        poller = self._poller
+        while rclpy.ok(context=self.context):
+            # wall time on purpose: in lockstep, sim time stands still while an answer waits
+            ready = poller.wait(WATCHDOG_PERIOD)
+            with self._lock:
+                if ready:
+                    for sub, handler in self._inputs:
+                        while (msg := poller.take(sub)) is not None:
+                            handler(msg)
+                    # once per wake-up: of joint states queued meanwhile only the newest counts
+                    self._try_answer()
+                self._watchdog()
 
     # -- inputs ----------------------------------------------------------------------------------
     def _drop(self, what, problem, detail=""):
@@ -297,7 +328,6 @@ class ForceController(Node):
         self._last_state_wall = now
         self._silence_reported = False
         self._pending = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, q, qd)
-        self._try_answer()
 
     def _on_ft(self, msg: WrenchStamped):
         f = msg.wrench.force
@@ -309,7 +339,6 @@ class ForceController(Node):
             for key in sorted(self._ft)[:-100]:
                 del self._ft[key]
         self._stale.discard("F/T sample")
-        self._try_answer()
 
     def _on_trajectory(self, msg: MultiDOFJointTrajectory):
         t0 = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
@@ -335,7 +364,6 @@ class ForceController(Node):
             self._drop("trajectory", "refused", f": {exc}")
             return
         self._stale.discard("reference")
-        self._try_answer()
 
     def _on_wrench(self, msg: WrenchStamped):
         f = msg.wrench.force
@@ -345,7 +373,6 @@ class ForceController(Node):
         stamp = msg.header.stamp
         self.buffer.add_force(stamp.sec * 1_000_000_000 + stamp.nanosec, (f.x, f.y, f.z))
         self._stale.discard("reference")
-        self._try_answer()
 
     def _watchdog(self):
         now = time.monotonic()
@@ -426,6 +453,10 @@ class ForceController(Node):
         self.algorithm_pub.publish(String(data=self._published_algorithm))
 
 
+def _unused(msg):
+    """The callback of a polled subscription (run() takes its messages, no executor calls it)."""
+
+
 def _xyz(v):
     return (v.x, v.y, v.z)
 
@@ -455,7 +486,7 @@ def main(args=None, algorithm="admittance"):
         print(f"force_controller: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 2
-    return spin_until_shutdown(node)
+    return run_with_spinner(node, node.run)
 
 
 # one console script per law: the same node, starting with that law
