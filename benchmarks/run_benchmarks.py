@@ -407,6 +407,13 @@ def steady_window(reports) -> dict:
             "from_sim_time": a["sim_time"], "to_sim_time": b["sim_time"]}
 
 
+# Real-time settings (docs/architecture.md): both loop threads SCHED_FIFO (a warning and normal
+# priority where that is not permitted); the controller answers with the previous F/T sample
+# rather than wait for a late one.
+REALTIME_SIM = {"thread_priority": 50}
+REALTIME_CONTROLLER = {"thread_priority": 50, "ft_max_age": 0.005}
+
+
 def bench_realtime(work: Path, seconds: float) -> dict:
     from puma_force_control.tools.experiment import load_scenario, with_overrides
 
@@ -415,8 +422,9 @@ def bench_realtime(work: Path, seconds: float) -> dict:
     # the sim stops itself after `seconds` (exit 0); the task lasts longer, so the statistics
     # cover exactly `seconds` of real-time cycles with the task running
     task_end = max(float(trajectory.get("duration", 0.0)), seconds + 1.0)
-    params = with_overrides(params, {"puma_sim": {"mode": "realtime", "duration": float(seconds)},
-                                     "trajectory": {"duration": task_end}})
+    params = with_overrides(params, {
+        "puma_sim": {"mode": "realtime", "duration": float(seconds), **REALTIME_SIM},
+        "force_controller": REALTIME_CONTROLLER, "trajectory": {"duration": task_end}})
     params_file = work / "realtime.yaml"
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
     listener = StatisticsListener(DOMAINS["realtime"])

@@ -33,6 +33,11 @@ _REACH_TOLERANCE = 1e-12
 
 def _check_vector(name, value, size):
     """A finite float vector of the given size, as a list (cheap: runs in the 1 kHz loop)."""
+    if type(value) is np.ndarray and value.shape == (size,) and value.dtype == np.float64:
+        values = value.tolist()
+        # the fast path: a sum is finite only if every term is (bar an overflow, checked below)
+        if math.isfinite(sum(values)):
+            return values
     if getattr(value, "ndim", 1) != 1 or len(value) != size:
         shape = getattr(value, "shape", (len(value),) if hasattr(value, "__len__") else ())
         raise ValueError(f"{name} must have shape ({size},), got {tuple(shape)}")
@@ -138,15 +143,13 @@ def jacobian(q, point="tip"):
     elbow = (c1 * A2 * c2 - s1 * D2, s1 * A2 * c2 + c1 * D2, -A2 * s2)
     origins = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), elbow, r, r, r)
     x = (r[0] + DP * z5[0], r[1] + DP * z5[1], r[2] + DP * z5[2]) if point == "tip" else r
-    J = np.empty((6, 6))
-    for k in range(6):
-        z, o = axes[k], origins[k]
+    columns = []
+    for z, o in zip(axes, origins):
         dx, dy, dz = x[0] - o[0], x[1] - o[1], x[2] - o[2]
-        J[0, k] = z[1] * dz - z[2] * dy
-        J[1, k] = z[2] * dx - z[0] * dz
-        J[2, k] = z[0] * dy - z[1] * dx
-        J[3, k], J[4, k], J[5, k] = z
-    return J
+        columns.append((z[1] * dz - z[2] * dy, z[2] * dx - z[0] * dz, z[0] * dy - z[1] * dx,
+                        *z))
+    # built column-wise in Python (cheaper than 36 item writes), returned C-contiguous as before
+    return np.ascontiguousarray(np.array(columns).T)
 
 
 def _wrap_near(angle, reference):

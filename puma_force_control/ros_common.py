@@ -2,6 +2,7 @@
 
 QoS choice (see docs/architecture.md): one reliable profile for all loop topics, in both sim modes.
 """
+import os
 import threading
 
 import numpy as np
@@ -118,6 +119,22 @@ class SubscriptionPoller:
         """The next message waiting on ``sub``, or None."""
         taken = sub.handle.take_message(sub.msg_type, sub.raw)
         return None if taken is None else taken[0]
+
+
+def set_thread_priority(priority: int, logger) -> bool:
+    """Run the calling thread under SCHED_FIFO at ``priority`` (1-99; 0 leaves it as it is), as
+    ros2_control's controller_manager does with its thread_priority; without the permission
+    (root, CAP_SYS_NICE or an rtprio limit) warn and carry on at normal priority."""
+    if priority <= 0:
+        return False
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError) as exc:
+        logger.warning(f"thread_priority {priority}: SCHED_FIFO refused ({exc}); running at "
+                       "normal priority (grant CAP_SYS_NICE or an rtprio limit to use it)")
+        return False
+    logger.info(f"loop thread runs SCHED_FIFO at priority {priority}")
+    return True
 
 
 def run_with_spinner(node, loop, on_exit=None) -> int:

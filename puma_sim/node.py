@@ -70,7 +70,8 @@ from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
                                            SubscriptionPoller, fill_pose, fill_wrench,
-                                           run_with_spinner, seconds_to_stamp)
+                                           run_with_spinner, seconds_to_stamp,
+                                           set_thread_priority)
 from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld)
 
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -124,6 +125,9 @@ PARAMETERS = {
                       "commands are clamped to +- these (N m, joint1..joint6)", {}),
     "command_timeout": (0.02, "realtime: sim time without a fresh command before the watchdog "
                               "holds the arm (s)", _floats(1e-4, 1e3)),
+    "thread_priority": (0, "SCHED_FIFO priority of the physics loop (1-99, needs CAP_SYS_NICE or "
+                        "an rtprio limit); 0 = normal scheduling",
+                        dict(integer_range=[IntegerRange(from_value=0, to_value=99)])),
     "lockstep_timeout": (1.0, "lockstep: wall time without an answer before reporting it (s)",
                          _floats(1e-3, 1e3)),
     "lockstep_wait_for": (["/joint_states=1"],
@@ -295,6 +299,7 @@ class SimNode(Node):
         self.get_logger().info(
             f"{self.config['mode']} at {self.world.rate_hz:g} Hz, surface "
             f"{self.config['surface']}, k_SE = {self.world.contact.stiffness:.1f} N/m")
+        set_thread_priority(self.config["thread_priority"], self.get_logger())
         if lockstep and not self._wait_for_peers():
             return
         self._start_wall = time.perf_counter()

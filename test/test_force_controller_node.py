@@ -210,6 +210,29 @@ def test_missing_ft_sample_times_out_to_a_hold_command(controller, probe):
     assert "no F/T sample at t=0.500" in out
 
 
+def test_ft_max_age_answers_with_the_previous_sample_only_if_recent(controller, probe):
+    proc = controller("-p", "input_wait_timeout:=5.0", "-p", "ft_max_age:=0.005")
+    probe.wait_connected()
+    p, R = _start_pose()
+    probe.hold_reference(p, R)
+    probe.step()  # t = 0 with its own F/T sample
+
+    def state_without_ft(t):
+        js = JointState(name=JOINT_NAMES, position=probe.q.tolist(), velocity=probe.qd.tolist())
+        js.header.stamp = seconds_to_stamp(t)
+        probe.state_pub.publish(js)
+
+    state_without_ft(0.003)  # the t = 0 sample is 3 ms old: answered at once with it
+    assert probe.wait_for(lambda: len(probe.commands) == 2, 2.0), "waited for the F/T sample"
+    assert np.all(np.isfinite(probe.commands[-1]))
+    state_without_ft(0.5)    # 0.5 s old: too old, so the answer waits for the state's own sample
+    assert not probe.wait_for(lambda: len(probe.commands) == 3, 1.0)
+    probe.ft_pub.publish(make_wrench_stamped(0.5, "ft_sensor", (0.0, 0.0, 0.0)))
+    assert probe.wait_for(lambda: len(probe.commands) == 3, 2.0)
+    _, out = stop_process(proc)
+    assert "no F/T sample" not in out and "holding position" not in out
+
+
 def test_parameters_are_validated_and_the_law_switches(controller, probe, ros_env):
     proc = controller("--params-file", str(REPO / "config" / "controller_admittance.yaml"))
     probe.wait_connected()

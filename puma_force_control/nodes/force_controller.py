@@ -16,9 +16,11 @@ reproduces the last command), ``<law>.<gain>`` for every law (control.ALGORITHMS
 ``selected_axes`` (force-controlled world axes, e.g. "x"; empty: the non-zero axes of the desired
 force), ``tool_inertia_compensation`` (F is the F/T reading minus the tool's weight and, if true,
 its inertial force: see force_sensing), ``max_contact_force`` (|F| above it: back off along F
-until it is 10 % lower), ``input_wait_timeout`` and ``stale_timeout`` (a sim-time gap between
+until it is 10 % lower), ``ft_max_age`` (realtime: answer with a slightly older F/T sample rather
+than wait for a late one), ``input_wait_timeout`` and ``stale_timeout`` (a sim-time gap between
 joint states longer than this restarts the law from the current state; a sim reset, which moves
 the clock by one step only, is caught as a discontinuity of the joint angles instead).
+Read-only: ``thread_priority`` (SCHED_FIFO priority of the input loop, 0 = normal scheduling).
 
 The control cycle itself (sensing, over-force back-off, restart and bumpless switch) is
 ``control.ControlCycle``; this node adds parameters, stamp matching and deferral, message
@@ -39,7 +41,8 @@ from functools import partial
 import numpy as np
 import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                 SetParametersResult)
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -53,7 +56,7 @@ from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
                                            CallerPolled, SubscriptionPoller, fill_pose,
-                                           fill_wrench, run_with_spinner)
+                                           fill_wrench, run_with_spinner, set_thread_priority)
 from puma_force_control.rotations import quaternion_to_matrix
 
 WORLD = "world"
@@ -75,6 +78,9 @@ NODE_PARAMETERS = {
     "tool_inertia_compensation": (True, "remove the tool's inertial force m_t a_c from the F/T "
                                   "reading too, not only its weight", None),
     "max_contact_force": (100.0, "|F| above which the tool backs off along F (N)", (0.0, 1e4)),
+    "ft_max_age": (0.0, "a joint state whose own F/T sample is late may be answered with the "
+                   "newest earlier one at most this old (s of sim time); 0 = only the sample with "
+                   "the joint state's stamp (deterministic, for lockstep)", (0.0, 1.0)),
     "input_wait_timeout": (0.5, "longest wall time an answer waits for its F/T sample and "
                            "reference (s)", (0.001, 60.0)),
     "stale_timeout": (0.1, "a sim-time gap between joint states longer than this restarts the "
@@ -112,6 +118,10 @@ class ForceController(Node):
     def __init__(self, algorithm="admittance"):
         super().__init__("force_controller")
         self._declare_parameters(algorithm)
+        self._thread_priority = self.declare_parameter("thread_priority", 0, ParameterDescriptor(
+            description="SCHED_FIFO priority of the input loop (1-99, needs CAP_SYS_NICE or an "
+            "rtprio limit); 0 = normal scheduling", read_only=True,
+            integer_range=[IntegerRange(from_value=0, to_value=99)])).value
         values = {name: self.get_parameter(name).value for name in self._parameter_names}
         reason = self._validate(values)
         if reason:
@@ -128,6 +138,7 @@ class ForceController(Node):
         self.model, self.inner, self.laws = self.cycle.model, self.cycle.inner, self.cycle.laws
         self._selection = _parse_axes(values["selected_axes"])
         self._wait_timeout = values["input_wait_timeout"]
+        self._ft_max_age_ns = round(values["ft_max_age"] * 1e9)
         self._published_algorithm = None
         self._reported = {}            # problem -> wall time of its last error message
         self.buffer = ReferenceBuffer()
@@ -153,7 +164,7 @@ class ForceController(Node):
         self.algorithm_pub = self.create_publisher(String, "~/active_algorithm", LATCHED_QOS)
         self.reference_pub = self.create_publisher(PoseStamped, "~/modified_reference", CONTROL_QOS)
         self.error_pub = self.create_publisher(WrenchStamped, "~/force_error", CONTROL_QOS)
-        # taken by run() in this order: a joint state's F/T sample and reference come first
+        # taken by run() in this order (joint states last): a joint state's other inputs first
         polled = CallerPolled()
         self._inputs = [
             (self.create_subscription(WrenchStamped, "/ft_sensor/wrench", _unused, CONTROL_QOS,
@@ -265,6 +276,8 @@ class ForceController(Node):
         cycle = self.cycle
         cycle.max_contact_force = values.get("max_contact_force", cycle.max_contact_force)
         self._wait_timeout = values.get("input_wait_timeout", self._wait_timeout)
+        if "ft_max_age" in values:
+            self._ft_max_age_ns = round(values["ft_max_age"] * 1e9)
         cycle.stale_timeout = values.get("stale_timeout", cycle.stale_timeout)
         cycle.tool_inertia_compensation = values.get("tool_inertia_compensation",
                                                      cycle.tool_inertia_compensation)
@@ -275,18 +288,26 @@ class ForceController(Node):
     # -- the input loop --------------------------------------------------------------------------
     def run(self):
         """Take inputs and answer joint states until shutdown (the node's main thread)."""
+        set_thread_priority(self._thread_priority, self.get_logger())
         poller = self._poller
         while rclpy.ok(context=self.context):
             # wall time on purpose: in lockstep, sim time stands still while an answer waits
             ready = poller.wait(WATCHDOG_PERIOD)
             with self._lock:
                 if ready:
-                    for sub, handler in self._inputs:
-                        while (msg := poller.take(sub)) is not None:
-                            handler(msg)
+                    self._take(self._inputs)
+                    if self._pending is not None:
+                        # the F/T sample (or reference) of a joint state that came while the
+                        # others were handled is often in by now: take it before deferring
+                        self._take(self._inputs[:-1])
                     # once per wake-up: of joint states queued meanwhile only the newest counts
                     self._try_answer()
                 self._watchdog()
+
+    def _take(self, inputs):
+        for sub, handler in inputs:
+            while (msg := self._poller.take(sub)) is not None:
+                handler(msg)
 
     # -- inputs ----------------------------------------------------------------------------------
     def _drop(self, what, problem, detail=""):
@@ -394,9 +415,19 @@ class ForceController(Node):
                 f"no joint state for {SILENCE_REPORT} s (simulator paused or stopped?)")
 
     # -- the control cycle -----------------------------------------------------------------------
+    def _ft_stamp(self, t_ns):
+        """The stamp of the F/T sample that goes with the joint state of t_ns, or None."""
+        if t_ns in self._ft:
+            return t_ns
+        if self._ft_max_age_ns > 0:
+            earlier = [s for s in self._ft if t_ns - self._ft_max_age_ns <= s < t_ns]
+            if earlier:
+                return max(earlier)
+        return None
+
     def _missing(self, t_ns):
         missing = []
-        if t_ns not in self._ft:
+        if self._ft_stamp(t_ns) is None:
             missing.append("F/T sample")
         if not self.buffer.covers(t_ns * 1e-9):
             missing.append("reference")
@@ -419,7 +450,7 @@ class ForceController(Node):
             torque = self.cycle.hold(t, q, qd)
         else:
             reference = self.buffer.sample(t, self._selection)
-            torque = self.cycle.step(t, q, qd, self._ft[t_ns], reference)
+            torque = self.cycle.step(t, q, qd, self._ft[self._ft_stamp(t_ns)], reference)
         self._command.data = torque.tolist()
         self.command_pub.publish(self._command)
         if self.cycle.algorithm != self._published_algorithm:
@@ -431,7 +462,9 @@ class ForceController(Node):
             self.get_logger().warning(
                 f"modified reference unreachable at t={t:.3f} s ({self._ik_failures} cycles so "
                 "far): keeping the last valid joint target", throttle_duration_sec=WARN_PERIOD)
-        for stamp in [s for s in self._ft if s <= t_ns]:
+        # the newest sample up to t_ns stays: with ft_max_age it may serve the next joint state
+        used = [s for s in self._ft if s <= t_ns]
+        for stamp in sorted(used)[:-1]:
             del self._ft[stamp]
         self.buffer.prune(t)
 

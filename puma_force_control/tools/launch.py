@@ -22,8 +22,8 @@ Ctrl-C reaches only the launcher, which then stops them all) and the signals go 
 whole group, so grandchildren stop too; only a process that starts a session of its own, or a
 SIGKILL of the launcher itself, escapes this.
 
-Exit status: 0 when the task is done, 1 when a node died ("node <name> died (exit code N)") or the
-scenario is invalid, 124 on timeout, 128 + signal number when interrupted.
+Exit status: 0 when the task is done (also when a node exits 0 and done comes within DONE_GRACE
+s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on timeout, 128 + signal number when interrupted.
 """
 import argparse
 import os
@@ -49,6 +49,7 @@ from puma_force_control.ros_common import LATCHED_QOS
 NODES = ("puma_sim", "force_controller", "trajectory")   # node name == console script name
 RECORDER = "recorder"
 DONE_TOPIC = "/trajectory/done"
+DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
 EXIT_DIED, EXIT_TIMEOUT = 1, 124
 POLL_PERIOD = 0.05  # s
@@ -255,6 +256,10 @@ def _wait(children, done, received, timeout):
     while True:
         for child in children:
             if child.exit_code() is not None:
+                # a node that ends by itself (a sim at its duration) may beat the latched done
+                # message to the listener by a moment: give that message a chance to arrive
+                if child.exit_code() == 0 and done.wait(DONE_GRACE):
+                    return 0, "task done"
                 return EXIT_DIED, f"node {child.name} died (exit code {child.exit_code()})"
         if done.is_set():
             return 0, "task done"

@@ -1,0 +1,47 @@
+"""ros_common helpers that need no DDS traffic."""
+import os
+import threading
+
+from puma_force_control.ros_common import set_thread_priority
+
+
+class Logger:
+    def __init__(self):
+        self.lines = []
+
+    def info(self, text):
+        self.lines.append(("info", text))
+
+    def warning(self, text):
+        self.lines.append(("warning", text))
+
+
+def _in_thread(priority):
+    """set_thread_priority in a fresh thread (it changes only the calling thread): its result,
+    the thread's scheduling policy afterwards, and what it logged."""
+    logger, out = Logger(), {}
+
+    def body():
+        out["result"] = set_thread_priority(priority, logger)
+        out["policy"] = os.sched_getscheduler(0)
+
+    thread = threading.Thread(target=body)
+    thread.start()
+    thread.join()
+    return out["result"], out["policy"], logger.lines
+
+
+def test_priority_zero_leaves_the_thread_alone():
+    result, policy, lines = _in_thread(0)
+    assert result is False and policy == os.sched_getscheduler(0) and lines == []
+
+
+def test_a_priority_is_applied_or_refused_with_a_warning():
+    result, policy, lines = _in_thread(1)
+    if result:  # permitted here (root or CAP_SYS_NICE): the thread runs SCHED_FIFO
+        assert policy == os.SCHED_FIFO
+        assert lines == [("info", "loop thread runs SCHED_FIFO at priority 1")]
+    else:       # refused: a warning that names the remedy, the thread at normal priority
+        assert policy == os.SCHED_OTHER
+        assert lines[0][0] == "warning" and "CAP_SYS_NICE" in lines[0][1]
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # this thread was never touched
