@@ -172,8 +172,11 @@ class Segment:
         rate, rate_dot = ds / self.duration, dds / self.duration ** 2
         p, dp, ddp = self.path.derivatives(s)
         w = self.rotation_vector
+        # most segments keep the hand orientation: no matrix exponential then
+        rotation = (matrix_exp(s * w) @ self.rotation_start if w.any()
+                    else self.rotation_start.copy())
         return ReferencePoint(
-            position=p, rotation=matrix_exp(s * w) @ self.rotation_start,
+            position=p, rotation=rotation,
             linear_velocity=dp * rate, angular_velocity=w * rate,
             linear_acceleration=ddp * rate ** 2 + dp * rate_dot, angular_acceleration=w * rate_dot)
 

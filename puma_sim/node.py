@@ -373,9 +373,9 @@ class SimNode(Node):
                 deadline = now
         while (remaining := deadline - time.perf_counter() - BUSY_WAIT) > 0.0:
             self._take_commands(remaining)
-        self._take_commands(0.0)
+        # the last part spins, and still takes a command that comes in it
         while time.perf_counter() < deadline:
-            pass
+            self._take_commands(0.0)
         return deadline
 
     def _take_commands(self, timeout) -> bool:
