@@ -55,13 +55,15 @@ def _check_rotation(R):
             raise ValueError(f"R must have shape (3, 3), got {R.shape}")
     rows = R.tolist()
     (a, b, c), (d, e, f), (g, h, i) = rows
-    if not all(math.isfinite(v) for v in (a, b, c, d, e, f, g, h, i)):
-        raise ValueError("R must be finite")
+    # a sum is finite only if every term is (an overflow means huge entries: not a rotation)
+    if not math.isfinite(a + b + c + d + e + f + g + h + i):
+        if not all(math.isfinite(v) for v in (a, b, c, d, e, f, g, h, i)):
+            raise ValueError("R must be finite")
     # columns orthonormal and det = +1 (to 1e-6: references may come through float messages)
     dots = (a * a + d * d + g * g - 1.0, b * b + e * e + h * h - 1.0, c * c + f * f + i * i - 1.0,
             a * b + d * e + g * h, a * c + d * f + g * i, b * c + e * f + h * i)
     det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    if max(abs(x) for x in dots) > 1e-6 or det < 0.0:
+    if max(dots) > 1e-6 or min(dots) < -1e-6 or not det >= 0.0:
         raise ValueError("R must be a rotation matrix (orthonormal, det +1)")
     return rows
 
@@ -238,19 +240,25 @@ def inverse_kinematics(p, R, q_near):
     p = _check_vector("p", p, 3)
     R = _check_rotation(R)
     rx, ry, rz = (p[0] - DP * R[0][2], p[1] - DP * R[1][2], p[2] - DP * R[2][2])
+    n1, n2, n3, n4, n5, n6 = near
     best_arm, best_cost = None, math.inf
     for q1, q2, q3 in _arm_solutions(rx, ry, rz):
-        arm = (_wrap_near(q1, near[0]), _wrap_near(q2, near[1]), _wrap_near(q3, near[2]))
-        cost = (arm[0] - near[0]) ** 2 + (arm[1] - near[1]) ** 2 + (arm[2] - near[2]) ** 2
+        # _wrap_near inlined: this loop runs up to twice per control cycle
+        q1 += TWO_PI * round((n1 - q1) / TWO_PI)
+        q2 += TWO_PI * round((n2 - q2) / TWO_PI)
+        q3 += TWO_PI * round((n3 - q3) / TWO_PI)
+        cost = (q1 - n1) ** 2 + (q2 - n2) ** 2 + (q3 - n3) ** 2
         if cost < best_cost:
-            best_arm, best_cost = arm, cost
+            best_arm, best_cost = (q1, q2, q3), cost
     q1, q2, q3 = best_arm
     best, best_cost = None, math.inf
-    for q4, q5, q6 in _wrist_solutions(R, q1, q2 + q3, near[3]):
-        wrist = (_wrap_near(q4, near[3]), _wrap_near(q5, near[4]), _wrap_near(q6, near[5]))
-        cost = (wrist[0] - near[3]) ** 2 + (wrist[1] - near[4]) ** 2 + (wrist[2] - near[5]) ** 2
+    for q4, q5, q6 in _wrist_solutions(R, q1, q2 + q3, n4):
+        q4 += TWO_PI * round((n4 - q4) / TWO_PI)
+        q5 += TWO_PI * round((n5 - q5) / TWO_PI)
+        q6 += TWO_PI * round((n6 - q6) / TWO_PI)
+        cost = (q4 - n4) ** 2 + (q5 - n5) ** 2 + (q6 - n6) ** 2
         if cost < best_cost:
-            best, best_cost = wrist, cost
+            best, best_cost = (q4, q5, q6), cost
     return np.array(best_arm + best)
 
 
