@@ -1,8 +1,12 @@
 """rosbag2 recording (metadata version 9, MCAP storage) and `bag info`, on rclpy and rosbags.
 
-Hot path: one raw (still serialized) subscription per topic, QoS matching its publishers, whose
-callback only appends (connection, receive time, bytes) to a deque; a writer thread empties it
-every WRITE_PERIOD into the rosbags Writer (batches keep thread switches rare at kHz rates).
+Hot path: one raw (still serialized) subscription per topic, QoS matching its publishers, taken
+by the recorder's own thread from its own rcl wait set (ros_common.SubscriptionPoller: no executor,
+whose per-message bookkeeping cost ~0.1 ms of CPU per message), which only appends (connection,
+receive time, bytes) to a deque; a writer thread empties it every WRITE_PERIOD into the rosbags
+Writer (batches keep thread switches rare at kHz rates). The same thread rescans the graph every
+RESCAN_PERIOD; an executor in a third thread runs only with use_sim_time (for the /clock time
+source).
 Log time = receive time in ns: wall time, or the node's /clock time with use_sim_time (as
 `ros2 bag record` does). `stop()` takes what the middleware still holds, writes the rest of the
 deque and closes the bag (MCAP summary + metadata.yaml), so a stopped bag is complete.
@@ -20,7 +24,6 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
-from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
@@ -33,6 +36,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.base import TypesysError
 
+from puma_force_control.ros_common import CallerPolled, SubscriptionPoller
 from puma_force_control.tools.introspection import import_message_type, matching_qos, offered_qos
 
 QUEUE_DEPTH = 1000  # per subscription (KEEP_LAST): 1 s of 1 kHz joint states in the reader
@@ -87,13 +91,16 @@ class BagRecorder:
             start_parameter_services=False,
             parameter_overrides=[Parameter("use_sim_time", value=self._use_sim_time)])
         self._now = self._sim_now if self._use_sim_time else time.time_ns
+        self._group = CallerPolled()
+        self._subscriptions = []  # (subscription, connection), in the poller's order
+        self._poller = None
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
         self._scan()
-        self._timer = self._node.create_timer(  # steady: sim time may stand still
-            RESCAN_PERIOD, self._scan, clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self._threads = [threading.Thread(target=self._spin, daemon=True),
+        self._threads = [threading.Thread(target=self._take_loop, daemon=True),
                          threading.Thread(target=self._write, daemon=True)]
+        if self._use_sim_time:  # the time source's /clock subscription needs an executor
+            self._threads.append(threading.Thread(target=self._spin_time_source, daemon=True))
         for thread in self._threads:
             thread.start()
         return self
@@ -102,10 +109,9 @@ class BagRecorder:
         """Stop, drain, close the bag; returns the messages written per topic."""
         if not self._threads:
             return self.counts
-        spinner, writer = self._threads
         self._stopping.set()
-        spinner.join()
-        writer.join()
+        for thread in self._threads:
+            thread.join()
         self._writer.close()
         self._executor.shutdown()
         self._node.destroy_node()
@@ -116,22 +122,37 @@ class BagRecorder:
     def _sim_now(self) -> int:
         return self._node.get_clock().now().nanoseconds
 
-    def _spin(self):
+    def _spin_time_source(self):
+        while not self._stopping.is_set():
+            self._executor.spin_once(timeout_sec=0.1)
+
+    def _take_loop(self):
         try:
+            next_scan = time.monotonic() + RESCAN_PERIOD  # steady: sim time may stand still
             while not self._stopping.is_set():
-                self._executor.spin_once(timeout_sec=0.1)
-            self._timer.cancel()
-            self._drain()
+                self._take(0.1)
+                if time.monotonic() >= next_scan:
+                    next_scan += RESCAN_PERIOD
+                    self._scan()
+            # the drain: what the middleware already holds, until DRAIN_IDLE passes without one
+            while self._take(DRAIN_IDLE):
+                pass
         finally:  # the writer thread ends and the bag closes, whatever happened here
             self._drained.set()
 
-    def _drain(self):
-        """Take what the middleware already holds: spin until DRAIN_IDLE passes without one."""
-        while True:
-            before = self._received
-            self._executor.spin_once(timeout_sec=DRAIN_IDLE)
-            if self._received == before:
-                return
+    def _take(self, timeout) -> bool:
+        """Wait up to ``timeout`` s for messages; queue every one waiting. True if any came."""
+        if self._poller is None:
+            time.sleep(timeout)
+            return False
+        if not self._poller.wait(timeout):
+            return False
+        take, append, now = self._poller.take, self._pending.append, self._now
+        for sub, connection in self._subscriptions:
+            while (data := take(sub)) is not None:
+                append((connection, now(), data))
+                self._received += 1
+        return True
 
     def _write(self):
         while not self._drained.wait(WRITE_PERIOD):
@@ -169,19 +190,17 @@ class BagRecorder:
             self._log(f"Skipping {topic}: {err}")
             return
         self.counts[topic] = 0
-        self._node.create_subscription(
-            msg_type, topic, self._on_message(connection), matching_qos(offered, QUEUE_DEPTH),
-            raw=True, event_callbacks=NO_EVENT_HANDLERS)
+        sub = self._node.create_subscription(
+            msg_type, topic, _polled, matching_qos(offered, QUEUE_DEPTH), raw=True,
+            event_callbacks=NO_EVENT_HANDLERS, callback_group=self._group)
+        # only this thread (start, then the take loop) touches the list and the poller
+        self._subscriptions.append((sub, connection))
+        self._poller = SubscriptionPoller(self._node, [s for s, _ in self._subscriptions])
         self._log(f"Subscribed to {topic} [{type_name}]")
 
-    def _on_message(self, connection):
-        append, now = self._pending.append, self._now
 
-        def on_message(data: bytes):
-            append((connection, now(), data))
-            self._received += 1
-
-        return on_message
+def _polled(data):
+    """The callback of a polled subscription (the take loop reads it; no executor calls this)."""
 
 
 def bag_qos(profile) -> Qos:
