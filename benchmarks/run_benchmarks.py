@@ -1008,9 +1008,10 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true",
                         help="shorter runs: realtime 5 s, one lockstep run, fewer samples")
     parser.add_argument("--skip-campaign", action="store_true", help="skip figure 5")
-    parser.add_argument("--full-campaign-jobs", type=int, nargs="*", default=[1],
-                        help="job counts of the full reproduce campaign (default 1; none: only "
-                             "the line_all subset)")
+    parser.add_argument("--full-campaign-jobs", type=int, nargs="*", default=[1, 2],
+                        help="job counts of the full reproduce campaign (default 1 2, 2 being "
+                             "puma_experiment's default on 2 cores; none: only the line_all "
+                             "subset)")
     parser.add_argument("--only", nargs="+", metavar="FIGURE",
                         choices=["lockstep", "limits", "realtime", "compute", "inprocess",
                                  "campaign", "recorder", "profile"],

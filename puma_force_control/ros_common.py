@@ -91,6 +91,11 @@ class CallerPolled(CallbackGroup):
         pass
 
 
+def polled_callback(msg):
+    """The callback of a CallerPolled subscription: never called (a SubscriptionPoller takes the
+    messages), but rclpy wants one."""
+
+
 class SubscriptionPoller:
     """Waits on a few subscriptions (created with ``callback_group=CallerPolled()``) in its own
     rcl wait set and takes their messages.

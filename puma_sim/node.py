@@ -70,7 +70,7 @@ from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
                                            SubscriptionPoller, fill_pose, fill_wrench,
-                                           run_with_spinner, seconds_to_stamp,
+                                           polled_callback, run_with_spinner, seconds_to_stamp,
                                            set_thread_priority)
 from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld)
 
@@ -277,7 +277,7 @@ class SimNode(Node):
         self.joint_pub = self.create_publisher(JointState, "/joint_states", CONTROL_QOS)
         self.statistics_pub = self.create_publisher(DiagnosticStatus, "~/statistics", LATCHED_QOS)
         self.command_sub = self.create_subscription(
-            Float64MultiArray, "/effort_controller/commands", lambda _: None, CONTROL_QOS,
+            Float64MultiArray, "/effort_controller/commands", polled_callback, CONTROL_QOS,
             callback_group=CallerPolled())
         self._poller = SubscriptionPoller(self, [self.command_sub])
         self.create_service(Trigger, "~/reset", self._on_reset)

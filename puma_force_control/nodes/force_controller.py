@@ -24,13 +24,13 @@ Read-only: ``thread_priority`` (SCHED_FIFO priority of the input loop, 0 = norma
 
 The control cycle itself (sensing, over-force back-off, restart and bumpless switch) is
 ``control.ControlCycle``; this node adds parameters, stamp matching and deferral, message
-conversion and publishing.
+conversion and publishing. Malformed messages (missing joints, short arrays, NaN, a trajectory
+point without a transform or with a zero quaternion) are dropped with a throttled error.
 
 Threading: ``run()`` (the main thread) takes the four input topics from its own rcl wait set
 (ros_common.SubscriptionPoller) and answers; no executor sits between a joint state and its
 command. An executor in a second thread serves the parameter services; a parameter change and a
-control cycle exclude each other (one lock), so a cycle never sees half a change. Malformed messages (missing joints, short arrays, NaN, a trajectory
-point without a transform or with a zero quaternion) are dropped with a throttled error.
+control cycle exclude each other (one lock), so a cycle never sees half a change.
 """
 import math
 import sys
@@ -56,7 +56,8 @@ from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
                                            CallerPolled, SubscriptionPoller, fill_pose,
-                                           fill_wrench, run_with_spinner, set_thread_priority)
+                                           fill_wrench, polled_callback, run_with_spinner,
+                                           set_thread_priority)
 from puma_force_control.rotations import quaternion_to_matrix
 
 WORLD = "world"
@@ -167,13 +168,14 @@ class ForceController(Node):
         # taken by run() in this order (joint states last): a joint state's other inputs first
         polled = CallerPolled()
         self._inputs = [
-            (self.create_subscription(WrenchStamped, "/ft_sensor/wrench", _unused, CONTROL_QOS,
-                                      callback_group=polled), self._on_ft),
-            (self.create_subscription(WrenchStamped, "/reference/wrench", _unused, REFERENCE_QOS,
-                                      callback_group=polled), self._on_wrench),
-            (self.create_subscription(MultiDOFJointTrajectory, "/reference/trajectory", _unused,
-                                      REFERENCE_QOS, callback_group=polled), self._on_trajectory),
-            (self.create_subscription(JointState, "/joint_states", _unused, CONTROL_QOS,
+            (self.create_subscription(WrenchStamped, "/ft_sensor/wrench", polled_callback,
+                                      CONTROL_QOS, callback_group=polled), self._on_ft),
+            (self.create_subscription(WrenchStamped, "/reference/wrench", polled_callback,
+                                      REFERENCE_QOS, callback_group=polled), self._on_wrench),
+            (self.create_subscription(MultiDOFJointTrajectory, "/reference/trajectory",
+                                      polled_callback, REFERENCE_QOS, callback_group=polled),
+             self._on_trajectory),
+            (self.create_subscription(JointState, "/joint_states", polled_callback, CONTROL_QOS,
                                       callback_group=polled), self._on_joint_state)]
         self._poller = SubscriptionPoller(self, [sub for sub, _ in self._inputs])
         self._lock = threading.Lock()  # a control cycle or a parameter change, never both
@@ -484,10 +486,6 @@ class ForceController(Node):
     def _publish_algorithm(self):
         self._published_algorithm = self.cycle.algorithm
         self.algorithm_pub.publish(String(data=self._published_algorithm))
-
-
-def _unused(msg):
-    """The callback of a polled subscription (run() takes its messages, no executor calls it)."""
 
 
 def _xyz(v):

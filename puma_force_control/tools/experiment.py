@@ -294,7 +294,9 @@ def write_report(groups, out_dir: Path, title: str, command: str):
 
 
 def default_jobs():
-    return max(1, (os.cpu_count() or 1) - 1)
+    # one run per core: a lockstep run waits on DDS much of the time, so two runs on 2 cores
+    # finish the reproduce campaign 1.4x sooner than one (docs/benchmarks.md, figure 5)
+    return os.cpu_count() or 1
 
 
 def parse_args(argv=None):
@@ -305,7 +307,7 @@ def parse_args(argv=None):
                         help="run the scenario once per value (one sweep)")
     parser.add_argument("-o", "--output", help="output folder (default output/<target>)")
     parser.add_argument("--jobs", type=int, default=None,
-                        help="runs in parallel, each on its own ROS_DOMAIN_ID (default: cores - 1)")
+                        help="runs in parallel, each on its own ROS_DOMAIN_ID (default: one per core)")
     parser.add_argument("--only", nargs="+", metavar="GROUP", help="reproduce: only these groups")
     parser.add_argument("--from-bags", action="store_true",
                         help="do not run: recompute the report from the bags already in the output folder")

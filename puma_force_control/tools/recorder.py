@@ -36,7 +36,7 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.base import TypesysError
 
-from puma_force_control.ros_common import CallerPolled, SubscriptionPoller
+from puma_force_control.ros_common import CallerPolled, SubscriptionPoller, polled_callback
 from puma_force_control.tools.introspection import import_message_type, matching_qos, offered_qos
 
 QUEUE_DEPTH = 1000  # per subscription (KEEP_LAST): 1 s of 1 kHz joint states in the reader
@@ -191,16 +191,12 @@ class BagRecorder:
             return
         self.counts[topic] = 0
         sub = self._node.create_subscription(
-            msg_type, topic, _polled, matching_qos(offered, QUEUE_DEPTH), raw=True,
+            msg_type, topic, polled_callback, matching_qos(offered, QUEUE_DEPTH), raw=True,
             event_callbacks=NO_EVENT_HANDLERS, callback_group=self._group)
         # only this thread (start, then the take loop) touches the list and the poller
         self._subscriptions.append((sub, connection))
         self._poller = SubscriptionPoller(self._node, [s for s, _ in self._subscriptions])
         self._log(f"Subscribed to {topic} [{type_name}]")
-
-
-def _polled(data):
-    """The callback of a polled subscription (the take loop reads it; no executor calls this)."""
 
 
 def bag_qos(profile) -> Qos:
