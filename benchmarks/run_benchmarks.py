@@ -339,53 +339,29 @@ def bench_publish(count: int) -> dict:
 
 # -- 2. real-time mode ---------------------------------------------------------------------------
 
-class StatisticsListener:
-    """Collects /puma_sim/statistics (once a second) on its own rclpy context."""
+def statistics_listener(domain):
+    """Collects /puma_sim/statistics (once a second) on its own rclpy context: ``.reports``."""
+    from diagnostic_msgs.msg import DiagnosticStatus
 
-    def __init__(self, domain):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticStatus
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.signals import SignalHandlerOptions
+    from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
 
-        from puma_force_control.ros_common import LATCHED_QOS
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    listener = BackgroundNode("benchmark_statistics", domain, enable_rosout=False,
+                              start_parameter_services=False)
+    listener.reports = []
 
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        self.reports = []
-        self._rclpy = rclpy
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("benchmark_statistics", context=self.context,
-                                      enable_rosout=False, start_parameter_services=False)
-        self.node.create_subscription(DiagnosticStatus, "/puma_sim/statistics", self._on,
-                                      LATCHED_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._running = True
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _on(self, msg):
+    def on_report(msg):
         values = {}
         for kv in msg.values:
             try:
                 values[kv.key] = float(kv.value)
             except ValueError:
                 values[kv.key] = kv.value
-        self.reports.append(values)
+        listener.reports.append(values)
 
-    def _spin(self):
-        while self._running and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.1)
-
-    def close(self):
-        self._running = False
-        self._thread.join(2.0)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self._rclpy.shutdown(context=self.context)
+    listener.node.create_subscription(DiagnosticStatus, "/puma_sim/statistics", on_report,
+                                      LATCHED_QOS)
+    return listener
 
 
 def steady_window(reports) -> dict:
@@ -427,7 +403,7 @@ def bench_realtime(work: Path, seconds: float) -> dict:
         "force_controller": REALTIME_CONTROLLER, "trajectory": {"duration": task_end}})
     params_file = work / "realtime.yaml"
     params_file.write_text(yaml.safe_dump(params, sort_keys=False))
-    listener = StatisticsListener(DOMAINS["realtime"])
+    listener = statistics_listener(DOMAINS["realtime"])
     before = load()
     try:
         code, text, wall, node_cpu = launch(params_file, DOMAINS["realtime"],

@@ -240,26 +240,23 @@ def inverse_kinematics(p, R, q_near):
     p = _check_vector("p", p, 3)
     R = _check_rotation(R)
     rx, ry, rz = (p[0] - DP * R[0][2], p[1] - DP * R[1][2], p[2] - DP * R[2][2])
-    n1, n2, n3, n4, n5, n6 = near
-    best_arm, best_cost = None, math.inf
-    for q1, q2, q3 in _arm_solutions(rx, ry, rz):
-        # _wrap_near inlined: this loop runs up to twice per control cycle
-        q1 += TWO_PI * round((n1 - q1) / TWO_PI)
-        q2 += TWO_PI * round((n2 - q2) / TWO_PI)
-        q3 += TWO_PI * round((n3 - q3) / TWO_PI)
-        cost = (q1 - n1) ** 2 + (q2 - n2) ** 2 + (q3 - n3) ** 2
-        if cost < best_cost:
-            best_arm, best_cost = (q1, q2, q3), cost
-    q1, q2, q3 = best_arm
+    arm = _nearest(_arm_solutions(rx, ry, rz), *near[:3])
+    wrist = _nearest(_wrist_solutions(R, arm[0], arm[1] + arm[2], near[3]), *near[3:])
+    return np.array(arm + wrist)
+
+
+def _nearest(branches, n1, n2, n3):
+    """The branch (a, b, c) nearest (n1, n2, n3) after wrapping each angle to its reference
+    (_wrap_near inlined: this runs twice per IK, up to twice per control cycle)."""
     best, best_cost = None, math.inf
-    for q4, q5, q6 in _wrist_solutions(R, q1, q2 + q3, n4):
-        q4 += TWO_PI * round((n4 - q4) / TWO_PI)
-        q5 += TWO_PI * round((n5 - q5) / TWO_PI)
-        q6 += TWO_PI * round((n6 - q6) / TWO_PI)
-        cost = (q4 - n4) ** 2 + (q5 - n5) ** 2 + (q6 - n6) ** 2
+    for a, b, c in branches:
+        a += TWO_PI * round((n1 - a) / TWO_PI)
+        b += TWO_PI * round((n2 - b) / TWO_PI)
+        c += TWO_PI * round((n3 - c) / TWO_PI)
+        cost = (a - n1) ** 2 + (b - n2) ** 2 + (c - n3) ** 2
         if cost < best_cost:
-            best, best_cost = (q4, q5, q6), cost
-    return np.array(best_arm + best)
+            best, best_cost = (a, b, c), cost
+    return best
 
 
 # Start pose of every task: tool tip at (0.45, 0, 0) pointing along +u1 (toward the wall at

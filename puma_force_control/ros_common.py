@@ -10,8 +10,10 @@ import rclpy
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Pose, Wrench, WrenchStamped
 from rclpy.callback_groups import CallbackGroup
+from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from puma_force_control import model
@@ -170,6 +172,36 @@ def _spin(executor):
         executor.spin()
     except ExternalShutdownException:
         pass
+
+
+class BackgroundNode:
+    """An rclpy node on a context (and domain) of its own, spun by a daemon thread: for a tool or
+    a test that listens while its own thread does something else (the launcher's done listener,
+    the benchmark's statistics, the tests' probes). It installs no signal handlers: the owner
+    keeps Ctrl-C. ``node_options`` go to rclpy.create_node."""
+
+    def __init__(self, name, domain_id=None, spin_period=0.1, **node_options):
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        self.node = rclpy.create_node(name, context=self.context, **node_options)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._spin_period = spin_period
+        self._running = True
+        self._thread = threading.Thread(target=self._spin_loop, daemon=True)
+        self._thread.start()
+
+    def _spin_loop(self):
+        while self._running and self.context.ok():
+            self.executor.spin_once(timeout_sec=self._spin_period)
+
+    def close(self):
+        self._running = False
+        self._thread.join(2.0)
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
 
 
 def spin_until_shutdown(node) -> int:

@@ -6,9 +6,7 @@ import sys
 import threading
 import time
 
-import rclpy
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from puma_force_control.ros_common import BackgroundNode
 
 
 def start_process(args, env, name=None):
@@ -50,22 +48,11 @@ def stop_process(proc, timeout=10.0):
     return proc.returncode, "".join(proc.output_lines)
 
 
-class Probe:
+class Probe(BackgroundNode):
     """An rclpy node in the test process, on its own context and domain, spun in a thread."""
 
     def __init__(self, domain_id, name="test_probe"):
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node(name, context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._stop = False
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while not self._stop and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.05)
+        super().__init__(name, domain_id, spin_period=0.05)
 
     def wait_for(self, predicate, timeout=10.0, period=0.02):
         deadline = time.monotonic() + timeout
@@ -74,10 +61,3 @@ class Probe:
                 return True
             time.sleep(period)
         return predicate()
-
-    def close(self):
-        self._stop = True
-        self._thread.join(2)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)

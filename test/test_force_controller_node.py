@@ -437,10 +437,13 @@ def chain(ros_env, ros_domain):
         probes.append(probe)
         gains = REPO / "config" / f"controller_{algorithm}.yaml"
         for exe, args in (
-                # as the scenarios: state 0 waits for the trajectory node, and the controller waits
-                # for late inputs instead of holding, so a loaded machine changes nothing
+                # as the scenarios: state 0 waits for the trajectory node (and for this probe,
+                # whose latched ~/active_algorithm must come before the first switch), and the
+                # controller waits for late inputs instead of holding, so a loaded machine
+                # changes nothing
                 ("puma_sim", ("-p", "mode:=lockstep", "-p", "surface:=planar",
-                              "-p", 'lockstep_wait_for:=["/joint_states=1", "/clock=2"]',
+                              "-p", 'lockstep_wait_for:=["/joint_states=1", "/clock=2", '
+                                    '"/contact/wrench=1"]',
                               "-p", f"duration:={duration + 0.5}")),
                 ("trajectory", ("-p", "task:=line", "-p", f"duration:={duration}")),
                 (f"{algorithm}_controller", ("--params-file", str(gains), "-p",

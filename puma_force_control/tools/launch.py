@@ -38,13 +38,10 @@ from pathlib import Path
 
 import rclpy
 import yaml
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import Bool
 
 from puma_force_control.paths import config_dir, config_file
-from puma_force_control.ros_common import LATCHED_QOS
+from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
 
 NODES = ("puma_sim", "force_controller", "trajectory")   # node name == console script name
 RECORDER = "recorder"
@@ -165,32 +162,13 @@ class Child:
         self._pump.join(2.0)
 
 
-class DoneListener:
+class DoneListener(BackgroundNode):
     """Sets ``event`` when /trajectory/done says True (an rclpy node on its own context)."""
 
     def __init__(self, event: threading.Event, domain_id=None):
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id,
-                   signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("puma_launch", context=self.context)
+        super().__init__("puma_launch", domain_id)
         self.node.create_subscription(
             Bool, DONE_TOPIC, lambda msg: event.set() if msg.data else None, LATCHED_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self._running = True
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _spin(self):
-        while self._running and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.1)
-
-    def close(self):
-        self._running = False
-        self._thread.join(2.0)
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 def stop_all(children, grace: float, output: Output):
