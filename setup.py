@@ -25,6 +25,8 @@ EXECUTABLES = {
     "hybrid_impedance_controller": "puma_force_control.nodes.force_controller:main_hybrid_impedance",
     "explicit_force_controller": "puma_force_control.nodes.force_controller:main_explicit_force",
     "implicit_force_controller": "puma_force_control.nodes.force_controller:main_implicit_force",
+    "first_order_impedance_controller":
+        "puma_force_control.nodes.force_controller:main_first_order_impedance",
     "trajectory": "puma_force_control.nodes.trajectory:main",
     "puma_launch": "puma_force_control.tools.launch:main",
     "puma_ros": "puma_force_control.tools.ros_cli:main",

@@ -1,14 +1,13 @@
-# force_controller with admittance control, PID force compensator (sections 3.3 and 5.3).
-# X_c = X_D + S (k_p E + k_i int E + k_d dE/dt), E = F_D - F; planar surface gains of fig. 5.42.
-# On the discontinuous surface the thesis used kp = 0.002, ki = 0.01, kd = 1e-7 along u1 and
-# other gains along u2: set them per axis, e.g. kp_axes: [0.002, 0.0008, 0.0008].
+# force_controller with admittance: Admittance control: a PID force compensator modifying the reference (thesis 3.3, fig. 3.4).
+# Generated from the law's gain specs (python -m puma_force_control.control.config --write);
+# each default is labelled: 'thesis' (its value in Dede 2003) or 'added here' (why).
 force_controller:
   ros__parameters:
     algorithm: admittance
     inner_loop:
-      wn: 50.0
-      zeta: 0.8
+      wn: 50.0  # thesis: section 5.1: 'omega_n is selected as 50 rad/s'
+      zeta: 0.8  # thesis: section 5.1: 'zeta is selected as 0.8'
     admittance:
-      kp: 0.0008       # m/N
-      ki: 0.01         # m/(N s)
-      kd: 0.0          # m s/N
+      kp: 0.0008  # proportional gain k_p (m/N); thesis: fig. 5.42: k_p = 0.0008, k_i = 0.01 (planar surface)
+      ki: 0.01  # integral gain k_i (m/(N s)); thesis: fig. 5.42: k_p = 0.0008, k_i = 0.01 (planar surface)
+      kd: 0.0  # derivative gain k_d (m s/N); added here: the planar captions give no k_d (1e-7 on the discontinuous surface)

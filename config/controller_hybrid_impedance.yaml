@@ -1,15 +1,15 @@
-# force_controller with hybrid impedance control (section 3.5, Anderson & Spong 1988).
-# The thesis gives no values: Z_mp takes the impedance law's (zeta 0.8, wn 15 rad/s, 20 kg);
-# Z_mf = M_f s + D_f, no stiffness term, so the force settles at F_D with zero error.
+# force_controller with hybrid_impedance: Hybrid impedance control (Anderson & Spong 1988; thesis 3.5, fig. 3.8, eq. 3.14).
+# Generated from the law's gain specs (python -m puma_force_control.control.config --write);
+# each default is labelled: 'thesis' (its value in Dede 2003) or 'added here' (why).
 force_controller:
   ros__parameters:
     algorithm: hybrid_impedance
     inner_loop:
-      wn: 50.0
-      zeta: 0.8
+      wn: 50.0  # thesis: section 5.1: 'omega_n is selected as 50 rad/s'
+      zeta: 0.8  # thesis: section 5.1: 'zeta is selected as 0.8'
     hybrid_impedance:
-      position_wn: 15.0      # rad/s
-      position_zeta: 0.8
-      position_mass: 20.0    # kg
-      force_mass: 1.0        # kg
-      force_damping: 400.0   # N s/m
+      position_wn: 15.0  # natural frequency of Z_mp (rad/s), K_p = M_p wn^2; added here: the thesis gives no values (fig. 3.8 only): Z_mp takes the impedance law's
+      position_zeta: 0.8  # damping ratio of Z_mp; added here: the thesis gives no values (fig. 3.8 only): Z_mp takes the impedance law's
+      position_mass: 1.0  # target inertia M_p of Z_mp (kg); added here: the thesis gives no values (fig. 3.8 only): Z_mp takes the impedance law's
+      force_mass: 1.0  # target inertia M_f of Z_mf (kg); added here: the thesis gives no values (fig. 3.8 only): unit M as impedance
+      force_damping: 400.0  # target damping D_f of Z_mf (N s/m); added here: settles the force in about half a second on the wall

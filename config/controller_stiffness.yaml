@@ -1,10 +1,11 @@
-# force_controller with active stiffness control (Dede 2003, sections 3.1 and 5.1).
-# X_D* = X_D - K_F F; the thesis swept K_F = 0.0001 .. 0.01 m/N (unstable above 0.01).
+# force_controller with stiffness: Active stiffness control (thesis section 3.1, fig. 3.1; modified joint-space form, fig. 5.3).
+# Generated from the law's gain specs (python -m puma_force_control.control.config --write);
+# each default is labelled: 'thesis' (its value in Dede 2003) or 'added here' (why).
 force_controller:
   ros__parameters:
     algorithm: stiffness
-    inner_loop:        # eqs. 5.6-5.7: K_p = wn^2 M, K_v = 2 zeta wn M (section 5.1)
-      wn: 50.0
-      zeta: 0.8
+    inner_loop:
+      wn: 50.0  # thesis: section 5.1: 'omega_n is selected as 50 rad/s'
+      zeta: 0.8  # thesis: section 5.1: 'zeta is selected as 0.8'
     stiffness:
-      k_f: 0.0001      # m/N
+      k_f: 0.0001  # compliance K_F (m/N): X_D* = X_D - K_F F (thesis: unstable above 0.01); thesis: fig. 5.12: k_F = 0.0001; swept to 0.01, 'over 0.01 ... unstable'

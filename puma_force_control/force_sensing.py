@@ -19,23 +19,45 @@ newtons pushes back harder, a loop through the sensor that the admittance gains 
 a_c is the finite difference of the tool's centre-of-mass velocity between consecutive joint
 states, v_c = v_tip + w x R (c - d) from the tip twist J qd (c: centre of mass, d: tip, both in
 the sensor frame), which is how the simulator's sensor model defines it.
+
+A sensor that low-passes its reading (``lowpass_hz``, a first-order filter, as the simulator's
+``ft_lowpass_hz``) filters the tool's weight and inertial force with the contact force. The model
+term must then pass the same filter (in the sensor frame, as the sensor applies it) before it is
+subtracted: unfiltered, the difference m_t (a_c - filtered a_c) reads as contact force, hundreds of
+newtons in a fast move, and feeds back through the law.
 """
+import math
+
 import numpy as np
 
 
 class ToolCompensation:
     """F/T force reading (sensor frame, includes the tool's weight and inertia) -> F in world."""
 
-    def __init__(self, model, tip_offset):
+    def __init__(self, model, tip_offset, lowpass_hz=0.0):
         self.mass = float(model.tool_mass)
         self.gravity = np.asarray(model.gravity, float)
         self.com_from_tip = np.asarray(model.tool_com, float) - np.asarray(tip_offset, float)
-        self._last = None  # (t, v_c) of the previous state
+        if not (math.isfinite(lowpass_hz) and lowpass_hz >= 0.0):
+            raise ValueError(f"lowpass_hz must be >= 0, got {lowpass_hz}")
+        self.lowpass_hz = float(lowpass_hz)
+        self._last = None      # (t, v_c) of the previous state
+        self._filtered = None  # the model term through the sensor's low-pass, sensor frame
 
-    def __call__(self, rotation, force_sensor, com_acceleration=None):
-        """F (3,) in world; ``rotation`` is C06, ``com_acceleration`` a_c (None: at rest)."""
+    def __call__(self, rotation, force_sensor, com_acceleration=None, dt=0.0):
+        """F (3,) in world; ``rotation`` is C06, ``com_acceleration`` a_c (None: at rest), ``dt``
+        the time since the previous reading (for the low-pass)."""
         apparent = self.gravity if com_acceleration is None else self.gravity - com_acceleration
-        return self.mass * apparent - rotation @ np.asarray(force_sensor, float)
+        model = self.mass * apparent
+        if self.lowpass_hz > 0.0:
+            local = rotation.T @ model
+            if self._filtered is None:
+                self._filtered = local
+            else:
+                alpha = 1.0 - math.exp(-2.0 * math.pi * self.lowpass_hz * dt)
+                self._filtered = self._filtered + alpha * (local - self._filtered)
+            return rotation @ (self._filtered - np.asarray(force_sensor, float))
+        return model - rotation @ np.asarray(force_sensor, float)
 
     def com_acceleration(self, t, rotation, twist):
         """a_c from the tip twist (6,) at time t and the previous call's (zero on the first)."""
@@ -51,3 +73,4 @@ class ToolCompensation:
     def reset(self):
         """Forget the previous state (after a gap in the joint states)."""
         self._last = None
+        self._filtered = None

@@ -7,7 +7,7 @@ y = SEAM_Y facing -u2, that closes the first wall along the vertical seam x = 0.
 (an inside corner): a circle centred on the seam lies half on each wall. Behind the seam both
 boxes extend by their thickness, so the solid corner has no gap a tip could slip through.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import numpy as np
@@ -83,3 +83,8 @@ def surfaces_for(kind: str, seam_y=SEAM_Y) -> list:
     if kind == "discontinuous":
         return [planar_wall(seam_y), corner_wall(seam_y)]
     raise ValueError(f"unknown surface {kind!r}: expected none, planar or discontinuous")
+
+
+def translated(surface: Surface, offset) -> Surface:
+    """The surface moved by ``offset`` (world, m): puma_sim's ``wall_x`` moves every face."""
+    return replace(surface, point=tuple(float(p) + float(o) for p, o in zip(surface.point, offset)))

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from puma_force_control.model import load_robot_parameters
-from puma_force_control.rotations import rot_y
+from puma_force_control.rotations import rot_y, rot_z
 
 _P = load_robot_parameters()
 D2 = float(_P.s[1])
@@ -259,10 +259,15 @@ def _nearest(branches, n1, n2, n3):
     return best
 
 
-# Start pose of every task: tool tip at (0.45, 0, 0) pointing along +u1 (toward the wall at
-# x = 0.6 m), elbow up. Solved once here from that pose so that it is exact; it lives here (not in
-# robot.py) so that the tasks and the simulator get it without loading the dynamics.
+# Start pose of every task: tool tip at (0.45, 0, 0), 0.15 m in front of the wall, elbow up, the
+# tool axis 20 deg off the wall normal toward -u2. The thesis' start is misoriented too ("initial
+# condition of the end-effector orientation is not set along the surface normal", fig. 5.12) but
+# not given: the yaw is added here, toward -u2 so that the orientation correction moves the tip
+# against the circle's first direction, as fig. 5.12 describes. Solved once here from that pose so
+# that it is exact; it lives here (not in robot.py) so that the tasks and the simulator get it
+# without loading the dynamics.
 INITIAL_TIP_POSITION = np.array([0.45, 0.0, 0.0])
-INITIAL_TOOL_ORIENTATION = rot_y(math.pi / 2)  # z6 = +u1, x6 = -u3, y6 = +u2
+INITIAL_TOOL_YAW = math.radians(-20.0)
+INITIAL_TOOL_ORIENTATION = rot_z(INITIAL_TOOL_YAW) @ rot_y(math.pi / 2)
 DEFAULT_INITIAL_JOINT_POSITIONS = inverse_kinematics(
     INITIAL_TIP_POSITION, INITIAL_TOOL_ORIENTATION, np.array([-0.25, -1.0, -2.7, -0.3, -1.0, 0.15]))

@@ -15,22 +15,32 @@ Tasks (parameter ``task``), geometry from :mod:`puma_force_control.geometry`:
   (3 s as in the thesis). Each half has its own minimum-jerk profile: a path that turns a 90 deg
   corner can keep a continuous velocity only by stopping there, so the tip is at rest at the seam.
 
-Timeline: an approach phase (``approach_time``) from the initial tip pose (forward kinematics of
-``initial_joint_positions``) to the start of the path ON the surface (the force laws press further
-in), the path phase, then a hold at the path's end until ``duration``. Every phase runs its
-geometry with a minimum-jerk (quintic) progress, so velocity and acceleration are continuous and
-zero at every phase boundary. The mean speed along the path is ``speed`` (line, circle); the
-discontinuous circle's speed follows from ``switch_time`` instead.
+Timeline, by ``profile``:
+
+* ``thesis`` (default): the reference of a Simulink clock-driven model. The path runs at constant
+  rate from t = 0 with the task's orientation, while the robot starts wherever
+  ``initial_joint_positions`` puts it (off the path and misoriented by default, as in fig. 5.12:
+  the faster wrist then first moves the tip against the path). The line runs at ``speed``; the
+  circle and the discontinuous circle take half a circle per ``switch_time`` (3 s, the thesis'
+  timing; sin/cos of t), and the discontinuous circle turns the corner at speed (its velocity
+  turns by 90 deg at the seam). After the path the reference holds its end until ``duration``.
+  ``approach_time`` and ``align_during_approach`` do not apply.
+* ``smooth`` (added here): an approach phase (``approach_time``) from the initial tip pose
+  (forward kinematics of ``initial_joint_positions``) to the start of the path ON the surface
+  (the force laws press further in), the path phase, then a hold at the path's end until
+  ``duration``. Every phase runs its geometry with a minimum-jerk (quintic) progress, so velocity
+  and acceleration are continuous and zero at every phase boundary. The mean speed along the path
+  is ``speed`` (line, circle); the discontinuous circle's speed follows from ``switch_time``
+  instead, and its reference stops at the seam (a path that turns a 90 deg corner keeps a
+  continuous velocity only by stopping there).
 
 Orientation: on the planar wall the tool axis z6 points into the wall along +u1
 (R = rot_y(pi/2): x6 = -u3, y6 = u2, z6 = u1). On the discontinuous surface the tool is held along
-the corner bisector (u1 + u2)/sqrt(2) throughout: with the tool along +u2 at the seam the wrist
-would sit at x = 0.6 m, within 2 mm of the arm's full stretch (the elbow singularity), and the
-force laws press further in than the reference. The approach slerps from the initial
-orientation to the task's one; with ``align_during_approach`` false the reference holds the task's
-orientation from t = 0 instead, the thesis' case (fig. 5.12): a robot started misoriented (set
-``initial_joint_positions`` of the simulator and of this task to such a pose) corrects its
-orientation while it already follows the path.
+the corner bisector (u1 + u2)/sqrt(2) throughout (added here: with the tool along +u2 at the seam
+the wrist would sit at x = 0.6 m, within 2 mm of the arm's full stretch, the elbow singularity,
+and the force laws press further in than the reference). In the smooth profile the approach
+slerps from the initial orientation to the task's one; with ``align_during_approach`` false the
+reference holds the task's orientation from t = 0 instead.
 
 ``surface_offset`` puts the path that far behind the surface along its normal(s). The laws without
 a force set-point (stiffness, impedance) press only through such an overrun of the reference into
@@ -40,8 +50,9 @@ scenarios use 5 mm. The force-tracking laws run the path on the surface (offset 
 Desired force F (what the tool applies to the environment): ``desired_force`` along the surface
 normal into the surface from t = 0, since the thesis presses from the start (an admittance law then
 pushes towards the wall already in free motion). ``force_profile``: constant, ramp (0 to
-``desired_force`` over ``force_ramp_time``) or sine (``desired_force`` + ``force_amplitude`` *
-sin(2 pi ``force_frequency`` t)).
+``desired_force`` over ``force_ramp_time``), sine (``desired_force`` + ``force_amplitude`` *
+sin(2 pi ``force_frequency`` t)) or step (``desired_force``, then ``force_step_value`` from
+``force_step_time`` on: the set-point change of chapter 6).
 
 :class:`ReferenceStream` decides what the trajectory node publishes from the simulation time alone
 (docs/architecture.md, "Reference streaming"), so the data never depend on message timing.
@@ -58,7 +69,8 @@ from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.rotations import matrix_exp, matrix_log, rot_y, rot_z
 
 TASKS = ("line", "circle", "discontinuous_circle")
-FORCE_PROFILES = ("constant", "ramp", "sine")
+PROFILES = ("thesis", "smooth")
+FORCE_PROFILES = ("constant", "ramp", "sine", "step")
 
 U1, U2, U3 = np.eye(3)
 LINE_START = np.array([WALL_X, -0.1, 0.05])
@@ -74,6 +86,7 @@ class TaskParameters:
     """The trajectory node's task parameters, with the thesis' values as defaults."""
 
     task: str = "line"
+    profile: str = "thesis"          # thesis | smooth
     duration: float = 0.0            # s, end of the task; 0: hold_time after the path's end
     approach_time: float = 1.0       # s
     hold_time: float = 1.0           # s, used only when duration is 0
@@ -86,6 +99,8 @@ class TaskParameters:
     force_ramp_time: float = 1.0     # s
     force_amplitude: float = 5.0     # N
     force_frequency: float = 1.0     # Hz
+    force_step_time: float = 4.0     # s
+    force_step_value: float = 10.0   # N
     surface_offset: float = 0.0      # m, the path lies this far behind the surface(s)
     align_during_approach: bool = True
     initial_joint_positions: tuple = tuple(float(q) for q in DEFAULT_INITIAL_JOINT_POSITIONS)
@@ -101,6 +116,16 @@ class ReferencePoint:
     angular_velocity: np.ndarray
     linear_acceleration: np.ndarray
     angular_acceleration: np.ndarray
+
+
+def constant_rate(tau: float):
+    """Progress s(tau) = tau (and its derivatives) from tau = 0, held at 1 from tau = 1 on: the
+    path starts and stops at full speed (the thesis' clock-driven reference)."""
+    if tau <= 0.0:
+        return 0.0, (1.0 if tau == 0.0 else 0.0), 0.0
+    if tau >= 1.0:
+        return 1.0, 0.0, 0.0
+    return tau, 1.0, 0.0
 
 
 def minimum_jerk(tau: float):
@@ -149,14 +174,16 @@ class Arc:
 
 @dataclass(frozen=True, eq=False)
 class Segment:
-    """A path run from t_start over duration with minimum-jerk progress; the hand orientation
-    slerps from rotation_start to rotation_end with the same progress."""
+    """A path run from t_start over duration with the progress ``progress`` (minimum_jerk or
+    constant_rate); the hand orientation slerps from rotation_start to rotation_end with the same
+    progress."""
 
     t_start: float
     duration: float
     path: object
     rotation_start: np.ndarray
     rotation_end: np.ndarray
+    progress: object = minimum_jerk
 
     @property
     def t_end(self) -> float:
@@ -168,7 +195,7 @@ class Segment:
         return matrix_log(self.rotation_end @ self.rotation_start.T)
 
     def sample(self, t: float) -> ReferencePoint:
-        s, ds, dds = minimum_jerk((t - self.t_start) / self.duration)
+        s, ds, dds = self.progress((t - self.t_start) / self.duration)
         rate, rate_dot = ds / self.duration, dds / self.duration ** 2
         p, dp, ddp = self.path.derivatives(s)
         w = self.rotation_vector
@@ -188,12 +215,16 @@ class ForceProfile:
     ramp_time: float = 1.0
     amplitude: float = 0.0
     frequency: float = 1.0
+    step_time: float = math.inf
+    step_value: float = DESIRED_FORCE
 
     def magnitude_at(self, t: float) -> float:
         if self.kind == "ramp":
             return self.magnitude * min(1.0, max(0.0, t / self.ramp_time))
         if self.kind == "sine":
             return self.magnitude + self.amplitude * math.sin(2.0 * math.pi * self.frequency * t)
+        if self.kind == "step" and t >= self.step_time:
+            return self.step_value
         return self.magnitude
 
 
@@ -206,6 +237,7 @@ class Task:
     force_directions: tuple     # ((t_from, unit vector), ...) from t = 0, in time order
     force_profile: ForceProfile
     end_time: float
+    path_start_time: float = 0.0   # s: the end of the approach (0 in the thesis profile)
 
     @property
     def path_end_time(self) -> float:
@@ -237,14 +269,20 @@ def _line_phases(params: TaskParameters):
 def _circle_phases(params: TaskParameters):
     centre = PLANAR_CIRCLE_CENTRE + params.surface_offset * U1
     arc = Arc(centre, params.radius, U2, U3, math.pi / 2, math.pi / 2 + 2 * math.pi)
-    return [(arc, arc.length / params.speed)], WALL_ORIENTATION, ((0.0, U1),)
+    # thesis: half a circle per switch_time, as on its discontinuous surface
+    duration = (2.0 * params.switch_time if params.profile == "thesis"
+                else arc.length / params.speed)
+    return [(arc, duration)], WALL_ORIENTATION, ((0.0, U1),)
 
 
 def _discontinuous_circle_phases(params: TaskParameters):
-    if params.switch_time <= params.approach_time:
+    if params.profile == "thesis":
+        half_time = params.switch_time  # the path starts at t = 0
+    elif params.switch_time <= params.approach_time:
         raise ValueError(f"switch_time {params.switch_time} s must come after the approach "
                          f"({params.approach_time} s)")
-    half_time = params.switch_time - params.approach_time
+    else:
+        half_time = params.switch_time - params.approach_time
     # Unfolded, the circle lies on the wall; its half beyond the seam (u2 offset > 0) is turned
     # onto the corner wall, where that offset runs along -u1.
     # surface_offset moves the seam line into both walls, so the folded path stays continuous
@@ -265,12 +303,16 @@ _PHASE_BUILDERS = {
 def _check(params: TaskParameters):
     if params.task not in TASKS:
         raise ValueError(f"unknown task {params.task!r}: expected one of {', '.join(TASKS)}")
+    if params.profile not in PROFILES:
+        raise ValueError(f"unknown profile {params.profile!r}: expected one of "
+                         f"{', '.join(PROFILES)}")
     if params.force_profile not in FORCE_PROFILES:
         raise ValueError(f"unknown force_profile {params.force_profile!r}: "
                          f"expected one of {', '.join(FORCE_PROFILES)}")
     if not 0.0 <= params.surface_offset <= 0.05:
         raise ValueError(f"surface_offset must be in [0, 0.05] m, got {params.surface_offset}")
-    for name in ("approach_time", "speed", "radius", "line_length", "force_ramp_time"):
+    for name in ("approach_time", "speed", "radius", "line_length", "force_ramp_time",
+                 "switch_time"):
         if not getattr(params, name) > 0.0:
             raise ValueError(f"{name} must be > 0, got {getattr(params, name)}")
 
@@ -279,21 +321,28 @@ def build_task(params: TaskParameters, initial_position, initial_rotation) -> Ta
     """The task of ``params`` starting from the given tip pose (position, C06)."""
     _check(params)
     phases, orientation, force_directions = _PHASE_BUILDERS[params.task](params)
-    start = phases[0][0].derivatives(0.0)[0]
-    initial_rotation = np.asarray(initial_rotation, float)
-    segments = [Segment(
-        0.0, params.approach_time, Line(initial_position, start),
-        initial_rotation if params.align_during_approach else orientation, orientation)]
+    if params.profile == "thesis":
+        segments, progress, t = [], constant_rate, 0.0
+    else:
+        start = phases[0][0].derivatives(0.0)[0]
+        initial_rotation = np.asarray(initial_rotation, float)
+        segments = [Segment(
+            0.0, params.approach_time, Line(initial_position, start),
+            initial_rotation if params.align_during_approach else orientation, orientation)]
+        progress, t = minimum_jerk, segments[-1].t_end
     for path, duration in phases:
-        segments.append(Segment(segments[-1].t_end, duration, path, orientation, orientation))
+        segments.append(Segment(t, duration, path, orientation, orientation, progress))
+        t += duration
     path_end = segments[-1].t_end
     end_time = params.duration if params.duration > 0.0 else path_end + params.hold_time
     if end_time < path_end - 1e-9:
         raise ValueError(
             f"duration {params.duration} s ends before the path does ({path_end:.3f} s)")
     profile = ForceProfile(params.force_profile, params.desired_force, params.force_ramp_time,
-                           params.force_amplitude, params.force_frequency)
-    return Task(params.task, tuple(segments), force_directions, profile, end_time)
+                           params.force_amplitude, params.force_frequency,
+                           params.force_step_time, params.force_step_value)
+    path_start = 0.0 if params.profile == "thesis" else params.approach_time
+    return Task(params.task, tuple(segments), force_directions, profile, end_time, path_start)
 
 
 def task_from_parameters(params: TaskParameters) -> Task:

@@ -6,8 +6,8 @@ Topics (QoS ``ros_common.CONTROL_QOS``: reliable, keep-last 10, volatile, see do
     publishes   /joint_states (position, velocity, effort = torque applied in the step that led
                 here), /ft_sensor/wrench (frame ft_sensor), /contact/wrench (ground-truth F, frame
                 world, force at the tool tip, zero torque), /tip_pose (world): every step;
-                /clock at ``clock_rate_hz`` (on every rate_hz / clock_rate_hz-th step, like
-                gazebo's publish_rate: each /clock costs every use_sim_time node a callback);
+                /clock at ``clock_rate_hz`` (at the first control instant of each clock period,
+                like gazebo's publish_rate: each /clock costs every use_sim_time node a callback);
                 ~/statistics (diagnostic_msgs/DiagnosticStatus, latched, every second of wall time)
                 The ground-truth topics (/contact/wrench, /tip_pose) are filled and published
                 only while someone subscribes (a delivery costs ~0.1 ms of CPU here).
@@ -15,11 +15,15 @@ Topics (QoS ``ros_common.CONTROL_QOS``: reliable, keep-last 10, volatile, see do
     service     ~/reset (std_srvs/Trigger): back to the initial pose at the next step; time runs on
 
 Every message of step k carries t_k = k / rate_hz (sim time; the sim itself never uses
-use_sim_time); /joint_states is published last. A reset (service, or after a divergence) takes the
+use_sim_time); /joint_states is published last. The loop runs once per ``control_period`` (a
+whole number of physics steps, default one): it publishes the state, takes the command and holds
+it for the period (the zero-order hold of a digital servo, whose sample time is what limits the
+force gains); between control instants nothing is published. A reset (service, or after a divergence) takes the
 place of a step: the clock never goes back and no stamp repeats.
 
 Modes
-    lockstep  publish state k, wait for the one command that answers it, apply it for one step.
+    lockstep  publish state k, wait for the one command that answers it, apply it for one control
+              period.
               Deterministic: no timing reaches the data. State 0 goes out only once a /joint_states
               subscriber and a command publisher are matched. An answer missing for
               ``lockstep_timeout`` s of wall time is reported (and counted) and the sim keeps
@@ -48,7 +52,6 @@ import math
 import sys
 import threading
 import time
-from dataclasses import replace
 
 import numpy as np
 import rclpy
@@ -72,7 +75,8 @@ from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS
                                            SubscriptionPoller, fill_pose, fill_wrench,
                                            polled_callback, run_with_spinner, seconds_to_stamp,
                                            set_thread_priority)
-from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld)
+from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld,
+                            steps_per_control)
 
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
@@ -99,6 +103,10 @@ PARAMETERS = {
     "rate_hz": (1000.0, "physics and publishing rate (Hz)", _floats(10.0, 10000.0)),
     "clock_rate_hz": (100.0, "/clock publishing rate (Hz); rate_hz must be a whole multiple of it",
                       _floats(0.1, 10000.0)),
+    "control_period": (0.0, "the controller's sample time (s): the state is published and a "
+                       "command taken once per period, the torque held in between (zero-order "
+                       "hold); a whole number of physics steps; 0 = every step (1/rate_hz)",
+                       _floats(0.0, 1.0)),
     "duration": (0.0, "stop after this much sim time and exit 0 (s); 0 = run until SIGINT",
                  _floats(0.0, 1e9)),
     "gui": (False, "open the PyBullet window (surfaces and a contact trace)", {}),
@@ -212,6 +220,7 @@ class SimNode(Node):
         self._reset_requested = threading.Event()
         self._reset_done = threading.Event()
         self._start_wall = None
+        self._next_clock_step = 0
         # state -> command latency: wall time from publishing a joint state to its first answer
         self._state_published_at = None
         self._latencies = collections.deque(maxlen=LATENCY_SAMPLES)
@@ -244,6 +253,13 @@ class SimNode(Node):
             raise ParameterError(f"clock_rate_hz {config['clock_rate_hz']:g} must divide rate_hz "
                                  f"{config['rate_hz']:g} (e.g. {config['rate_hz'] / 10:g})")
         config["clock_every"] = round(ratio)
+        try:
+            steps = steps_per_control(config["control_period"], config["rate_hz"])
+        except ValueError as exc:
+            raise ParameterError(str(exc)) from exc
+        if config["mode"] == "realtime" and config["command_timeout"] < steps / config["rate_hz"]:
+            raise ParameterError(f"command_timeout {config['command_timeout']:g} s is shorter than "
+                                 f"control_period {steps / config['rate_hz']:g} s")
         if self.get_parameter("use_sim_time").value:
             raise ParameterError("use_sim_time must not be set on puma_sim: it is the clock")
         return config
@@ -252,7 +268,7 @@ class SimNode(Node):
     def _make_world(config) -> SimWorld:
         offset = np.array([config["wall_x"] - geometry.WALL_X, 0.0, 0.0])
         try:
-            surfaces = [_translated(s, offset)
+            surfaces = [geometry.translated(s, offset)
                         for s in geometry.surfaces_for(config["surface"], config["seam_y"])]
             contact = ContactParameters(
                 sensor_stiffness=config["sensor_stiffness"],
@@ -264,7 +280,8 @@ class SimNode(Node):
                                       seed=config["ft_noise_seed"])
         except ValueError as exc:
             raise ParameterError(str(exc)) from exc
-        return SimWorld(rate_hz=config["rate_hz"], surfaces=surfaces, contact=contact,
+        return SimWorld(rate_hz=config["rate_hz"], control_period=config["control_period"] or None,
+                        surfaces=surfaces, contact=contact,
                         sensor=sensor, torque_limits=config["torque_limits"],
                         initial_joint_positions=config["initial_joint_positions"],
                         gui=config["gui"])
@@ -297,7 +314,8 @@ class SimNode(Node):
         """Step until shutdown or ``duration``; returns normally in both cases."""
         lockstep = self.config["mode"] == "lockstep"
         self.get_logger().info(
-            f"{self.config['mode']} at {self.world.rate_hz:g} Hz, surface "
+            f"{self.config['mode']} at {self.world.rate_hz:g} Hz, control period "
+            f"{self.world.control_period * 1e3:g} ms, surface "
             f"{self.config['surface']}, k_SE = {self.world.contact.stiffness:.1f} N/m")
         set_thread_priority(self.config["thread_priority"], self.get_logger())
         if lockstep and not self._wait_for_peers():
@@ -362,11 +380,11 @@ class SimNode(Node):
 
     def _pace(self, deadline) -> float:
         """Realtime: take commands until the next deadline, then return it."""
-        deadline += self.world.dt
+        deadline += self.world.control_period
         now = time.perf_counter()
         if now > deadline:
             self.counts["missed_deadlines"] += 1
-            if now - deadline > MAX_LAG_PERIODS * self.world.dt:
+            if now - deadline > MAX_LAG_PERIODS * self.world.control_period:
                 self.counts["schedule_restarts"] += 1
                 self.report.warning("lag", f"realtime: {now - deadline:.3f} s behind the wall "
                                     "clock; restarting the schedule")
@@ -430,7 +448,7 @@ class SimNode(Node):
         if self._reset_requested.is_set():
             return self._reset("reset requested")
         try:
-            state = self.world.step(tau)
+            state = self.world.step_control(tau)
         except PhysicsDivergence as exc:
             self.counts["divergences"] += 1
             self.report.error("diverged", f"physics diverged ({exc}); resetting")
@@ -470,7 +488,10 @@ class SimNode(Node):
         right after the F/T reading it pairs with; the ground-truth topics, which no controller
         needs, follow while the controller computes (15-30 % more lockstep steps/s)."""
         stamp = seconds_to_stamp(state.time)
-        if state.step % self.config["clock_every"] == 0:
+        if state.step >= self._next_clock_step:
+            # the first control instant of each clock period (all of them at the default rates)
+            self._next_clock_step = (state.step // self.config["clock_every"] + 1) * \
+                self.config["clock_every"]
             self._clock_msg.clock = stamp
             self.clock_pub.publish(self._clock_msg)
         self._ft_msg.header.stamp = stamp
@@ -532,11 +553,6 @@ def _command_problem(data):
     if bad:
         return f"non-finite torque on {bad}"
     return None
-
-
-def _translated(surface, offset):
-    """The surface moved by ``offset`` (the ``wall_x`` parameter moves every face along u1)."""
-    return replace(surface, point=tuple(np.asarray(surface.point, float) + offset))
 
 
 def main(args=None) -> int:

@@ -43,7 +43,10 @@ Sign conventions
 
 Timing
     State k is at t_k = k / rate_hz. ``step(tau)`` applies tau (clamped to the torque limits) and
-    the contact force of state k for one step and returns state k + 1. ``reset`` keeps the clock.
+    the contact force of state k for one step and returns state k + 1. ``step_control(tau)``
+    holds tau for one control period (``control_period``, a whole number of physics steps; the
+    zero-order hold of a digital servo, which is what limits the force gains: thesis section 5.1)
+    and returns the state at its end. ``reset`` keeps the clock.
 """
 import math
 from dataclasses import dataclass
@@ -200,14 +203,16 @@ class SimWorld:
     live in one process: every PyBullet call names this world's physics client.
     """
 
-    def __init__(self, urdf=None, *, rate_hz=1000.0, surfaces=(), contact=ContactParameters(),
-                 sensor=SensorParameters(), torque_limits=None, initial_joint_positions=None,
-                 gui=False):
+    def __init__(self, urdf=None, *, rate_hz=1000.0, control_period=None, surfaces=(),
+                 contact=ContactParameters(), sensor=SensorParameters(), torque_limits=None,
+                 initial_joint_positions=None, gui=False):
         if not rate_hz > 0.0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz}")
         params = load_robot_parameters()
         self.rate_hz = float(rate_hz)
         self.dt = 1.0 / self.rate_hz
+        self.steps_per_control = steps_per_control(control_period, self.rate_hz)
+        self.control_period = self.steps_per_control * self.dt
         self.surfaces = tuple(surfaces)
         self.contact = contact
         self.torque_limits = np.asarray(
@@ -291,13 +296,14 @@ class SimWorld:
     def reset(self, q=None, qd=None, *, next_step=False) -> SimState:
         """Put the arm at q (default: the initial pose), at rest unless qd is given.
 
-        The clock is not set back. With ``next_step`` the reset takes the place of a step (the
-        time advances by dt), so that a stream of states never repeats a time stamp.
+        The clock is not set back. With ``next_step`` the reset takes the place of a control
+        period (the time advances by control_period), so that a stream of states never repeats a
+        time stamp.
         """
         q = self.initial_joint_positions if q is None else _finite_vector("q", q)
         qd = np.zeros(6) if qd is None else _finite_vector("qd", qd)
         if next_step:
-            self._step += 1
+            self._step += self.steps_per_control
         for j, qj, qdj in zip(self._joints, q, qd):
             p.resetJointState(self._body, j, float(qj), float(qdj), physicsClientId=self._client)
         self.sensor.reset()
@@ -338,6 +344,20 @@ class SimWorld:
         if self._trace:
             self._trace.add(self.state)
         return self.state
+
+    def step_control(self, tau) -> SimState:
+        """Hold tau (clamped) for one control period, ``steps_per_control`` physics steps (a
+        zero-order hold); the state at its end. ``saturated``: the clamped joints. Raises as
+        ``step``; a divergence inside the period leaves the clock at the period's start, so that
+        a ``reset(next_step=True)`` in its place stays on the control grid."""
+        start = self._step
+        try:
+            for _ in range(self.steps_per_control):
+                state = self.step(tau)
+        except PhysicsDivergence:
+            self._step = start
+            raise
+        return state
 
     def _read_joints(self):
         states = p.getJointStates(self._body, self._joints, physicsClientId=self._client)
@@ -443,6 +463,19 @@ class ContactTrace:
         if depth <= 0.0:
             return None
         return position + (depth + self.LIFT) * np.asarray(surface.normal, float)
+
+
+def steps_per_control(control_period, rate_hz) -> int:
+    """Physics steps per control period; ValueError unless it is a whole number (>= 1).
+    ``control_period`` None or 0 means one step (the controller runs at the physics rate)."""
+    if not control_period:
+        return 1
+    ratio = float(control_period) * float(rate_hz)
+    steps = round(ratio) if math.isfinite(ratio) else 0
+    if steps < 1 or abs(ratio - steps) > 1e-6 * ratio:
+        raise ValueError(f"control_period {control_period:g} s must be a whole number of physics "
+                         f"steps (1/rate_hz = {1.0 / rate_hz:g} s), e.g. {3.0 / rate_hz:g}")
+    return steps
 
 
 def _cross(a, b) -> np.ndarray:

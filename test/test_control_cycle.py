@@ -182,3 +182,22 @@ def test_hold_then_bumpless_restart(model):
     arm.advance(hold)
     cycle.step(arm.t, arm.q, arm.qd, arm.reading(), arm.reference())
     assert cycle.restarts == 0
+
+
+def test_a_lowpassed_sensor_reads_no_force_in_free_motion_once_compensated_alike():
+    """puma_sim's ft_lowpass_hz filters the tool's weight and inertia with the contact force; the
+    controller's compensation must filter its model term the same way (ft_lowpass_hz), or the
+    difference reads as contact force (hundreds of N in the thesis' start transient)."""
+    from puma_force_control.tools.inprocess import load_params, run_scenario
+
+    params = load_params("scenarios/line_admittance.yaml")
+
+    def peak(period, controller_lowpass):
+        run = run_scenario(params, {
+            "puma_sim": {"surface": "none", "ft_lowpass_hz": 30.0, "control_period": period},
+            "force_controller": {"ft_lowpass_hz": controller_lowpass}}, duration=1.0)
+        return np.linalg.norm(run.measured_force, axis=1).max()
+
+    assert peak(0.0, 30.0) < 1e-9          # every sample seen: the same filter, exactly
+    assert peak(0.002, 30.0) < 2.0         # every other sample: the filters nearly agree
+    assert peak(0.002, 0.0) > 100.0        # unmatched

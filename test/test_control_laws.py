@@ -1,4 +1,4 @@
-"""The seven laws without ROS: a point mass against a spring wall, and the real PumaModel.
+"""The laws without ROS: a point mass against a spring wall, and the real PumaModel.
 
 The point mass is a Cartesian robot: q = (x, y, z, rotation vector), J = I, M = diag(m, m, m,
 I, I, I), gravity along -z compensated by the model. The wall at x = X_E has stiffness K_E and
@@ -9,9 +9,12 @@ import math
 
 import numpy as np
 import pytest
+import yaml
 
 from puma_force_control.control import ALGORITHMS, JointSpaceInnerLoop, Measurement, Reference
-from puma_force_control.control.base import Gain
+from puma_force_control.control.base import ADDED, THESIS, Gain
+from puma_force_control.control.config import law_config
+from puma_force_control.paths import config_dir
 from puma_force_control.control.hybrid import HybridControl
 from puma_force_control.rotations import matrix_exp, matrix_log, rot_y
 
@@ -140,6 +143,19 @@ def test_impedance_gives_hogans_contact_force(wn):
     assert loop.force == pytest.approx(k_d * K_E / (k_d + K_E) * (x_d - X_E), rel=2e-3)
 
 
+def test_first_order_impedance_settles_with_the_velocity_term_as_extra_compliance():
+    # static contact: K_v J^-1 (-K_F2 F) acts as a compliance 2 zeta K_F2 / wn in series (eq. 3.5)
+    k_f1, k_f2, x_d = 1e-4, 0.005, X_E + 0.01
+    loop = started("first_order_impedance", x_d, k_f1=k_f1, k_f2=k_f2).run(3.0, x_d=x_d)
+    compliance = 1.0 / K_E + 1.0 / K_SERVO + k_f1 + 2.0 * 0.8 * k_f2 / 50.0
+    assert loop.force == pytest.approx((x_d - X_E) / compliance, rel=1e-3)
+    stiffness = started("stiffness", x_d, k_f=k_f1).run(3.0, x_d=x_d)
+    assert loop.force < stiffness.force  # the velocity modification yields further
+    free = started("first_order_impedance", X_E - 0.05)
+    assert np.array_equal(free.step(reference(X_E - 0.05)),
+                          started("stiffness", X_E - 0.05).step(reference(X_E - 0.05)))
+
+
 def test_impedance_is_transparent_without_contact():
     loop = Loop("impedance", x0=0.3)
     loop.reset(reference(0.3))
@@ -208,7 +224,9 @@ def test_both_error_mappings_agree_on_the_linear_model(mapping):
 def test_switch_in_contact_is_bumpless(target):
     loop = started("admittance").run(2.0)
     before = loop.torque.copy()
-    loop.switch(target, reference())
+    # impedance with the thesis' unit M bounces off (its chapter-6 finding, tested elsewhere):
+    # the 20 kg variant holds the contact, so the smoothness after the switch shows
+    loop.switch(target, reference(), **({"mass": 20.0} if target == "impedance" else {}))
     after = loop.step(reference(t=loop.t))
     assert np.abs(after - before).max() < 0.01 * np.abs(before).max()
     loop.run(1.0)
@@ -254,14 +272,32 @@ def test_hybrid_contact_has_hysteresis_and_dwell():
     assert not law.in_contact
 
 
-def test_hybrid_enters_contact_without_a_torque_step():
-    loop = started("hybrid")
-    torques = [loop.step(reference(t=loop.t)) for _ in range(1500)]
+def test_hybrid_starts_a_plain_pi_from_zero_at_first_contact():
+    """Section 5.4: the PI starts at contact like any PI, from zero (its overshoot and steady-error
+    findings depend on it); the path lies behind the wall, so position control reaches it."""
+    loop = started("hybrid", x_d=X_E + 0.005)
+    for _ in range(1500):
+        loop.step(reference(x_d=X_E + 0.005, t=loop.t))
+        if loop.law.in_contact:
+            break
     assert loop.law.in_contact
-    entered = next(i for i, f in enumerate(loop.forces) if f > 1.0)  # the step that switched
-    change = [np.abs(torques[i] - torques[i - 1]).max() for i in range(entered - 3, entered + 1)]
-    # the switching step changes the command less than position control did per step before it
-    assert change[-1] < 0.5 * min(change[:-1])
+    s = np.array([1.0, 0.0, 0.0])
+    error = s * (F_D - loop.forces[-1])
+    # the first hybrid step's force command is kp E + ki E dt: no seeded integral
+    np.testing.assert_allclose(loop.law._integral, loop.law.gains["ki"] * error * DT, atol=1e-12)
+    loop.run(8.0, x_d=X_E + 0.005)
+    assert loop.force == pytest.approx(F_D, rel=0.02)
+
+
+def test_hybrid_approach_depth_aims_past_the_reference_before_contact():
+    plain = started("hybrid")
+    plain.step(reference())
+    assert plain.law.modified_position[0] == pytest.approx(X_E)  # the thesis: X_D itself
+    guarded = started("hybrid", approach_depth=0.005)
+    guarded.step(reference())
+    assert guarded.law.modified_position[0] == pytest.approx(X_E + 0.005)
+    guarded.run(1.5)
+    assert guarded.law.in_contact
 
 
 # -- gains ---------------------------------------------------------------------------------------
@@ -283,13 +319,31 @@ def test_invalid_gains_are_refused_and_nothing_changes():
     hybrid.set_gains(contact_threshold_on=3.0, contact_threshold_off=2.0)
 
 
-def test_every_gain_has_a_description_and_a_valid_default():
+def test_every_gain_has_a_description_a_valid_default_and_its_origin():
     for cls in ALGORITHMS.values():
         assert cls.GAINS
         for key, spec in cls.GAINS.items():
             assert isinstance(spec, Gain) and spec.description
             assert spec.check(spec.default) is None, (cls.name, key)
+            assert spec.origin in (THESIS, ADDED) and spec.note, (cls.name, key)
         assert cls.validate_gains({}) is None
+
+
+def test_controller_config_files_are_generated_from_the_gain_specs():
+    """config/controller_<law>.yaml repeats no default by hand: each is law_config(law)."""
+    for name, cls in ALGORITHMS.items():
+        path = config_dir() / f"controller_{name}.yaml"
+        assert path.read_text() == law_config(name), \
+            f"{path} is stale: python -m puma_force_control.control.config --write"
+        values = yaml.safe_load(path.read_text())["force_controller"]["ros__parameters"]
+        assert values["algorithm"] == name
+        for key, spec in cls.GAINS.items():
+            if not spec.per_axis:
+                assert values[name][key] == spec.default
+    text = law_config("hybrid")
+    assert "kp: 10.0  # proportional gain of the force PI (N/N); thesis: fig. 5.58" in text
+    assert "contact_dwell: 0.05  # time |F| must stay below the off threshold (s); added here" \
+        in text
 
 
 def test_unreachable_reference_keeps_the_last_joint_target():

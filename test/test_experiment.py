@@ -35,5 +35,5 @@ def test_reproduce_campaign_names_every_group_the_claims_use():
 
 def test_task_timeline_of_the_discontinuous_circle():
     start, end, switch = task_timeline(load_scenario("scenarios/discontinuous_circle_admittance.yaml"))
-    assert start == pytest.approx(1.0) and switch == pytest.approx(3.0) and end > switch
+    assert start == 0.0 and switch == pytest.approx(3.0) and end == pytest.approx(6.0)
     assert task_timeline(load_scenario("scenarios/line_admittance.yaml"))[2] is None

@@ -460,21 +460,23 @@ def chain(ros_env, ros_domain):
 
 
 # Steady state on the line task (X_D on the undeformed wall): the laws with a force setpoint reach
-# F_D; stiffness and impedance have none, and their compliance equilibrium is F = 0. The hybrid
-# law's thesis PI (no feedforward) closes its last 1/(1 + k_p) of F_D with a 1.6 s time constant:
-# it gets a longer hold.
-STEADY = {  # algorithm: (expected F_x, tolerance, task duration)
-    "stiffness": (0.0, 0.5, 3.8), "impedance": (0.0, 0.5, 3.8), "admittance": (15.0, 0.3, 3.8),
-    "hybrid": (15.0, 0.4, 6.0), "hybrid_impedance": (15.0, 0.3, 3.8),
-    "explicit_force": (15.0, 0.5, 3.8), "implicit_force": (15.0, 0.5, 3.8),
+# F_D; stiffness, impedance and first-order impedance have none, and their compliance equilibrium
+# is F = 0. The hybrid law's thesis PI (no feedforward) closes its last 1/(1 + k_p) of F_D with a
+# 1.6 s time constant: it gets a longer hold, and with the path on the wall its guarded approach.
+STEADY = {  # algorithm: (expected F_x, tolerance, task duration, controller arguments)
+    "stiffness": (0.0, 0.5, 3.8, ()), "impedance": (0.0, 0.5, 3.8, ()),
+    "admittance": (15.0, 0.3, 3.8, ()),
+    "hybrid": (15.0, 0.4, 6.0, ("-p", "hybrid.approach_depth:=0.005")),
+    "hybrid_impedance": (15.0, 0.3, 3.8, ()), "explicit_force": (15.0, 0.5, 3.8, ()),
+    "implicit_force": (15.0, 0.5, 3.8, ()), "first_order_impedance": (0.0, 0.5, 3.8, ()),
 }
 
 
 @full_chain
 @pytest.mark.parametrize("algorithm", list(ALGORITHMS))
 def test_each_law_reaches_its_steady_state_on_the_line(chain, algorithm):
-    expected, tolerance, duration = STEADY[algorithm]
-    probe = chain(algorithm, duration)
+    expected, tolerance, duration, arguments = STEADY[algorithm]
+    probe = chain(algorithm, duration, *arguments)
     assert probe.wait_for(lambda: probe.done, 25.0), "task not done in time"
     assert probe.active[-1] == algorithm
     tail = probe.window(duration - 0.3, duration)
@@ -485,9 +487,9 @@ def test_each_law_reaches_its_steady_state_on_the_line(chain, algorithm):
 
 @full_chain
 def test_switching_in_contact_keeps_the_force_and_bad_values_change_nothing(chain):
-    duration = 3.8
+    duration = 4.0
     probe = chain("admittance", duration)
-    for t_switch, law in ((1.8, "hybrid"), (2.6, "explicit_force")):
+    for t_switch, law in ((2.2, "hybrid"), (3.0, "explicit_force")):
         assert probe.wait_for(lambda: probe.now >= t_switch, 20.0)
         for name, value in (("algorithm", "bogus"), ("explicit_force.kp", -2.0),
                             ("admittance.ki", math.nan)):

@@ -79,11 +79,13 @@ def test_bad_dynamics_input_is_rejected():
         dynamics.coriolis_torque(np.zeros(6), [np.nan] * 6)
 
 
-def test_default_initial_pose_points_at_the_wall():
+def test_default_initial_pose_faces_the_wall_misoriented():
     model = PumaModel()
     p, R = model.fk(DEFAULT_INITIAL_JOINT_POSITIONS)
     assert np.allclose(p, [0.45, 0.0, 0.0], atol=1e-12)
-    assert np.allclose(R[:, 2], [1.0, 0.0, 0.0], atol=1e-12)
+    # the tool axis 20 deg off the wall normal, toward -u2 (the thesis' misoriented start)
+    assert np.allclose(R[:, 2], [np.cos(np.radians(20)), -np.sin(np.radians(20)), 0.0],
+                       atol=1e-12)
 
 
 def test_mass_matrix_diagonal_is_the_diagonal():

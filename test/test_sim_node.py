@@ -3,6 +3,7 @@
 Lockstep runs are deterministic, so most checks are exact: the Probe answers every joint state
 (from the state it got) and the sim's answers come back on the topics stamped with the step time.
 """
+import math
 import threading
 import time
 
@@ -22,6 +23,7 @@ from puma_force_control.robot import (DEFAULT_INITIAL_JOINT_POSITIONS, INITIAL_T
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, pose_to_arrays,
                                            stamp_to_seconds, wrench_to_arrays)
 from puma_force_control.rotations import rotation_error
+from puma_sim.world import SimWorld
 
 MODEL = PumaModel()
 G0 = MODEL.gravity_torque(DEFAULT_INITIAL_JOINT_POSITIONS)
@@ -297,6 +299,28 @@ def test_lockstep_runs_are_bit_identical(ros_env, controller):
     assert runs[0].shape == (301, 12)
     assert np.array_equal(runs[0], runs[1])
     assert np.abs(runs[0][:, :6] - DEFAULT_INITIAL_JOINT_POSITIONS).max() > 0.05  # it moved
+
+
+def test_lockstep_control_period_publishes_and_holds_once_per_period(ros_env, controller):
+    """control_period 3 ms: one state and one command every 3 ms, the command held for three
+    physics steps (the state after it is SimWorld's zero-order hold, bit for bit), /clock on the
+    first control instant of each 10 ms."""
+    law = lambda t, q, qd: G0 + np.array([3.0, -2.0, 1.0, 0.0, 0.1, 0.0]) * math.sin(40.0 * t)
+    probe = controller(law)
+    sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.09", "control_period:=0.003")
+    code, output = finish(sim)
+    assert code == 0, output
+    states = probe.joint_states()
+    stamps = [round(stamp_to_seconds(m.header.stamp), 6) for m in states]
+    assert stamps == [round(0.003 * k, 6) for k in range(31)]
+    clocks = sorted(round(t, 6) for t in probe.by_stamp("/clock"))
+    assert clocks == [0.0, 0.012, 0.021, 0.03, 0.042, 0.051, 0.06, 0.072, 0.081, 0.09]
+    with SimWorld(control_period=0.003) as world:
+        for before, after in zip(states, states[1:]):
+            tau = law(stamp_to_seconds(before.header.stamp), np.array(before.position),
+                      np.array(before.velocity))
+            assert np.array_equal(np.array(after.position), world.step_control(tau).q)
+    assert "control period 3 ms" in output
 
 
 def test_divergence_is_reported_and_the_sim_resets(ros_env, controller):

@@ -5,9 +5,9 @@ import pybullet as p
 import pytest
 
 from puma_force_control.geometry import SEAM_Y, WALL_X, surfaces_for
-from puma_force_control.robot import (DEFAULT_INITIAL_JOINT_POSITIONS, INITIAL_TOOL_ORIENTATION,
-                                      PumaModel)
+from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
 from puma_force_control.rotations import rotation_error
+from puma_force_control.trajectory import WALL_ORIENTATION
 from puma_sim.world import (ContactParameters, ContactTrace, PhysicsDivergence, SensorParameters,
                             SimWorld, contact_force)
 
@@ -33,7 +33,7 @@ def corner_world():
 
 def pose_at(model, position):
     """Joint positions with the tip at ``position``, tool along +u1 (the task orientation)."""
-    return model.ik(np.asarray(position, float), INITIAL_TOOL_ORIENTATION,
+    return model.ik(np.asarray(position, float), WALL_ORIENTATION,
                     DEFAULT_INITIAL_JOINT_POSITIONS)
 
 
@@ -43,7 +43,7 @@ def cartesian_push(model, state, force, target, wn=40.0):
     the tool orientation, and damps the tip's motion at ``wn``. At rest in contact the contact
     force must balance ``force`` exactly."""
     error = np.where(np.asarray(force) != 0.0, 0.0, np.asarray(target) - state.tip_position)
-    error = np.concatenate((error, rotation_error(INITIAL_TOOL_ORIENTATION, state.tip_rotation)))
+    error = np.concatenate((error, rotation_error(WALL_ORIENTATION, state.tip_rotation)))
     J = model.jacobian(state.q)
     inertia = np.linalg.inv(J @ np.linalg.solve(model.mass_matrix(state.q), J.T))
     wrench = np.concatenate((force, np.zeros(3)))
@@ -239,3 +239,35 @@ def test_gui_trace_boxes_and_lines_on_the_faces():
             [WALL_X - ContactTrace.LIFT, 0.0, 0.0])
         assert trace.surface_point([WALL_X - 0.01, 0.0, 0.0]) is None
         assert trace.width(0.0) < trace.width(5.0) < trace.width(15.0) <= ContactTrace.MAX_WIDTH
+
+
+def test_control_period_holds_the_torque_for_whole_physics_steps(model):
+    """step_control is a zero-order hold: N physics steps with one torque, bit for bit."""
+    tau = model.gravity_torque(DEFAULT_INITIAL_JOINT_POSITIONS) + np.array([2.0, -3.0, 1.0, 0.1,
+                                                                             0.0, 0.05])
+    with SimWorld(control_period=0.003) as held, SimWorld() as stepped:
+        assert held.steps_per_control == 3 and held.control_period == pytest.approx(0.003)
+        for _ in range(4):
+            a = held.step_control(tau)
+            for _ in range(3):
+                b = stepped.step(tau)
+        assert a.step == b.step == 12
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.qd, b.qd)
+        assert held.reset(next_step=True).time == pytest.approx(0.015)  # one period, on the grid
+
+
+@pytest.mark.parametrize("period", [0.0025, -0.001, float("nan")])
+def test_control_period_must_be_whole_physics_steps(period):
+    with pytest.raises(ValueError, match="control_period"):
+        SimWorld(control_period=period)
+
+
+def test_divergence_inside_a_control_period_keeps_the_clock_on_its_grid(model):
+    stiff = ContactParameters(sensor_stiffness=1e9, environment_stiffness=1e9)
+    with SimWorld(surfaces=surfaces_for("planar"), contact=stiff, control_period=0.004) as world:
+        world.reset(pose_at(model, (WALL_X + 0.001, 0.0, 0.0)))
+        with pytest.raises(PhysicsDivergence):
+            for _ in range(50):
+                world.step_control(model.gravity_torque(world.state.q))
+        assert world.state.step % 4 == 0
+        assert world.reset(next_step=True).step % 4 == 0

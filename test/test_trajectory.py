@@ -17,13 +17,18 @@ def make_task(name, **overrides):
     return task_from_parameters(TaskParameters(task=name, **overrides))
 
 
+def smooth_task(name, **overrides):
+    return make_task(name, profile="smooth", **overrides)
+
+
 def boundaries(task):
     return [s.t_start for s in task.segments[1:]] + [task.path_end_time]
 
 
+@pytest.mark.parametrize("profile", ["thesis", "smooth"])
 @pytest.mark.parametrize("name", TASKS)
-def test_velocity_and_acceleration_are_the_derivatives_everywhere(name):
-    task = make_task(name)
+def test_velocity_and_acceleration_are_the_derivatives_everywhere(name, profile):
+    task = make_task(name, profile=profile)
     h = 1e-5
     for t in np.arange(0.0, task.end_time, 0.01) + 0.003:
         before, now, after = task.sample(t - h), task.sample(t), task.sample(t + h)
@@ -40,8 +45,8 @@ def test_velocity_and_acceleration_are_the_derivatives_everywhere(name):
 
 
 @pytest.mark.parametrize("name", TASKS)
-def test_pose_velocity_and_acceleration_are_continuous_at_phase_boundaries(name):
-    task = make_task(name)
+def test_smooth_pose_velocity_and_acceleration_are_continuous_at_phase_boundaries(name):
+    task = smooth_task(name)
     eps = 1e-7
     for tb in boundaries(task):
         left, right = task.sample(tb - eps), task.sample(tb + eps)
@@ -52,8 +57,8 @@ def test_pose_velocity_and_acceleration_are_continuous_at_phase_boundaries(name)
 
 
 @pytest.mark.parametrize("name", TASKS)
-def test_starts_at_the_initial_pose_and_reaches_the_surface_after_the_approach(name):
-    params = TaskParameters(task=name)
+def test_smooth_starts_at_the_initial_pose_and_reaches_the_surface_after_the_approach(name):
+    params = TaskParameters(task=name, profile="smooth")
     p0, R0 = kinematics.forward_kinematics(np.asarray(params.initial_joint_positions))
     task = task_from_parameters(params)
     start = task.sample(0.0)
@@ -66,20 +71,65 @@ def test_starts_at_the_initial_pose_and_reaches_the_surface_after_the_approach(n
     np.testing.assert_allclose(on_surface.rotation[:, 2], expected_axis, atol=1e-12)
 
 
+@pytest.mark.parametrize("name", TASKS)
+def test_thesis_runs_the_path_from_t0_at_constant_rate_with_the_task_orientation(name):
+    """Simulink's clock-driven reference: on the path at t = 0, whatever the robot's pose, at full
+    speed from the first instant, with the task's orientation (the robot starts misoriented)."""
+    task = make_task(name)
+    assert task.path_start_time == 0.0
+    start, later = task.sample(0.0), task.sample(0.5)
+    expected_axis = [1.0, 0.0, 0.0] if name != "discontinuous_circle" else [0.5 ** 0.5] * 2 + [0]
+    for point in (start, later):
+        np.testing.assert_allclose(point.rotation[:, 2], expected_axis, atol=1e-12)
+        np.testing.assert_allclose(point.angular_velocity, 0.0)
+    speeds = [np.linalg.norm(task.sample(t).linear_velocity)
+              for t in np.linspace(0.0, task.path_end_time - 1e-6, 50)]
+    np.testing.assert_allclose(speeds, speeds[0], rtol=1e-9)
+    assert speeds[0] > 0.05
+    start_pose = kinematics.forward_kinematics(np.asarray(TaskParameters.initial_joint_positions))
+    assert np.linalg.norm(start.position - start_pose[0]) > 0.1  # the robot starts off the path
+    end = task.sample(task.path_end_time)
+    np.testing.assert_allclose(end.linear_velocity, 0.0)  # stops at the end and holds
+    np.testing.assert_allclose(task.sample(task.end_time).position, end.position)
+
+
+def test_thesis_circle_takes_half_a_circle_per_switch_time():
+    task = make_task("circle")
+    assert task.path_end_time == pytest.approx(6.0)
+    np.testing.assert_allclose(task.sample(0.0).position, [WALL_X, 0.0, 0.1], atol=1e-12)
+    np.testing.assert_allclose(task.sample(3.0).position, [WALL_X, 0.0, -0.1], atol=1e-12)
+    np.testing.assert_allclose(task.sample(1.5).position, [WALL_X, -0.1, 0.0], atol=1e-12)
+    assert task.sample(0.0).linear_velocity[1] < 0.0  # first towards -u2
+
+
+def test_thesis_discontinuous_circle_turns_the_corner_at_speed():
+    task = make_task("discontinuous_circle")
+    before, after = task.sample(3.0 - 1e-9), task.sample(3.0)
+    np.testing.assert_allclose(before.position, [WALL_X, SEAM_Y, -0.1], atol=1e-8)
+    np.testing.assert_allclose(after.position, before.position, atol=1e-8)
+    v_in, v_out = before.linear_velocity, after.linear_velocity
+    assert np.linalg.norm(v_in) == pytest.approx(math.pi * 0.1 / 3.0)
+    assert np.linalg.norm(v_out) == pytest.approx(np.linalg.norm(v_in))
+    assert v_in[1] > 0.0 and v_out[0] < 0.0 and abs(v_in @ v_out) < 1e-12  # a 90 deg turn
+    np.testing.assert_allclose(task.force(2.999), [15.0, 0.0, 0.0])
+    np.testing.assert_allclose(task.force(3.0), [0.0, 15.0, 0.0])
+
+
 def test_line_runs_the_diagonal_at_the_mean_speed():
-    task = make_task("line")
+    task = smooth_task("line")
     segment = task.segments[1]
     np.testing.assert_allclose(task.sample(segment.t_start).position, [0.6, -0.1, 0.05])
     np.testing.assert_allclose(task.sample(segment.t_end).position, [0.6, 0.15, -0.05])
     assert segment.duration == pytest.approx(math.hypot(0.25, 0.1) / TaskParameters.speed)
-    short = make_task("line", line_length=0.1)
+    short = smooth_task("line", line_length=0.1)
     assert np.linalg.norm(short.sample(short.end_time).position - [0.6, -0.1, 0.05]) == (
         pytest.approx(0.1))
 
 
-def test_circle_stays_on_the_circle_and_closes():
-    task = make_task("circle", radius=0.08)
-    for t in np.linspace(task.segments[1].t_start, task.path_end_time, 200):
+@pytest.mark.parametrize("profile", ["thesis", "smooth"])
+def test_circle_stays_on_the_circle_and_closes(profile):
+    task = make_task("circle", radius=0.08, profile=profile)
+    for t in np.linspace(task.path_start_time, task.path_end_time, 200):
         p = task.sample(t).position
         assert p[0] == pytest.approx(WALL_X)
         assert math.hypot(p[1], p[2]) == pytest.approx(0.08)
@@ -87,8 +137,8 @@ def test_circle_stays_on_the_circle_and_closes():
                                atol=1e-12)
 
 
-def test_discontinuous_circle_switches_plane_and_force_axis_at_three_seconds():
-    task = make_task("discontinuous_circle")
+def test_smooth_discontinuous_circle_stops_at_the_seam_and_switches_force_axis():
+    task = smooth_task("discontinuous_circle")
     assert task.segments[2].t_start == pytest.approx(3.0)
     for t in np.linspace(1.0, 3.0, 50):
         p = task.sample(t).position
@@ -116,18 +166,20 @@ def test_force_profiles():
     sine = make_task("line", force_profile="sine", force_amplitude=4.0, force_frequency=0.5)
     assert sine.force(1.0)[0] == pytest.approx(15.0 + 4.0 * math.sin(math.pi))
     assert sine.force(0.5)[0] == pytest.approx(19.0)
+    step = make_task("line", force_profile="step", force_step_time=2.0, force_step_value=10.0)
+    assert step.force(1.999)[0] == 15.0 and step.force(2.0)[0] == 10.0
 
 
 def test_reference_holds_the_task_orientation_from_the_start_when_not_aligning():
-    task = make_task("discontinuous_circle", align_during_approach=False)
+    task = smooth_task("discontinuous_circle", align_during_approach=False)
     np.testing.assert_allclose(task.sample(0.0).rotation[:, 2], [0.5 ** 0.5] * 2 + [0], atol=1e-12)
     np.testing.assert_allclose(task.sample(0.5).angular_velocity, 0.0)
 
 
-@pytest.mark.parametrize("align", [True, False])
+@pytest.mark.parametrize("profile, align", [("smooth", True), ("smooth", False), ("thesis", True)])
 @pytest.mark.parametrize("name", TASKS)
-def test_every_reference_pose_is_reachable_on_one_smooth_branch(name, align):
-    params = TaskParameters(task=name, align_during_approach=align)
+def test_every_reference_pose_is_reachable_on_one_smooth_branch(name, profile, align):
+    params = TaskParameters(task=name, profile=profile, align_during_approach=align)
     task = task_from_parameters(params)
     start = task.sample(0.0)   # without aligning, the reference starts off the robot's pose
     q = kinematics.inverse_kinematics(start.position, start.rotation,
@@ -144,10 +196,12 @@ def test_every_reference_pose_is_reachable_on_one_smooth_branch(name, align):
 
 @pytest.mark.parametrize("overrides, message", [
     (dict(task="square"), "unknown task"),
-    (dict(force_profile="step"), "unknown force_profile"),
+    (dict(force_profile="square"), "unknown force_profile"),
+    (dict(profile="bang"), "unknown profile"),
     (dict(speed=0.0), "speed"),
-    (dict(duration=2.0), "ends before the path"),
-    (dict(task="discontinuous_circle", switch_time=0.5), "switch_time"),
+    (dict(duration=1.0), "ends before the path"),
+    (dict(task="discontinuous_circle", profile="smooth", switch_time=0.5), "switch_time"),
+    (dict(task="circle", switch_time=0.0), "switch_time"),
 ])
 def test_rejects_bad_parameters(overrides, message):
     with pytest.raises(ValueError, match=message):
@@ -180,7 +234,7 @@ def test_stream_horizons_are_core_samples_on_the_sim_time_grid():
 
 
 def test_stream_ends_with_a_single_hold_point_and_done():
-    task = make_task("line", approach_time=0.1, line_length=0.01, duration=0.255)
+    task = smooth_task("line", approach_time=0.1, line_length=0.01, duration=0.255)
     stream = ReferenceStream(task)
     stream.tick(0)
     last_horizon = stream.tick(100 * MS)
@@ -209,7 +263,7 @@ def test_surface_offset_moves_the_path_behind_the_surface(task, normal):
 
     on_surface = task_from_parameters(TaskParameters(task=task))
     behind = task_from_parameters(TaskParameters(task=task, surface_offset=0.005))
-    for t in np.linspace(1.0, on_surface.path_end_time, 25):
+    for t in np.linspace(0.0, on_surface.path_end_time, 25):
         shift = behind.sample(t).position - on_surface.sample(t).position
         assert np.allclose(shift, 0.005 * np.array(normal), atol=1e-12)
     with pytest.raises(ValueError, match="surface_offset"):

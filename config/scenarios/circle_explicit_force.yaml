@@ -9,6 +9,9 @@ puma_sim:
     # state 0 waits for the controller and the trajectory node (two /clock subscriptions: its
     # own and its use_sim_time time source's)
     lockstep_wait_for: ["/joint_states=1", "/clock=2"]
+    # thesis setup: a 2 ms digital controller (added here: the thesis gives no sample time; 2 ms
+    # is the one whose stability limit matches its finding, stable at K_F = 0.01, unstable above)
+    control_period: 0.002   # s
     surface: planar
     duration: 7.5   # s, past the task's end: the launcher stops all nodes on done
 
@@ -20,5 +23,9 @@ force_controller:
 trajectory:
   ros__parameters:
     task: circle
-    duration: 6.5   # s
+    duration: 7.0   # s
     desired_force: 15.0   # N
+    # thesis setup: one path for every law, 5 mm behind the wall (added here: the thesis' stiffness
+    # and impedance results need such an overrun, "the overrun into the surface is limited as K_F
+    # rises"; it gives no value)
+    surface_offset: 0.005   # m

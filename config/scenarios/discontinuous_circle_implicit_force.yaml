@@ -10,6 +10,9 @@ puma_sim:
     # state 0 waits for the controller and the trajectory node (two /clock subscriptions: its
     # own and its use_sim_time time source's)
     lockstep_wait_for: ["/joint_states=1", "/clock=2"]
+    # thesis setup: a 2 ms digital controller (added here: the thesis gives no sample time; 2 ms
+    # is the one whose stability limit matches its finding, stable at K_F = 0.01, unstable above)
+    control_period: 0.002   # s
     surface: discontinuous
     duration: 7.0   # s, past the task's end: the launcher stops all nodes on done
 
@@ -21,5 +24,5 @@ force_controller:
 trajectory:
   ros__parameters:
     task: discontinuous_circle
-    duration: 6.0   # s
+    duration: 6.5   # s
     desired_force: 15.0   # N

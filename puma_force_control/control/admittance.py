@@ -15,18 +15,27 @@ that X_c equals the X_D* that reproduces the last command.
 """
 import numpy as np
 
-from puma_force_control.control.base import ControlLaw, Gain
+from puma_force_control.control.base import THESIS, ControlLaw, Gain
+
+
+_PER_AXIS = "section 5.3: other PID gains along u2 on the discontinuous surface"
 
 
 class AdmittanceControl(ControlLaw):
     name = "admittance"
     GAINS = {
-        "kp": Gain(0.0008, "proportional gain k_p (m/N)", 0.0, 1.0),
-        "ki": Gain(0.01, "integral gain k_i (m/(N s))", 0.0, 10.0),
-        "kd": Gain(0.0, "derivative gain k_d (m s/N)", 0.0, 1.0),
-        "kp_axes": Gain((), "k_p per world axis x, y, z (m/N); empty: kp on all", 0.0, 1.0, True),
-        "ki_axes": Gain((), "k_i per world axis (m/(N s)); empty: ki on all", 0.0, 10.0, True),
-        "kd_axes": Gain((), "k_d per world axis (m s/N); empty: kd on all", 0.0, 1.0, True),
+        "kp": Gain(0.0008, "proportional gain k_p (m/N)", 0.0, 1.0, origin=THESIS,
+                   note="fig. 5.42: k_p = 0.0008, k_i = 0.01 (planar surface)"),
+        "ki": Gain(0.01, "integral gain k_i (m/(N s))", 0.0, 10.0, origin=THESIS,
+                   note="fig. 5.42: k_p = 0.0008, k_i = 0.01 (planar surface)"),
+        "kd": Gain(0.0, "derivative gain k_d (m s/N)", 0.0, 1.0,
+                   note="the planar captions give no k_d (1e-7 on the discontinuous surface)"),
+        "kp_axes": Gain((), "k_p per world axis x, y, z (m/N); empty: kp on all", 0.0, 1.0, True,
+                        origin=THESIS, note=_PER_AXIS),
+        "ki_axes": Gain((), "k_i per world axis (m/(N s)); empty: ki on all", 0.0, 10.0, True,
+                        origin=THESIS, note=_PER_AXIS),
+        "kd_axes": Gain((), "k_d per world axis (m s/N); empty: kd on all", 0.0, 1.0, True,
+                        origin=THESIS, note=_PER_AXIS),
     }
 
     def _configure(self):

@@ -211,12 +211,18 @@ class JointSpaceInnerLoop:
             return None
 
 
+THESIS, ADDED = "thesis", "added here"
+
+
 @dataclass(frozen=True)
 class Gain:
-    """A tunable gain: default, description (with unit), allowed range.
+    """A tunable gain: default, description (with unit), allowed range, and where the default
+    comes from.
 
     ``per_axis`` gains are 3-vectors over world x, y, z that override the scalar gain of the same
-    name without the ``_axes`` suffix; an empty vector means "use the scalar".
+    name without the ``_axes`` suffix; an empty vector means "use the scalar". ``origin`` is
+    THESIS (the default is the thesis' value) or ADDED (chosen here), ``note`` the quote or the
+    reason; the report and config/controller_<law>.yaml label every default with them.
     """
 
     default: object
@@ -224,6 +230,8 @@ class Gain:
     low: float = 0.0
     high: float = math.inf
     per_axis: bool = False
+    origin: str = ADDED
+    note: str = ""
 
     def check(self, value) -> Optional[str]:
         """None if ``value`` is acceptable, else the reason why not."""
@@ -242,8 +250,17 @@ class Gain:
         return None
 
 
+# The inner loop's gains (eqs. 5.6-5.7), shared by every law.
+INNER_LOOP_GAINS = {
+    "wn": Gain(50.0, "inner joint loop natural frequency (rad/s), K_p = wn^2 M (eq. 5.7)",
+               0.1, 1000.0, origin=THESIS, note="section 5.1: 'omega_n is selected as 50 rad/s'"),
+    "zeta": Gain(0.8, "inner joint loop damping ratio, K_v = 2 zeta wn M (eq. 5.6)", 0.0, 10.0,
+                 origin=THESIS, note="section 5.1: 'zeta is selected as 0.8'"),
+}
+
+
 class ControlLaw:
-    """Base of the seven laws: gains, the shared inner loop, diagnostics.
+    """Base of the laws: gains, the shared inner loop, diagnostics.
 
     Subclasses set ``name`` and ``GAINS`` and implement ``_reset`` and ``_step``; after each step
     ``modified_position`` holds the Cartesian reference actually sent to the inner loop

@@ -49,12 +49,15 @@ class ControlCycle:
     ``algorithm``: a name of ``control.ALGORITHMS``; ``gains``: that law's gains; ``law_gains``:
     {law name: gains} for the others (all seven laws exist, so a switch keeps their tuning).
     ``tip_offset``: the tip in the sensor frame (default: the robot parameters' tool).
+    ``ft_lowpass_hz``: the cut-off of the F/T sensor's own low-pass (0: none), which the tool
+    compensation then applies to its model term too (force_sensing).
     ``logger``: anything with info/warning/error (an rclpy logger, a logging.Logger).
     """
 
     def __init__(self, model, algorithm="admittance", gains=None, *, law_gains=None, wn=50.0,
                  zeta=0.8, error_mapping="ik", tool_inertia_compensation=True,
-                 max_contact_force=100.0, stale_timeout=math.inf, tip_offset=None, logger=None):
+                 max_contact_force=100.0, stale_timeout=math.inf, tip_offset=None,
+                 ft_lowpass_hz=0.0, logger=None):
         from puma_force_control.control import ALGORITHMS  # the package imports this module
         if algorithm not in ALGORITHMS:
             raise ValueError(f"unknown algorithm {algorithm!r}: one of {', '.join(ALGORITHMS)}")
@@ -71,7 +74,7 @@ class ControlCycle:
             from puma_force_control.model import load_robot_parameters
             params = load_robot_parameters()
             tip_offset = (0.0, 0.0, params.tool_length - params.ft_sensor_offset)
-        self.sensing = ToolCompensation(model, tip_offset)
+        self.sensing = ToolCompensation(model, tip_offset, ft_lowpass_hz)
         self.tool_inertia_compensation = bool(tool_inertia_compensation)
         self.max_contact_force = float(max_contact_force)
         self.stale_timeout = float(stale_timeout)
@@ -126,7 +129,7 @@ class ControlCycle:
         state = self.inner.observe(q, qd)
         acceleration = self.sensing.com_acceleration(t, state.rotation, state.jacobian @ qd)
         force = self.sensing(state.rotation, ft_force,
-                             acceleration if self.tool_inertia_compensation else None)
+                             acceleration if self.tool_inertia_compensation else None, dt)
         self.force = force
         measurement = Measurement(t, q, qd, force)
         if restart or self._requested is not self.law:

@@ -18,14 +18,19 @@ from puma_force_control.control.base import (ControlLaw, Gain, force_from_torque
                                              position_subspace_torque)
 
 
+_NONE = "the thesis gives no values (fig. 3.6 only); these settle in about a second on the wall"
+
+
 class ExplicitForceControl(ControlLaw):
     name = "explicit_force"
     GAINS = {
-        "kp": Gain(1.0, "proportional gain on the force error (N/N)", 0.0, 1000.0),
-        "ki": Gain(5.0, "integral gain on the force error (1/s)", 0.0, 1000.0),
-        "kd": Gain(0.0, "derivative gain on the force error (s)", 0.0, 10.0),
-        "kv": Gain(50.0, "velocity damping along the force axes (N s/m)", 0.0, 1e5),
-        "integral_limit": Gain(30.0, "anti-windup clamp of the integral term (N)", 0.0, 1e4),
+        "kp": Gain(1.0, "proportional gain on the force error (N/N)", 0.0, 1000.0, note=_NONE),
+        "ki": Gain(5.0, "integral gain on the force error (1/s)", 0.0, 1000.0, note=_NONE),
+        "kd": Gain(0.0, "derivative gain on the force error (s)", 0.0, 10.0, note=_NONE),
+        "kv": Gain(50.0, "velocity damping along the force axes (N s/m)", 0.0, 1e5,
+                   note="damps the free-space approach the always-on force loop drives"),
+        "integral_limit": Gain(30.0, "anti-windup clamp of the integral term (N)", 0.0, 1e4,
+                               note="twice F_D: the approach does not wind the integral up"),
     }
 
     def _reset(self, state, measurement, reference, torque):

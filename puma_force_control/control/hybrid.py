@@ -12,33 +12,44 @@ to the force loop, while its damping K_v theta_dot still acts on every axis. The
 feedforward, as in the thesis (with a small k_i an error remains for long, section 5.4). The
 integrator stores k_i int E dt (N), so retuning k_i live does not step the command.
 
-Until contact the law is plain position control (fig. 5.50), toward X_D pushed ``approach_depth``
-further along the desired force: the tasks put X_D on the undeformed surface, and position control
-alone would only graze it, never reaching the contact threshold (a guarded move). Contact starts
+Until contact the law is plain position control toward X_D (fig. 5.50: "when the end-effector
+is near the surface the slope of the motion to the surface decreases"); the thesis' tasks put the
+path behind the surface, so the tip reaches it. ``approach_depth`` (added here, default 0) aims
+that much further along the desired force, for a path on the undeformed surface, which position
+control alone would only graze (a guarded move). Contact starts
 when |S F| > ``contact_threshold_on`` and ends when |S F| has stayed below ``contact_threshold_off``
 for ``contact_dwell`` seconds: the hysteresis and the dwell keep a bouncing tip from chattering
-between the modes. On entering contact, and on a bumpless switch to this law, the integrator
-starts where tau_pp + tau_pf reproduces the previous command: the force axes of the wrench w
-with J^T w = tau_prev - tau_pp, exact when that command held a static contact (N + J^T F).
+between the modes. On entering contact the PI starts from zero, a plain PI as the thesis' (its
+overshoot and steady-error findings of section 5.4 come from that start). Only a runtime switch
+to this law (``reset`` with the previous command) seeds the integrator bumplessly, where
+tau_pp + tau_pf reproduces that command: the force axes of the wrench w with
+J^T w = tau_prev - tau_pp, exact when that command held a static contact (N + J^T F).
 """
 import numpy as np
 
-from puma_force_control.control.base import (ControlLaw, Gain, force_from_torque,
+from puma_force_control.control.base import (THESIS, ControlLaw, Gain, force_from_torque,
                                              position_subspace_torque)
 
 
 class HybridControl(ControlLaw):
     name = "hybrid"
     GAINS = {
-        "kp": Gain(10.0, "proportional gain of the force PI (N/N)", 0.0, 1000.0),
-        "ki": Gain(7.0, "integral gain of the force PI (1/s)", 0.0, 1000.0),
-        "contact_threshold_on": Gain(1.0, "|F| on the force axes that starts hybrid mode (N)",
-                                     0.0, 1000.0),
+        "kp": Gain(10.0, "proportional gain of the force PI (N/N)", 0.0, 1000.0, origin=THESIS,
+                   note="fig. 5.58: k_p = 10, k_i = 7"),
+        "ki": Gain(7.0, "integral gain of the force PI (1/s)", 0.0, 1000.0, origin=THESIS,
+                   note="fig. 5.58: k_p = 10, k_i = 7"),
+        "contact_threshold_on": Gain(
+            1.0, "|F| on the force axes that starts hybrid mode (N)", 0.0, 1000.0,
+            note="the thesis switches 'as soon as the end-effector hits the surface'; a "
+                 "threshold above the sensor's noise"),
         "contact_threshold_off": Gain(0.2, "|F| below which contact ends after the dwell (N)",
-                                      0.0, 1000.0),
-        "contact_dwell": Gain(0.05, "time |F| must stay below the off threshold (s)", 0.0, 10.0),
-        "approach_depth": Gain(0.005, "before contact, aim this far past X_D along F_D (m)",
-                               0.0, 0.1),
+                                      0.0, 1000.0, note="hysteresis against chattering"),
+        "contact_dwell": Gain(0.05, "time |F| must stay below the off threshold (s)", 0.0, 10.0,
+                              note="a bouncing tip does not switch modes at every bounce"),
+        "approach_depth": Gain(0.0, "before contact, aim this far past X_D along F_D (m)",
+                               0.0, 0.1, origin=THESIS,
+                               note="fig. 5.50: plain position control toward X_D before "
+                                    "contact"),
     }
 
     @staticmethod
@@ -54,7 +65,6 @@ class HybridControl(ControlLaw):
         self.in_contact = self._force_along(s, measurement) > self.gains["contact_threshold_on"]
         if self.in_contact:
             self._start_integral(state, measurement, reference, s, torque)
-        self._last_torque = torque
 
     def _step(self, state, measurement, reference, dt):
         s = reference.force_axes()
@@ -62,7 +72,7 @@ class HybridControl(ControlLaw):
         error = s * (reference.force - measurement.force)  # E = F_D - F
         self.force_error = error
         if self._update_contact(measurement.t, self._force_along(s, measurement)):
-            self._start_integral(state, measurement, reference, s, self._last_torque)
+            self._integral = np.zeros(3)  # a plain PI from zero at first contact (section 5.4)
         if self.in_contact:
             self._integral = s * (self._integral + self.gains["ki"] * error * dt)
             force = self.gains["kp"] * error + self._integral  # the Cartesian PI (fig. 5.49)
@@ -77,7 +87,6 @@ class HybridControl(ControlLaw):
                 target = target + (self.gains["approach_depth"] / magnitude) * push
             self.modified_position = target
             torque = self.inner.torque(state, target, reference.rotation)
-        self._last_torque = torque
         return torque
 
     def _start_integral(self, state, measurement, reference, s, torque):

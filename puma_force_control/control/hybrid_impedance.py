@@ -9,7 +9,7 @@ The thesis gives only the block diagram; the choice of the two target impedances
 Anderson & Spong's duality argument: against a capacitive (spring) environment, the force
 subspace impedance must be non-capacitive (no stiffness term) for the force to settle at F_D with
 zero error, so Z_mf = M_f s + D_f acts on the force error (an admittance with integral action);
-the position subspace keeps a full mass-spring-damper Z_mp (the thesis' impedance values), which
+the position subspace keeps a full mass-spring-damper Z_mp (the impedance law's values), which
 yields to tangential forces such as friction and is exactly X_D without them. Both are integrated
 as deviations from X_D, so X_D's own motion passes through unchanged. Bumpless switch: X_i starts
 at the X_D* that reproduces the last command and X_i' at the measured tip velocity.
@@ -17,14 +17,21 @@ at the X_D* that reproduces the last command and X_i' at the measured tip veloci
 from puma_force_control.control.base import ControlLaw, Gain, SecondOrderFilter
 
 
+_LIKE_IMPEDANCE = "the thesis gives no values (fig. 3.8 only): Z_mp takes the impedance law's"
+
+
 class HybridImpedanceControl(ControlLaw):
     name = "hybrid_impedance"
     GAINS = {
-        "position_wn": Gain(15.0, "natural frequency of Z_mp (rad/s), K_p = M_p wn^2", 0.1, 500.0),
-        "position_zeta": Gain(0.8, "damping ratio of Z_mp", 0.0, 10.0),
-        "position_mass": Gain(20.0, "target inertia M_p of Z_mp (kg)", 1e-3, 1000.0),
-        "force_mass": Gain(1.0, "target inertia M_f of Z_mf (kg)", 1e-3, 1000.0),
-        "force_damping": Gain(400.0, "target damping D_f of Z_mf (N s/m)", 1e-3, 1e6),
+        "position_wn": Gain(15.0, "natural frequency of Z_mp (rad/s), K_p = M_p wn^2", 0.1, 500.0,
+                            note=_LIKE_IMPEDANCE),
+        "position_zeta": Gain(0.8, "damping ratio of Z_mp", 0.0, 10.0, note=_LIKE_IMPEDANCE),
+        "position_mass": Gain(1.0, "target inertia M_p of Z_mp (kg)", 1e-3, 1000.0,
+                              note=_LIKE_IMPEDANCE),
+        "force_mass": Gain(1.0, "target inertia M_f of Z_mf (kg)", 1e-3, 1000.0,
+                           note="the thesis gives no values (fig. 3.8 only): unit M as impedance"),
+        "force_damping": Gain(400.0, "target damping D_f of Z_mf (N s/m)", 1e-3, 1e6,
+                              note="settles the force in about half a second on the wall"),
     }
 
     def __init__(self, inner, **gains):

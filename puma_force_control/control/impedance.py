@@ -6,21 +6,28 @@
 With e = X_I - X_D, eq. 3.6 is M e'' + D e' + K e = -F: that is what is integrated, so X_I is
 exactly X_D without contact whatever the reference's acceleration. The target impedance is
 given as a second order system (section 5.2): K = M wn^2, D = 2 zeta wn M, zeta = 0.8,
-wn = 15 rad/s (also 6); the thesis does not state M: 20 kg (with 1 kg the tip bounces on
-the wall, the contact-loop poles being too fast for the 50 rad/s servo). Steady state in contact:
+wn = 15 rad/s (also 6). The thesis writes (M s^2 + D s + K)^-1 "considered as a second order
+system", i.e. with unit M: ``mass`` = 1 kg. With it the tip bounces off the wall (the filter,
+kicked by the impact force, pulls X_I back faster than the tip came in: the thesis' chapter-6
+finding); ``mass`` = 20 kg (added here) makes the filter slow enough to hold the contact. Steady state in contact:
 e = -F/K, so the force is Hogan's series-spring result with the servo's own compliance added.
 Bumpless switch: X_I starts at the X_D* that reproduces the last command and X_I' at the
 measured tip velocity.
 """
-from puma_force_control.control.base import ControlLaw, Gain, SecondOrderFilter
+from puma_force_control.control.base import THESIS, ControlLaw, Gain, SecondOrderFilter
 
 
 class ImpedanceControl(ControlLaw):
     name = "impedance"
     GAINS = {
-        "wn": Gain(15.0, "target impedance natural frequency (rad/s), K = M wn^2", 0.1, 500.0),
-        "zeta": Gain(0.8, "damping ratio of the target impedance, D = 2 zeta wn M", 0.0, 10.0),
-        "mass": Gain(20.0, "target inertia M (kg); not given in the thesis", 1e-3, 1000.0),
+        "wn": Gain(15.0, "target impedance natural frequency (rad/s), K = M wn^2", 0.1, 500.0,
+                   origin=THESIS, note="section 5.2: 'omega_n is selected as 15, 6 rad/s'"),
+        "zeta": Gain(0.8, "damping ratio of the target impedance, D = 2 zeta wn M", 0.0, 10.0,
+                     origin=THESIS, note="section 5.2: 'zeta is selected as 0.8'"),
+        "mass": Gain(1.0, "target inertia M (kg); the thesis' unit M (20 kg holds the contact)",
+                     1e-3, 1000.0, origin=THESIS,
+                     note="section 5.2: (Ms^2 + Ds + K)^-1 'considered as a second order "
+                          "system', i.e. unit M"),
     }
 
     def __init__(self, inner, **gains):

@@ -23,7 +23,7 @@ class ImplicitForceControl(ControlLaw):
     GAINS = {
         "stiffness": Gain(DEFAULT_STIFFNESS,
                           "assumed contact stiffness k_E, sensor and environment in series (N/m)",
-                          1.0, 1e9),
+                          1.0, 1e9, note="the simulator's k_SE (eq. 4.16); fig. 3.7 gives none"),
     }
 
     def _step(self, state, measurement, reference, dt):

@@ -8,7 +8,7 @@ tangential part on a frictionless surface). No desired force: the law only limit
 force, which settles where the servo, K_F and the environment balance (series springs). It has no
 internal state, so a switch to it is not bumpless: the command jumps to what the law gives.
 """
-from puma_force_control.control.base import ControlLaw, Gain
+from puma_force_control.control.base import THESIS, ControlLaw, Gain
 
 
 class StiffnessControl(ControlLaw):
@@ -17,7 +17,8 @@ class StiffnessControl(ControlLaw):
         # the thesis swept 0.0001 .. 0.01 and found the loop unstable above 0.01 (section 5.1);
         # larger values stay allowed so that the instability can be reproduced
         "k_f": Gain(1e-4, "compliance K_F (m/N): X_D* = X_D - K_F F (thesis: unstable above 0.01)",
-                    0.0, 0.1),
+                    0.0, 0.1, origin=THESIS,
+                    note="fig. 5.12: k_F = 0.0001; swept to 0.01, 'over 0.01 ... unstable'"),
     }
 
     def _step(self, state, measurement, reference, dt):

@@ -1,4 +1,4 @@
-"""force_controller: the seven laws of puma_force_control.control behind one rclpy node.
+"""force_controller: the laws of puma_force_control.control behind one rclpy node.
 
 Each /joint_states message is answered by exactly one /effort_controller/commands message, computed
 from the inputs stamped for that joint state's time (sim time): the F/T sample with the same stamp
@@ -15,7 +15,8 @@ reproduces the last command), ``<law>.<gain>`` for every law (control.ALGORITHMS
 ``inner_loop.wn``, ``inner_loop.zeta``, ``error_mapping`` (ik | jacobian_inverse),
 ``selected_axes`` (force-controlled world axes, e.g. "x"; empty: the non-zero axes of the desired
 force), ``tool_inertia_compensation`` (F is the F/T reading minus the tool's weight and, if true,
-its inertial force: see force_sensing), ``max_contact_force`` (|F| above it: back off along F
+its inertial force: see force_sensing), ``ft_lowpass_hz`` (the sensor's own low-pass, which the
+compensation must match), ``max_contact_force`` (|F| above it: back off along F
 until it is 10 % lower), ``ft_max_age`` (realtime: answer with a slightly older F/T sample rather
 than wait for a late one), ``input_wait_timeout`` and ``stale_timeout`` (a sim-time gap between
 joint states longer than this restarts the law from the current state; a sim reset, which moves
@@ -51,7 +52,7 @@ from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from puma_force_control.control import ALGORITHMS, ControlCycle
-from puma_force_control.control.base import ERROR_MAPPINGS
+from puma_force_control.control.base import ERROR_MAPPINGS, INNER_LOOP_GAINS
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
@@ -68,10 +69,8 @@ SILENCE_REPORT = 2.0  # s of wall time without a joint state before saying so
 
 NODE_PARAMETERS = {
     # name: (default, description, (low, high) or the allowed strings)
-    "inner_loop.wn": (50.0, "inner joint loop natural frequency (rad/s), K_p = wn^2 M (eq. 5.7)",
-                      (0.1, 1000.0)),
-    "inner_loop.zeta": (0.8, "inner joint loop damping ratio, K_v = 2 zeta wn M (eq. 5.6)",
-                        (0.0, 10.0)),
+    **{f"inner_loop.{key}": (spec.default, spec.description, (spec.low, spec.high))
+       for key, spec in INNER_LOOP_GAINS.items()},
     "error_mapping": ("ik", "Cartesian reference to joint space: ik (thesis) | jacobian_inverse",
                       ERROR_MAPPINGS),
     "selected_axes": ("", "force-controlled world axes, e.g. 'x' or 'xy'; empty: the non-zero "
@@ -79,6 +78,9 @@ NODE_PARAMETERS = {
     "tool_inertia_compensation": (True, "remove the tool's inertial force m_t a_c from the F/T "
                                   "reading too, not only its weight", None),
     "max_contact_force": (100.0, "|F| above which the tool backs off along F (N)", (0.0, 1e4)),
+    "ft_lowpass_hz": (0.0, "cut-off of the F/T sensor's own first-order low-pass (Hz), e.g. "
+                      "puma_sim's ft_lowpass_hz: the tool compensation filters its model term "
+                      "the same way; 0 = the sensor does not filter", (0.0, 1e5)),
     "ft_max_age": (0.0, "a joint state whose own F/T sample is late may be answered with the "
                    "newest earlier one at most this old (s of sim time); 0 = only the sample with "
                    "the joint state's stamp (deterministic, for lockstep)", (0.0, 1.0)),
@@ -135,7 +137,7 @@ class ForceController(Node):
             error_mapping=values["error_mapping"],
             tool_inertia_compensation=values["tool_inertia_compensation"],
             max_contact_force=values["max_contact_force"], stale_timeout=values["stale_timeout"],
-            logger=self.get_logger())
+            ft_lowpass_hz=values["ft_lowpass_hz"], logger=self.get_logger())
         self.model, self.inner, self.laws = self.cycle.model, self.cycle.inner, self.cycle.laws
         self._selection = _parse_axes(values["selected_axes"])
         self._wait_timeout = values["input_wait_timeout"]
@@ -281,6 +283,8 @@ class ForceController(Node):
         if "ft_max_age" in values:
             self._ft_max_age_ns = round(values["ft_max_age"] * 1e9)
         cycle.stale_timeout = values.get("stale_timeout", cycle.stale_timeout)
+        if "ft_lowpass_hz" in values:
+            cycle.sensing.lowpass_hz = values["ft_lowpass_hz"]
         cycle.tool_inertia_compensation = values.get("tool_inertia_compensation",
                                                      cycle.tool_inertia_compensation)
         if "algorithm" in values:
@@ -528,3 +532,4 @@ main_hybrid = partial(main, algorithm="hybrid")
 main_hybrid_impedance = partial(main, algorithm="hybrid_impedance")
 main_explicit_force = partial(main, algorithm="explicit_force")
 main_implicit_force = partial(main, algorithm="implicit_force")
+main_first_order_impedance = partial(main, algorithm="first_order_impedance")

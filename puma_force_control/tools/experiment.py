@@ -130,7 +130,7 @@ def task_timeline(params: dict):
     task_params = TaskParameters(**values)
     task = task_from_parameters(task_params)
     switch = task_params.switch_time if task_params.task == "discontinuous_circle" else None
-    return task_params.approach_time, task.path_end_time, switch
+    return task.path_start_time, task.path_end_time, switch
 
 
 def _launcher():

@@ -1,0 +1,36 @@
+"""The in-process loop (tools.inprocess): a scenario's core objects wired without ROS."""
+import numpy as np
+import pytest
+
+from puma_force_control.tools.inprocess import load_params, run_scenario
+
+
+@pytest.fixture(scope="module")
+def line_admittance():
+    return load_params("scenarios/line_admittance.yaml")
+
+
+def test_a_scenario_merges_the_laws_config_under_its_own_values(line_admittance):
+    controller = line_admittance["force_controller"]
+    assert controller["algorithm"] == "admittance"
+    assert controller["admittance.kp"] == 0.0008          # config/controller_admittance.yaml
+    assert controller["input_wait_timeout"] == 30.0       # the scenario's own
+    assert line_admittance["puma_sim"]["control_period"] == 0.002
+
+
+def test_runs_are_deterministic_and_press_the_set_point(line_admittance):
+    first = run_scenario(line_admittance, duration=1.5)
+    second = run_scenario(line_admittance, duration=1.5)
+    assert np.array_equal(first.torque, second.torque)
+    s = first.series
+    assert np.diff(s.t) == pytest.approx(0.002)  # one sample per control period
+    assert s.path_start == 0.0 and s.force[-1, 0] == pytest.approx(15.0, abs=0.5)
+    assert (first.divergences, first.restarts) == (0, 0)
+
+
+def test_overrides_reach_the_nodes_parts(line_admittance):
+    soft = run_scenario(line_admittance, {"trajectory": {"desired_force": 5.0},
+                                          "puma_sim": {"control_period": 0.001}}, duration=1.5)
+    assert np.diff(soft.series.t) == pytest.approx(0.001)
+    assert soft.series.desired_force[-1, 0] == 5.0
+    assert soft.series.force[-1, 0] == pytest.approx(5.0, abs=0.5)
