@@ -1,7 +1,9 @@
 """Test setup: every ROS process stays on loopback, each test gets its own ROS_DOMAIN_ID.
 
-The domain ids of one pytest session are drawn from a block chosen by the session's pid, so two
-test runs on one machine (or a demo running beside the tests) do not cross-talk.
+The domain ids of one pytest session are a block of ten: from an exported ROS_DOMAIN_ID on (the
+user's choice, so that two sessions given different ids never cross-talk), else from a block
+chosen by the session's pid (two test runs, or a demo beside the tests, rarely meet). The header
+of the pytest output names the block.
 """
 import itertools
 import os
@@ -17,9 +19,21 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
 # Domain ids 0..101 are safe on Linux (participant ports stay below the ephemeral range).
 _BLOCK = 10
-_first = 1 + (os.getpid() % 9) * _BLOCK
+_exported = os.environ.get("ROS_DOMAIN_ID", "").strip()
+if _exported:
+    _first = int(_exported)
+    if not 0 <= _first <= 101 - _BLOCK + 1:
+        raise pytest.UsageError(f"ROS_DOMAIN_ID={_exported}: the tests use ten domains from it, "
+                                f"so it must be 0..{101 - _BLOCK + 1}")
+else:
+    _first = 1 + (os.getpid() % 9) * _BLOCK
 _domains = itertools.cycle(range(_first, _first + _BLOCK))
 os.environ["ROS_DOMAIN_ID"] = str(_first)
+
+
+def pytest_report_header(config):
+    origin = "the exported ROS_DOMAIN_ID" if _exported else "the session's pid"
+    return f"ROS domains {_first}..{_first + _BLOCK - 1} (from {origin}), loopback only"
 
 
 @pytest.fixture
