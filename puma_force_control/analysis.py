@@ -8,8 +8,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-CONTACT_ON = 0.5         # N: |F| above this is contact
-CONTACT_OFF = 0.1        # N: below this (after contact) the contact is lost (hysteresis)
+# The series' F is the simulator's ground truth, exactly zero out of contact: any force is
+# contact, however small (a 0.25 N run is still in contact).
+CONTACT_EPS = 1e-6       # N
 SETTLING_BAND = 0.02     # +-2 % of F_D
 IMPACT_WINDOW = 0.2      # s after first contact (and around the corner) for the peak force
 STEADY_FRACTION = 0.25   # the last quarter of the contact window (to the run's end) is "steady"
@@ -26,6 +27,9 @@ class RunSeries:
     path_end: float = np.inf      # s, end of the path phase
     switch_time: float = None     # s, surface change of the discontinuous task
     labels: dict = field(default_factory=dict)
+    # further series on the same time base, e.g. "force_error" (N, 3) of the controller, and
+    # run facts, e.g. "divergences" (the simulator's count)
+    extra: dict = field(default_factory=dict)
 
     def __post_init__(self):
         n = len(self.t)
@@ -67,13 +71,110 @@ def normal_force(run: RunSeries):
 
 
 def contact_mask(force_magnitude):
-    """Contact with hysteresis: on above CONTACT_ON, off below CONTACT_OFF."""
-    mask = np.zeros(len(force_magnitude), bool)
-    state = False
-    for i, f in enumerate(force_magnitude):
-        state = f > CONTACT_ON if not state else f > CONTACT_OFF
-        mask[i] = state
-    return mask
+    """Contact at each sample: any (ground-truth) force."""
+    return np.asarray(force_magnitude) > CONTACT_EPS
+
+
+def normal_directions(run: RunSeries) -> np.ndarray:
+    """(N, 3) unit normals into the surface: F_D / |F_D|, or the last such one where F_D = 0."""
+    f_d = run.desired_force
+    norm = np.linalg.norm(f_d, axis=1)
+    n = np.zeros_like(f_d)
+    last = np.array([1.0, 0.0, 0.0])
+    for i in range(len(norm)):
+        if norm[i] > 1e-9:
+            last = f_d[i] / norm[i]
+        n[i] = last
+    return n
+
+
+def contact_episodes(run: RunSeries) -> list:
+    """[(first, end), ...] sample index ranges in contact; ``end`` is the first free sample after
+    the episode (len(t) if the run ends in contact)."""
+    contact = contact_mask(np.linalg.norm(run.force, axis=1))
+    edges = np.flatnonzero(np.diff(contact.astype(int)))
+    starts = list(edges[contact[edges + 1]] + 1)
+    ends = list(edges[~contact[edges + 1]] + 1)
+    if contact[0]:
+        starts.insert(0, 0)
+    if len(ends) < len(starts):
+        ends.append(len(contact))
+    return list(zip(starts, ends))
+
+
+def normal_speed(run: RunSeries) -> np.ndarray:
+    """The tip's speed along the surface normal (m/s, positive into the surface)."""
+    velocity = np.gradient(run.tip, run.t, axis=0)
+    return np.einsum("ij,ij->i", velocity, normal_directions(run))
+
+
+BOUNCE_FLIGHT = 0.02      # s: a bounce flies free this long at least (shorter is chatter)
+
+
+def bounces(run: RunSeries, min_flight=BOUNCE_FLIGHT) -> list:
+    """Each contact episode followed by at least ``min_flight`` s of free flight, as (t_in,
+    speed_in, t_out, speed_out): the free-flight approach speed (into the surface, at the last
+    free sample before contact) and the leaving speed (away from it, at the first free sample
+    after). An episode that starts the run has no approach speed (nan)."""
+    v = normal_speed(run)
+    episodes = contact_episodes(run)
+    out = []
+    for k, (first, end) in enumerate(episodes):
+        if end >= len(run.t):
+            continue
+        next_contact = episodes[k + 1][0] if k + 1 < len(episodes) else len(run.t) - 1
+        if run.t[next_contact] - run.t[end] < min_flight:
+            continue
+        v_in = float(v[first - 1]) if first > 0 else float("nan")
+        out.append((float(run.t[first]), v_in, float(run.t[end]), float(-v[end])))
+    return out
+
+
+def holds_contact(run: RunSeries, tail=0.5) -> bool:
+    """In contact at every sample of the last ``tail`` s."""
+    sel = run.t >= run.t[-1] - tail
+    return bool(np.all(contact_mask(np.linalg.norm(run.force[sel], axis=1))))
+
+
+def force_slope(run: RunSeries, t_from, t_to) -> float:
+    """Least-squares slope of F along the normal over [t_from, t_to] (N/s); nan if < 10 samples."""
+    f_n, _ = normal_force(run)
+    sel = (run.t >= t_from) & (run.t <= t_to)
+    if np.count_nonzero(sel) < 10:
+        return float("nan")
+    return float(np.polyfit(run.t[sel], f_n[sel], 1)[0])
+
+
+UNSTABLE_LOSSES = 3       # contact losses after the impact: a sustained bounce or chatter
+IMPACT_SETTLE = 0.3       # s after the first contact in which an impact may bounce
+UNSTABLE_SWING = 0.5      # peak-to-peak of F over its mean in the final window: an oscillation
+STABILITY_WINDOW = 1.0    # s
+
+
+def instability(run: RunSeries, window=STABILITY_WINDOW) -> str:
+    """'' if the contact is stable, else why not: diverged (non-finite or > 1e4 N), repeated
+    contact losses from IMPACT_SETTLE s after the first contact on (at any force level: a contact
+    loss is F returning to exactly 0; a tip that chatters and then floats off the wall lost it
+    too), or a sustained force oscillation in the last ``window`` s (peak-to-peak above
+    UNSTABLE_SWING of the mean). A run that never touched is stable (nothing to lose)."""
+    f_abs = np.linalg.norm(run.force, axis=1)
+    if not (np.all(np.isfinite(run.force)) and np.all(np.isfinite(run.tip))) or \
+            float(np.nanmax(f_abs)) > 1e4:
+        return "diverged"
+    contact = contact_mask(f_abs)
+    if not contact.any():
+        return ""
+    after = run.t >= run.t[int(np.argmax(contact))] + IMPACT_SETTLE
+    losses = int(np.count_nonzero(contact[after][:-1] & ~contact[after][1:]))
+    if losses >= UNSTABLE_LOSSES:
+        return f"{losses} contact losses after the impact"
+    tail = run.t >= run.t[-1] - window
+    f_n, _ = normal_force(run)
+    mean = float(np.mean(f_n[tail]))
+    swing = float(np.ptp(f_n[tail]))
+    if mean > CONTACT_EPS and swing > UNSTABLE_SWING * mean:
+        return f"the force swings {swing:.3g} N about {mean:.3g} N in the last {window:g} s"
+    return ""
 
 
 def _nan_if_empty(values, fn):

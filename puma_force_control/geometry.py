@@ -5,7 +5,8 @@ rectangular extent in the face and a thickness behind it. The planar task uses t
 (fig. 5.1). The discontinuous surface (fig. 5.2) adds a second wall at 90 deg, the plane
 y = SEAM_Y facing -u2, that closes the first wall along the vertical seam x = 0.6, y = SEAM_Y
 (an inside corner): a circle centred on the seam lies half on each wall. Behind the seam both
-boxes extend by their thickness, so the solid corner has no gap a tip could slip through.
+boxes extend by their thickness, so the solid corner has no gap a tip could slip through. The
+slotted wall (``planar_slot``) is the planar one with a through-slot across the line's path.
 """
 from dataclasses import dataclass, replace
 from functools import cached_property
@@ -74,15 +75,31 @@ def corner_wall(seam_y=SEAM_Y) -> Surface:
         tangent_u=(1.0, 0.0, 0.0), extent_u=(-0.4, 0.2), extent_v=(-0.4, 0.4))
 
 
+# The slotted wall (added here, for the thesis' chapter-6 point that a task may lose contact): a
+# vertical through-slot across the line task's path, 3 cm wide from y = 0, which the line crosses
+# in 0.2 s.
+SLOT_Y = 0.0
+SLOT_WIDTH = 0.03
+SURFACES = ("none", "planar", "discontinuous", "planar_slot")
+
+
+def slotted_wall(slot_y=SLOT_Y, width=SLOT_WIDTH) -> list:
+    """The wall x = WALL_X in two parts with a through-slot y in (slot_y, slot_y + width)."""
+    return [replace(planar_wall(), name="wall_below_slot", extent_u=(-0.4, slot_y)),
+            replace(planar_wall(), name="wall_above_slot", extent_u=(slot_y + width, 0.4))]
+
+
 def surfaces_for(kind: str, seam_y=SEAM_Y) -> list:
-    """Surfaces of the sim parameter ``surface``: none | planar | discontinuous."""
+    """Surfaces of the sim parameter ``surface``: none | planar | discontinuous | planar_slot."""
     if kind == "none":
         return []
     if kind == "planar":
         return [planar_wall()]
     if kind == "discontinuous":
         return [planar_wall(seam_y), corner_wall(seam_y)]
-    raise ValueError(f"unknown surface {kind!r}: expected none, planar or discontinuous")
+    if kind == "planar_slot":
+        return slotted_wall()
+    raise ValueError(f"unknown surface {kind!r}: expected one of {', '.join(SURFACES)}")
 
 
 def translated(surface: Surface, offset) -> Surface:

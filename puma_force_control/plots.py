@@ -118,3 +118,52 @@ def plot_comparison(runs, path, title):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_path_followed(runs, path, title, discontinuous=False):
+    """The path the tip followed on the surface against the reference, from t = 0 (fig. 5.12:
+    at the start the misoriented tool first moves against the circle)."""
+    fig, ax = plt.subplots(figsize=(6, 6))
+    for label, run in runs:
+        h, v = surface_coordinates(run.tip, discontinuous)
+        ax.plot(h, v, label=label, linewidth=1.0)
+        ax.plot(h[0], v[0], "o", markersize=3, color=ax.lines[-1].get_color())
+    h_ref, v_ref = surface_coordinates(runs[0][1].reference, discontinuous)
+    ax.plot(h_ref, v_ref, "k--", linewidth=0.8, label="reference")
+    ax.plot(h_ref[0], v_ref[0], "ks", markersize=4)
+    ax.set_xlabel("u2 (m)" + (" / unfolded past the seam" if discontinuous else ""))
+    ax.set_ylabel("u3 (m)")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_title(title + "\n(dots: the tip at t = 0; square: the reference's start)", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_stability(rows, path):
+    """Critical gain against the control period: the closed form (line) and the measured
+    bracket (bar from the last stable to the first unstable probe), one panel per gain."""
+    gains = list(dict.fromkeys(r["gain"] for r in rows))
+    fig, axes = plt.subplots(1, len(gains), figsize=(3.2 * len(gains), 3.4), squeeze=False)
+    for ax, gain in zip(axes[0], gains):
+        cells = [r for r in rows if r["gain"] == gain]
+        periods = np.array([r["period"] * 1e3 for r in cells])
+        closed = np.array([r["closed_form"][0] for r in cells])
+        if np.isfinite(closed).any():
+            ax.plot(periods, closed, "k--", marker="^", linewidth=0.9, label="closed form")
+        for period, r in zip(periods, cells):
+            if np.isfinite(r["stable"]):
+                ax.plot([period, period], [r["stable"], r["unstable"]], color="tab:red",
+                        linewidth=4, solid_capstyle="butt")
+        ax.plot([], [], color="tab:red", linewidth=4, label="measured")
+        ax.set_yscale("log")
+        ax.set_xlabel("control period (ms)")
+        ax.set_title(gain, fontsize=9)
+        ax.grid(True, alpha=0.3, which="both")
+        ax.legend(fontsize=7)
+    axes[0, 0].set_ylabel("critical gain")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -112,8 +112,8 @@ PARAMETERS = {
     "gui": (False, "open the PyBullet window (surfaces and a contact trace)", {}),
     "initial_joint_positions": (list(map(float, DEFAULT_INITIAL_JOINT_POSITIONS)),
                                 "start and reset pose (rad, joint1..joint6)", {}),
-    "surface": ("planar", "none | planar (the wall x = wall_x) | discontinuous (wall + corner)",
-                {}),
+    "surface": ("planar", "none | planar (the wall x = wall_x) | discontinuous (wall + corner) | "
+                "planar_slot (the wall with a 3 cm through-slot from y = 0)", {}),
     "wall_x": (geometry.WALL_X, "position of the wall along u1 (m)", _floats(0.0, 2.0)),
     "seam_y": (geometry.SEAM_Y, "discontinuous surface: the corner wall's plane y = seam_y (m)",
                _floats(-1.0, 1.0)),

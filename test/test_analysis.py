@@ -102,3 +102,50 @@ def test_first_contact_after_the_path_still_gives_metrics():
     assert m.time_to_first_contact == pytest.approx(2.5)
     assert m.steady_state_mean == pytest.approx(15.0)
 
+
+
+def test_contact_is_any_ground_truth_force_and_episodes_are_its_runs():
+    from puma_force_control.analysis import contact_episodes, contact_mask
+
+    f = np.zeros(1000)
+    f[100:300] = 0.25          # a 0.25 N contact is still contact
+    f[500:] = 15.0
+    assert contact_mask(f).sum() == 700
+    assert contact_episodes(series(f)) == [(100, 300), (500, 1000)]
+
+
+def test_instability_sees_repeated_losses_and_sustained_swings_not_one_bounce():
+    from puma_force_control.analysis import instability
+
+    t = np.arange(4000) * DT
+    steady = np.where(t > 0.1, 15.0, 0.0)
+    one_bounce = steady.copy()
+    one_bounce[(t > 0.15) & (t < 0.2)] = 0.0
+    assert instability(series(steady)) == "" and instability(series(one_bounce)) == ""
+    chatter = np.where((t > 0.1) & (np.floor(t / 0.01) % 2 == 0), 0.3, 0.0)
+    assert "contact losses" in instability(series(chatter))
+    swing = np.where(t > 0.1, 15.0 + 10.0 * np.sin(60.0 * t), 0.0)
+    assert "swings" in instability(series(swing))
+    assert instability(series(np.where(t > 0.1, np.inf, 0.0))) == "diverged"
+
+
+def test_bounces_need_a_free_flight_and_report_approach_and_leaving_speeds():
+    from puma_force_control.analysis import bounces
+
+    t = np.arange(1000) * DT
+    x = np.where(t < 0.3, 0.5 + 0.1 * t / 0.3, 0.6 - 0.2 * (t - 0.3))   # in at 1/3, out at 0.2
+    f = np.where((t >= 0.29) & (t < 0.31), 10.0, 0.0)
+    tip = np.column_stack([x, 0 * t, 0 * t])
+    (t_in, v_in, t_out, v_out), = bounces(series(f, tip=tip))
+    assert v_in == pytest.approx(1 / 3, rel=1e-6) and v_out == pytest.approx(0.2, rel=1e-6)
+    assert bounces(series(f, tip=tip), min_flight=10.0) == []
+
+
+def test_force_slope_and_holding_contact():
+    from puma_force_control.analysis import force_slope, holds_contact
+
+    t = np.arange(3000) * DT
+    run = series(np.where(t > 0.1, 15.0 - 0.5 * t, 0.0))
+    assert force_slope(run, 0.5, 2.5) == pytest.approx(-0.5)
+    assert holds_contact(run)
+    assert not holds_contact(series(np.where(t < 2.8, 15.0, 0.0)))

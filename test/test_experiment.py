@@ -1,8 +1,8 @@
 """The experiment runner's pure parts: sweeps, campaign files, task timelines, claims on data."""
 import pytest
 
-from puma_force_control.tools.experiment import (campaign_groups, load_scenario, parse_sweep,
-                                                  task_timeline, with_overrides)
+from puma_force_control.tools.experiment import (load_campaign, load_scenario, parse_sweep,
+                                                  stability_cells, task_timeline, with_overrides)
 
 
 def test_sweep_values_parse_as_doubles_when_any_is_a_double():
@@ -22,15 +22,58 @@ def test_overrides_do_not_touch_the_scenario():
     assert "admittance.kp" not in base["force_controller"]["ros__parameters"]
 
 
-def test_reproduce_campaign_names_every_group_the_claims_use():
-    groups = {g.name: g for g in campaign_groups("experiments/reproduce.yaml")}
-    for name in ("stiffness_line_kf", "impedance_line_wn", "hybrid_line_gains", "line_all",
-                 "circle_all", "discontinuous_all", "error_mapping_large_error"):
-        assert groups[name].runs, name
-    assert len(groups["line_all"].runs) == 7
-    algorithms = {r.params["force_controller"]["ros__parameters"]["algorithm"]
-                  for r in groups["circle_all"].runs}
-    assert len(algorithms) == 7
+def test_reproduce_campaign_has_every_group_and_run_the_claims_read():
+    import inspect
+    import re
+
+    from puma_force_control.tools import claims
+
+    campaign = load_campaign("experiments/reproduce.yaml")
+    groups = {g.name: {r.label for r in g.runs} for g in campaign.groups}
+    source = inspect.getsource(claims)
+    for name, labels in re.findall(r'_group\(runs, "(\w+)"((?:, "[^"]+")*)\)', source):
+        assert name in groups, name
+        for label in re.findall(r'"([^"]+)"', labels):
+            assert label in groups[name], (name, label)
+    from puma_force_control.control import ALGORITHMS
+    assert {r.params["force_controller"]["ros__parameters"]["algorithm"]
+            for r in next(g for g in campaign.groups if g.name == "circle_all").runs} == \
+        set(ALGORITHMS)
+
+
+def test_campaign_variants_setup_and_shared_runs():
+    campaign = load_campaign("experiments/reproduce.yaml")
+    ours = next(g for g in campaign.groups if g.name == "circle_all_ours")
+    assert ours.variant == "ours"
+    assert all(r.params["trajectory"]["ros__parameters"]["profile"] == "smooth" for r in ours.runs)
+    specs = [r for g in campaign.groups for r in g.runs]
+    # a swept value equal to the default is the default's run: shared, not repeated
+    assert len({r.key for r in specs}) < len(specs)
+    assert {row["origin"] for row in campaign.setup} == {"thesis", "added here"}
+    cells = stability_cells(campaign.stability)
+    assert {period for _, period in cells} == {0.001, 0.002, 0.003}
+
+
+def test_setup_values_are_the_scenarios_and_the_nodes_defaults():
+    """The report's setup table names values: they must be what the runs use."""
+    from dataclasses import fields
+
+    from puma_force_control.nodes.force_controller import NODE_PARAMETERS
+    from puma_force_control.tools.inprocess import load_params
+    from puma_force_control.trajectory import TaskParameters
+    from puma_sim.node import PARAMETERS
+
+    campaign = load_campaign("experiments/reproduce.yaml")
+    params = load_params(campaign.setup_scenario)
+    defaults = {"trajectory": {f.name: f.default for f in fields(TaskParameters)},
+                "puma_sim": {name: spec[0] for name, spec in PARAMETERS.items()},
+                "force_controller": {name: spec[0] for name, spec in NODE_PARAMETERS.items()}}
+    for row in campaign.setup:
+        node, _, name = row["parameter"].partition(":")
+        if "value" not in row or isinstance(row["value"], str) and " " in row["value"]:
+            continue  # a described value (torque limits, start pose)
+        actual = params[node].get(name, defaults[node].get(name))
+        assert actual == row["value"], row["parameter"]
 
 
 def test_task_timeline_of_the_discontinuous_circle():

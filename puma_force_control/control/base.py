@@ -367,6 +367,40 @@ class SecondOrderFilter:
         return self.e
 
 
+class SurfaceSpring:
+    """The two-sided force of the thesis' chapter 6 for the laws without a force set-point.
+
+    "Stiffness and impedance controls can be made to work for both sides ... the force controller
+    will apply damping whether there is contact or not. Knowing the stiffness of the sensor and
+    the environment this could be done." In contact the measured F is used and the undeformed
+    surface under the tip is estimated from it, x_E = x - F / k_SE along n = F / |F|; out of
+    contact, once a surface is known, F is the spring extended to the free side,
+    k_SE (n . (x - x_E)) n (pointing out of the surface: the reference is pulled back toward it,
+    instead of the free relaxation that lets the tip fly off). Before the first contact no
+    surface is known and the force is the measured one (the conventional one-sided law).
+    """
+
+    CONTACT = 0.5  # N: above it the measured force is contact (F/T compensation residuals stay below)
+
+    def __init__(self):
+        self.reset()
+
+    def reset(self):
+        self.point = None
+        self.normal = None
+
+    def force(self, position, measured, stiffness) -> np.ndarray:
+        magnitude = math.sqrt(float(measured @ measured))
+        if magnitude > self.CONTACT:
+            self.normal = measured / magnitude
+            self.point = position - measured / stiffness
+            return measured
+        if self.point is None:
+            return measured
+        depth = float(self.normal @ (position - self.point))
+        return stiffness * min(depth, 0.0) * self.normal
+
+
 def position_subspace_torque(inner, state, reference, s) -> np.ndarray:
     """tau_pp of fig. 5.49: position control with X_m = (I - S) X + S X_D as the measured position.
 

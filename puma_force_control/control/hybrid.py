@@ -70,9 +70,10 @@ class HybridControl(ControlLaw):
         s = reference.force_axes()
         self.modified_position = reference.position
         error = s * (reference.force - measurement.force)  # E = F_D - F
-        self.force_error = error
         if self._update_contact(measurement.t, self._force_along(s, measurement)):
             self._integral = np.zeros(3)  # a plain PI from zero at first contact (section 5.4)
+        # position control leaves no axis force-controlled: no force error to report
+        self.force_error = error if self.in_contact else np.zeros(3)
         if self.in_contact:
             self._integral = s * (self._integral + self.gains["ki"] * error * dt)
             force = self.gains["kp"] * error + self._integral  # the Cartesian PI (fig. 5.49)

@@ -13,8 +13,14 @@ finding); ``mass`` = 20 kg (added here) makes the filter slow enough to hold the
 e = -F/K, so the force is Hogan's series-spring result with the servo's own compliance added.
 Bumpless switch: X_I starts at the X_D* that reproduces the last command and X_I' at the
 measured tip velocity.
+
+``two_sided_stiffness`` > 0 (added here, the thesis' chapter-6 proposal): out of contact the
+filter is driven by the contact spring of that stiffness extended beyond the surface estimated
+while in contact (base.SurfaceSpring), so it pulls X_I back toward the surface instead of
+relaxing freely after a contact loss.
 """
-from puma_force_control.control.base import THESIS, ControlLaw, Gain, SecondOrderFilter
+from puma_force_control.control.base import (THESIS, ControlLaw, Gain, SecondOrderFilter,
+                                             SurfaceSpring)
 
 
 class ImpedanceControl(ControlLaw):
@@ -28,10 +34,14 @@ class ImpedanceControl(ControlLaw):
                      1e-3, 1000.0, origin=THESIS,
                      note="section 5.2: (Ms^2 + Ds + K)^-1 'considered as a second order "
                           "system', i.e. unit M"),
+        "two_sided_stiffness": Gain(
+            0.0, "k_SE assumed by the two-sided variant (N/m); 0 = one-sided (the thesis' law)",
+            0.0, 1e9, note="chapter 6 proposes a two-sided law; the thesis' own is one-sided"),
     }
 
     def __init__(self, inner, **gains):
         self.filter = SecondOrderFilter()
+        self.spring = SurfaceSpring()
         super().__init__(inner, **gains)
 
     def _configure(self):
@@ -41,6 +51,7 @@ class ImpedanceControl(ControlLaw):
         self._k = g["wn"] ** 2 * g["mass"]
 
     def _reset(self, state, measurement, reference, torque):
+        self.spring.reset()
         if torque is None:
             self.filter.reset()  # X_I(0) = X_D(0), X_I'(0) = X_D'(0) (3.6)
         else:
@@ -48,5 +59,8 @@ class ImpedanceControl(ControlLaw):
                               state.tip_velocity - reference.velocity)
 
     def _step(self, state, measurement, reference, dt):
-        e = self.filter.step(-measurement.force, self._m, self._d, self._k, dt)  # eq. 3.6
+        force = measurement.force
+        if self.gains["two_sided_stiffness"] > 0.0:
+            force = self.spring.force(state.position, force, self.gains["two_sided_stiffness"])
+        e = self.filter.step(-force, self._m, self._d, self._k, dt)  # eq. 3.6
         return self._position_step(state, reference, reference.position + e)

@@ -7,8 +7,12 @@ K_F (m/N) is the end-effector compliance; it acts on all three translational axe
 tangential part on a frictionless surface). No desired force: the law only limits the contact
 force, which settles where the servo, K_F and the environment balance (series springs). It has no
 internal state, so a switch to it is not bumpless: the command jumps to what the law gives.
+
+``two_sided_stiffness`` > 0 (added here, the thesis' chapter-6 proposal) makes it two-sided: out of
+contact F is the contact spring of that stiffness extended beyond the surface estimated while in
+contact (base.SurfaceSpring), so the law keeps acting after a contact loss.
 """
-from puma_force_control.control.base import THESIS, ControlLaw, Gain
+from puma_force_control.control.base import THESIS, ControlLaw, Gain, SurfaceSpring
 
 
 class StiffnessControl(ControlLaw):
@@ -19,8 +23,21 @@ class StiffnessControl(ControlLaw):
         "k_f": Gain(1e-4, "compliance K_F (m/N): X_D* = X_D - K_F F (thesis: unstable above 0.01)",
                     0.0, 0.1, origin=THESIS,
                     note="fig. 5.12: k_F = 0.0001; swept to 0.01, 'over 0.01 ... unstable'"),
+        "two_sided_stiffness": Gain(
+            0.0, "k_SE assumed by the two-sided variant (N/m); 0 = one-sided (the thesis' law)",
+            0.0, 1e9, note="chapter 6 proposes a two-sided law; the thesis' own is one-sided"),
     }
 
+    def __init__(self, inner, **gains):
+        self.spring = SurfaceSpring()
+        super().__init__(inner, **gains)
+
+    def _reset(self, state, measurement, reference, torque):
+        self.spring.reset()
+
     def _step(self, state, measurement, reference, dt):
-        target = reference.position - self.gains["k_f"] * measurement.force  # eq. 5.3
+        force = measurement.force
+        if self.gains["two_sided_stiffness"] > 0.0:
+            force = self.spring.force(state.position, force, self.gains["two_sided_stiffness"])
+        target = reference.position - self.gains["k_f"] * force  # eq. 5.3
         return self._position_step(state, reference, target)

@@ -1,35 +1,43 @@
-"""puma_experiment: run scenarios through the real nodes, record them, and report.
+"""puma_experiment: run scenarios through the real nodes (or in-process), and report.
 
     puma_experiment SCENARIO.yaml [--sweep NODE:PARAM=V1,V2,...] [-o OUT] [--jobs N]
-    puma_experiment reproduce [-o OUT] [--jobs N] [--only GROUP ...]
+    puma_experiment reproduce [-o OUT] [--jobs N] [--only GROUP ...] [--backend nodes|inprocess]
     puma_experiment demo [-o OUT]
 
-Each run is a ``puma_launch SCENARIO --record BAG`` in lockstep mode on its own ROS_DOMAIN_ID; the
-metrics and figures are computed from the recorded bag alone. OUT gets ``report.md``,
+Backends: ``nodes`` (default): each run is ``puma_launch SCENARIO --record BAG`` in lockstep mode
+on its own ROS_DOMAIN_ID, and the metrics and figures come from the recorded bag alone;
+``inprocess``: the same core objects without ROS (tools.inprocess), which in lockstep give the
+nodes' trajectories exactly (test/test_inprocess_equality.py). OUT gets ``report.md``,
 ``metrics.csv``, ``figures/`` and ``runs/<group>/<run>/`` (params, log, bag).
+
+A campaign file (config/experiments/*.yaml) has ``groups`` (a scenario run once per value of a
+swept parameter, once per named set of overrides, or once per scenario), optional ``variants``
+(named overrides a group applies to all its runs, e.g. our setup next to the thesis'), a
+``setup`` list (the settings the report labels thesis / added here) and ``stability`` (the gains
+whose critical value is measured by bisection, in-process, next to the closed form). Runs with
+identical parameters are run once and shared between groups.
 """
 import argparse
 import copy
-import queue
 import csv
 import math
 import os
+import queue
 import shutil
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import yaml
 
-from puma_force_control import plots
 from puma_force_control.analysis import compute_metrics
 from puma_force_control.paths import config_file
-from puma_force_control.tools.claims import evaluate_claims
+from puma_force_control.tools import inprocess
 from puma_force_control.tools.run_data import load_run
-from puma_force_control.trajectory import TaskParameters, task_from_parameters
+from puma_force_control.trajectory import task_from_parameters
 
 DOMAIN_BASE = 102          # experiment domains start above the test suite's (1..90)
 # lockstep state 0 waits for the controller, the trajectory node and the recorder, so the bag
@@ -38,6 +46,7 @@ DOMAIN_BASE = 102          # experiment domains start above the test suite's (1.
 RECORDED_START = {"lockstep_wait_for": ["/joint_states=2", "/clock=3", "/tip_pose=1",
                                         "/contact/wrench=1"]}
 RUN_TIMEOUT = 180.0        # s of wall time for one run
+BACKENDS = ("nodes", "inprocess")
 
 
 @dataclass
@@ -46,6 +55,12 @@ class RunSpec:
     label: str
     params: dict                       # the full ros2 params file content
     directory: Path = None
+
+    @property
+    def key(self) -> str:
+        """Identical parameters as the nodes see them, identical run (lockstep is
+        deterministic): a swept value equal to the default is the default's run."""
+        return yaml.safe_dump(inprocess.merged(self.params), sort_keys=True)
 
 
 @dataclass
@@ -66,7 +81,18 @@ class Group:
     compare: bool = False
     drawn_path: bool = False
     force_axes: tuple = (0,)
+    variant: str = ""
+    note: str = ""
     results: list = field(default_factory=list)
+
+
+@dataclass
+class Campaign:
+    groups: list
+    variants: dict = field(default_factory=dict)    # name: {description, overrides}
+    setup: list = field(default_factory=list)       # {parameter, origin, note}
+    setup_scenario: str = ""                        # where the setup's values are read
+    stability: dict = field(default_factory=dict)
 
 
 def load_scenario(name) -> dict:
@@ -98,36 +124,65 @@ def parse_sweep(text):
     return node, parameter, parsed
 
 
-def sweep_runs(group_name, params, node, parameter, values):
-    return [RunSpec(group_name, f"{parameter}={v}", with_overrides(params, {node: {parameter: v}}))
+def sweep_runs(group_name, params, node, parameter, values, label=None):
+    label = label or (parameter + "={}")
+    return [RunSpec(group_name, label.format(v), with_overrides(params, {node: {parameter: v}}))
             for v in values]
 
 
 def campaign_groups(path) -> list:
-    """Groups of a campaign file (config/experiments/*.yaml)."""
+    return load_campaign(path).groups
+
+
+def load_campaign(path) -> Campaign:
+    """A campaign file (config/experiments/*.yaml)."""
     with open(config_file(path), encoding="utf-8") as f:
         raw = yaml.safe_load(f)
+    variants = raw.get("variants") or {}
     groups = []
     for g in raw["groups"]:
         runs = []
         if "sweep" in g:
             s = g["sweep"]
-            runs = sweep_runs(g["name"], load_scenario(g["scenario"]), s["node"], s["parameter"], s["values"])
+            runs = sweep_runs(g["name"], load_scenario(g["scenario"]), s["node"], s["parameter"],
+                              s["values"], s.get("label"))
         for label, overrides in (g.get("runs") or {}).items():
-            runs.append(RunSpec(g["name"], label, with_overrides(load_scenario(g["scenario"]), overrides)))
+            scenario = (overrides or {}).pop("scenario", None) or g["scenario"]
+            runs.append(RunSpec(g["name"], label, with_overrides(load_scenario(scenario),
+                                                                 overrides)))
         for label, scenario in (g.get("runs_from_scenarios") or {}).items():
             runs.append(RunSpec(g["name"], label, load_scenario(scenario)))
+        shared = g.get("overrides") or {}
+        variant = g.get("variant", "")
+        if variant:
+            if variant not in variants:
+                raise ValueError(f"group {g['name']}: unknown variant {variant!r}")
+            shared = _merge(shared, variants[variant]["overrides"])
+        for run in runs:
+            run.params = with_overrides(run.params, shared)
         groups.append(Group(g["name"], g.get("title", g["name"]), runs, bool(g.get("compare")),
-                            bool(g.get("drawn_path")), tuple(g.get("force_axes", (0,)))))
-    return groups
+                            bool(g.get("drawn_path")), tuple(g.get("force_axes", (0,))),
+                            variant, g.get("note", "")))
+    names = [g.name for g in groups]
+    duplicates = {n for n in names if names.count(n) > 1}
+    if duplicates:
+        raise ValueError(f"{path}: groups named twice: {', '.join(sorted(duplicates))}")
+    return Campaign(groups, variants, raw.get("setup") or [], raw.get("setup_scenario", ""),
+                    raw.get("stability") or {})
+
+
+def _merge(a: dict, b: dict) -> dict:
+    """{node: {param: value}} b over a."""
+    out = {node: dict(values) for node, values in (a or {}).items()}
+    for node, values in (b or {}).items():
+        out.setdefault(node, {}).update(values)
+    return out
 
 
 def task_timeline(params: dict):
     """(path_start, path_end, switch_time or None) of a scenario's trajectory section."""
-    section = (params.get("trajectory") or {}).get("ros__parameters", {})
-    fields = TaskParameters.__dataclass_fields__
-    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in section.items() if k in fields}
-    task_params = TaskParameters(**values)
+    trajectory = inprocess.merged(params)["trajectory"]
+    task_params = inprocess.task_parameters(trajectory)
     task = task_from_parameters(task_params)
     switch = task_params.switch_time if task_params.task == "discontinuous_circle" else None
     return task.path_start_time, task.path_end_time, switch
@@ -136,6 +191,10 @@ def task_timeline(params: dict):
 def _launcher():
     candidate = Path(sys.executable).parent / "puma_launch"
     return [str(candidate)] if candidate.exists() else [sys.executable, "-m", "puma_force_control.tools.launch"]
+
+
+def _labels(spec: RunSpec) -> dict:
+    return {"run": spec.label, "parameters": inprocess.merged(spec.params)}
 
 
 def execute(spec: RunSpec, domain_id: int) -> RunResult:
@@ -167,25 +226,53 @@ def analyze(spec: RunSpec, result: RunResult = None) -> RunResult:
     try:
         path_start, path_end, switch = task_timeline(spec.params)
         result.series = load_run(spec.directory / "bag", path_start, path_end, switch,
-                                 labels={"run": spec.label})
+                                 labels=_labels(spec))
         result.metrics = compute_metrics(result.series)
     except Exception as exc:  # a broken run is reported, the campaign goes on
         result.error = f"analysis failed: {exc}"
     return result
 
 
-def run_all(groups, out_dir: Path, jobs: int, domain_base: int = DOMAIN_BASE, from_bags=False):
+def execute_inprocess(spec: RunSpec) -> RunResult:
+    """One run of the same core objects without ROS (no bag)."""
+    start = time.monotonic()
+    result = RunResult(spec, 0, 0.0)
+    try:
+        params = inprocess.merged(spec.params)
+        run = inprocess.run_scenario(params, labels=_labels(spec),
+                                     duration=_sim_duration(params))
+        result.series = run.series
+        result.metrics = compute_metrics(run.series)
+    except Exception as exc:  # reported, the campaign goes on
+        result.exit_code, result.error = 1, f"in-process run failed: {exc}"
+    result.wall_time = time.monotonic() - start
+    return result
+
+
+def _sim_duration(params):
+    """What a lockstep launch simulates: to the trajectory's end (the launcher stops on done)."""
+    task = task_from_parameters(inprocess.task_parameters(params["trajectory"]))
+    sim = float(params["puma_sim"].get("duration", 0.0))
+    return min(task.end_time, sim) if sim > 0.0 else task.end_time
+
+
+def run_all(groups, out_dir: Path, jobs: int, domain_base: int = DOMAIN_BASE, from_bags=False,
+            backend="nodes"):
+    """Run every distinct spec once (identical parameters share a run); fills group.results."""
     specs = [spec for g in groups for spec in g.runs]
     for spec in specs:
         spec.directory = out_dir / "runs" / spec.group / _slug(spec.label)
-    total, done = len(specs), [0]
+    unique = {}
+    for spec in specs:
+        unique.setdefault(spec.key, spec)
+    todo = list(unique.values())
+    total, done = len(todo), [0]
     started = time.monotonic()
     domains = queue.Queue()  # one ROS domain per worker: concurrent runs never share one
     for k in range(jobs):
         domains.put(domain_base + k)
 
-    def work(index_spec):
-        index, spec = index_spec
+    def work(spec):
         if from_bags:
             result = analyze(spec)
         else:
@@ -194,104 +281,150 @@ def run_all(groups, out_dir: Path, jobs: int, domain_base: int = DOMAIN_BASE, fr
                 result = execute(spec, domain)
             finally:
                 domains.put(domain)
-        done[0] += 1
-        status = "ok" if not result.error else result.error
-        print(f"[{done[0]:>3}/{total}] {spec.group} / {spec.label}: {result.wall_time:.1f} s, {status}",
-              flush=True)
-        return result
+        return _report_progress(result, done, total, started)
 
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        results = list(pool.map(work, enumerate(specs)))
-    by_spec = {id(r.spec): r for r in results}
+    if backend == "inprocess" and not from_bags:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            results = [_report_progress(r, done, total, started)
+                       for r in pool.map(execute_inprocess, todo)]
+    else:
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            results = list(pool.map(work, todo))
+    by_key = {r.spec.key: r for r in results}
     for g in groups:
-        g.results = [by_spec[id(spec)] for spec in g.runs]
-    print(f"{total} runs in {time.monotonic() - started:.1f} s with {jobs} parallel job(s)", flush=True)
-    return results
+        g.results = [_shared(by_key[spec.key], spec) for spec in g.runs]
+    elapsed = time.monotonic() - started
+    print(f"{total} runs ({len(specs) - total} shared) in {elapsed:.1f} s with {jobs} parallel "
+          f"job(s), backend {backend}", flush=True)
+    return [r for g in groups for r in g.results], elapsed
+
+
+def _shared(result: RunResult, spec: RunSpec) -> RunResult:
+    """The result of an identical run, as this group's (its own label)."""
+    if result.spec is spec:
+        return result
+    out = copy.copy(result)
+    out.spec = spec
+    if result.series is not None:
+        out.series = copy.copy(result.series)
+        out.series.labels = {**result.series.labels, "run": spec.label}
+    return out
+
+
+def _report_progress(result, done, total, started):
+    done[0] += 1
+    elapsed = time.monotonic() - started
+    eta = elapsed / done[0] * (total - done[0])
+    status = "ok" if not result.error else result.error
+    print(f"[{done[0]:>3}/{total}] {result.spec.group} / {result.spec.label}: "
+          f"{result.wall_time:.1f} s, {status} (ETA {eta:.0f} s)", flush=True)
+    return result
 
 
 def _slug(text):
     return "".join(c if c.isalnum() or c in "._-" else "_" for c in text)
 
 
-def _fmt(value, digits=3):
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float):
-        return "-" if math.isnan(value) else f"{value:.{digits}g}"
-    return str(value)
+# -- stability limits -------------------------------------------------------------------------
+
+def stability_cells(config: dict) -> list:
+    """(entry, period) pairs of a campaign's ``stability`` section."""
+    return [(entry, float(period)) for entry in config.get("entries", [])
+            for period in config.get("periods", [0.001, 0.002, 0.003])]
 
 
-METRIC_COLUMNS = [
-    ("time_to_first_contact", "first contact (s)"), ("force_rmse", "force RMSE (N)"),
-    ("overshoot_percent", "overshoot (%)"), ("settling_time", "settling 2 % (s)"),
-    ("steady_state_mean", "steady mean (N)"), ("steady_state_std", "steady std (N)"),
-    ("peak_impact_force", "impact peak (N)"), ("peak_corner_force", "corner peak (N)"),
-    ("contact_losses", "contact losses"), ("path_rmse", "path RMSE (m)"), ("diverged", "diverged"),
-]
+def measure_limit(cell, duration=2.5):
+    """Bisect one gain at one control period, each probe a full in-process run of the
+    entry's scenario judged by analysis.instability. Returns a dict for the report."""
+    from puma_force_control.analysis import holds_contact, instability
+    from puma_force_control.stability import bisect
+    entry, period = cell
+    params = inprocess.load_params(entry["scenario"])
+    node, parameter = entry["gain"].split(":", 1) if ":" in entry["gain"] else (
+        "force_controller", entry["gain"])
+    # the contact loop's stability, not the approach: the arm starts at rest on the wall where
+    # the path begins, pressing it with ``start_force`` (F_D for the laws that track it: else
+    # their large gains drive the reference out of reach before the first contact, a workspace
+    # limit rather than a stability one)
+    on_wall = on_surface_start(params, float(entry.get("start_force", 0.0)))
+    probes = []
+
+    def stable(value):
+        run = inprocess.run_scenario(params, {
+            "puma_sim": {"control_period": period, "initial_joint_positions": on_wall},
+            node: {parameter: float(value)}, "trajectory": {"duration": duration}})
+        # stable: the target stays reachable, no sustained loss of contact or oscillation, and
+        # the tip presses the wall at the end
+        verdict = (f"modified reference out of reach ({run.ik_failures} cycles)"
+                   if run.ik_failures else instability(run.series)) or (
+            "" if holds_contact(run.series) else "not in contact at the end")
+        probes.append((value, verdict))
+        return not verdict
+
+    start = time.monotonic()
+    try:
+        good, bad = bisect(stable, float(entry["low"]), float(entry["high"]),
+                           iterations=int(entry.get("iterations", 5)),
+                           increasing=entry.get("increasing", True))
+        outcome = {"stable": good, "unstable": bad, "note": ""}
+    except ValueError as exc:
+        outcome = {"stable": float("nan"), "unstable": float("nan"), "note": str(exc)}
+    return {"law": entry.get("law", parameter.split(".")[0]), "gain": entry["gain"],
+            "period": period, **outcome, "probes": probes,
+            "closed_form": closed_form(entry, period, params),
+            "wall_time": time.monotonic() - start}
 
 
-def write_figures(group: Group, fig_dir: Path) -> list:
-    ok = [(r.spec.label, r.series) for r in group.results if r.series is not None]
-    if not ok:
+def on_surface_start(params, force=0.0) -> list:
+    """Joint angles with the tip pressed into the wall by ``force`` / k_SE where the task's path
+    begins, in the task's orientation (the IK branch of the default start)."""
+    from puma_force_control.geometry import CONTACT_STIFFNESS
+    from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS, inverse_kinematics
+    task = task_from_parameters(inprocess.task_parameters(params["trajectory"]))
+    start = task.sample(0.0)
+    offset = float(params["trajectory"].get("surface_offset", 0.0))
+    normal = task.force(0.0) / max(float((task.force(0.0) ** 2).sum()) ** 0.5, 1e-9)
+    depth = force / CONTACT_STIFFNESS - offset
+    q = inverse_kinematics(start.position + depth * normal, start.rotation,
+                           DEFAULT_INITIAL_JOINT_POSITIONS)
+    return [float(v) for v in q]
+
+
+def closed_form(entry, period, params) -> tuple:
+    """(value, how) of the entry's closed-form critical gain, or (nan, why there is none)."""
+    from puma_force_control import stability
+    from puma_force_control.geometry import CONTACT_STIFFNESS
+    controller = params["force_controller"]
+    wn = float(controller.get("inner_loop.wn", 50.0))
+    gain = entry["gain"]
+    if gain in ("stiffness.k_f", "admittance.kp"):
+        return (stability.stiffness_closed_form(wn, period, CONTACT_STIFFNESS),
+                "wn T sqrt(1 + K k_SE) = 1")
+    if gain == "admittance.ki":
+        kp = float(controller.get("admittance.kp", 0.0008))
+        return (stability.admittance_ki_closed_form(kp, period, CONTACT_STIFFNESS),
+                "2 (1 + k_p k_SE) / (k_SE T), ideal servo")
+    if gain == "hybrid.ki":
+        kp = float(controller.get("hybrid.kp", 10.0))
+        return (stability.hybrid_ki_closed_form(kp, period),
+                "2 (1 + k_p) / T, quasi-static, ignores the contact's own dynamics")
+    return (float("nan"), entry.get("no_closed_form", "no closed form"))
+
+
+def run_stability(config: dict, jobs: int) -> list:
+    cells = stability_cells(config)
+    if not cells:
         return []
-    figures = []
-    pos = fig_dir / f"{group.name}_positions.png"
-    plots.plot_positions(ok, pos, group.title)
-    force = fig_dir / f"{group.name}_force.png"
-    plots.plot_forces(ok, force, group.title, axes_to_plot=group.force_axes)
-    figures += [pos, force]
-    if group.compare:
-        cmp = fig_dir / f"{group.name}_comparison.png"
-        plots.plot_comparison(ok, cmp, group.title)
-        figures.append(cmp)
-    if group.drawn_path:
-        for label, series in ok:
-            drawn = fig_dir / f"{group.name}_{_slug(label)}_drawn.png"
-            plots.plot_drawn_path(series, drawn, f"{group.title}: {label}",
-                                  discontinuous=len(group.force_axes) > 1)
-            figures.append(drawn)
-    return figures
+    started = time.monotonic()
+    duration = float(config.get("duration", 2.5))
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        rows = list(pool.map(measure_limit, cells, [duration] * len(cells)))
+    print(f"stability: {len(cells)} bisections ({sum(len(r['probes']) for r in rows)} runs) in "
+          f"{time.monotonic() - started:.1f} s", flush=True)
+    return rows
 
 
-def write_report(groups, out_dir: Path, title: str, command: str):
-    fig_dir = out_dir / "figures"
-    fig_dir.mkdir(parents=True, exist_ok=True)
-    lines = [f"# {title}", "", f"Made by `{command}` on {time.strftime('%Y-%m-%d %H:%M %Z')}.",
-             "Every run is the real nodes (puma_sim, force_controller, trajectory) in lockstep mode, "
-             "recorded to a rosbag2 (MCAP) bag; the figures and metrics are computed from the bags.",
-             ""]
-    rows = []
-    for group in groups:
-        lines += [f"## {group.title}", "", f"Group `{group.name}`.", ""]
-        for figure in write_figures(group, fig_dir):
-            lines += [f"![{figure.stem}](figures/{figure.name})", ""]
-        header = "| run | " + " | ".join(label for _, label in METRIC_COLUMNS) + " |"
-        lines += [header, "|" + "---|" * (len(METRIC_COLUMNS) + 1)]
-        for r in group.results:
-            if r.metrics is None:
-                lines.append(f"| {r.spec.label} | failed: {r.error} |")
-                rows.append({"group": group.name, "run": r.spec.label, "error": r.error})
-                continue
-            m = r.metrics.as_dict()
-            lines.append(f"| {r.spec.label} | " + " | ".join(_fmt(m[k]) for k, _ in METRIC_COLUMNS) + " |")
-            rows.append({"group": group.name, "run": r.spec.label, "wall_time_s": round(r.wall_time, 2), **m})
-        lines.append("")
-    claims = evaluate_claims({g.name: g for g in groups})
-    if claims:
-        lines += ["## Claims of the thesis, checked from the data", "",
-                  "| # | claim | result | evidence |", "|---|---|---|---|"]
-        for claim in claims:
-            lines.append(f"| {claim.number} | {claim.text} | **{'PASS' if claim.passed else 'FAIL'}** | "
-                         f"{claim.evidence} |")
-        lines.append("")
-    (out_dir / "report.md").write_text("\n".join(lines))
-    with open(out_dir / "metrics.csv", "w", newline="", encoding="utf-8") as f:
-        keys = ["group", "run", "wall_time_s", "error"] + [k for k, _ in METRIC_COLUMNS] + ["max_force"]
-        writer = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
-    return claims
-
+# -- entry point -------------------------------------------------------------------------------
 
 def default_jobs():
     # one run per core: a lockstep run waits on DDS much of the time, so two runs on 2 cores
@@ -299,35 +432,54 @@ def default_jobs():
     return os.cpu_count() or 1
 
 
+def domain_base_default():
+    """The user's exported ROS_DOMAIN_ID, else DOMAIN_BASE: the campaign's workers use it and
+    the ones after it."""
+    exported = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    return int(exported) if exported.isdigit() else DOMAIN_BASE
+
+
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(
         prog="puma_experiment", description="Run scenarios through the real nodes and report.")
-    parser.add_argument("target", help="a scenario file, 'reproduce' (thesis chapter 5) or 'demo'")
+    parser.add_argument("target", help="a scenario file, 'reproduce' (thesis chapters 5-6) or 'demo'")
     parser.add_argument("--sweep", action="append", default=[], metavar="NODE:PARAM=V1,V2",
                         help="run the scenario once per value (one sweep)")
     parser.add_argument("-o", "--output", help="output folder (default output/<target>)")
     parser.add_argument("--jobs", type=int, default=None,
                         help="runs in parallel, each on its own ROS_DOMAIN_ID (default: one per core)")
     parser.add_argument("--only", nargs="+", metavar="GROUP", help="reproduce: only these groups")
+    parser.add_argument("--backend", choices=BACKENDS, default="nodes",
+                        help="nodes: the real nodes over DDS, recorded (default); inprocess: the "
+                             "same core objects without ROS, the same trajectories, no bags")
+    parser.add_argument("--no-stability", action="store_true",
+                        help="reproduce: skip the stability bisections")
     parser.add_argument("--from-bags", action="store_true",
                         help="do not run: recompute the report from the bags already in the output folder")
-    parser.add_argument("--domain-base", type=int, default=DOMAIN_BASE,
-                        help=f"ROS_DOMAIN_ID of the first worker, the others follow (default "
-                             f"{DOMAIN_BASE}); give two campaigns on one machine different bases")
+    parser.add_argument("--domain-base", type=int, default=None,
+                        help=f"ROS_DOMAIN_ID of the first worker, the others follow (default: the "
+                             f"exported ROS_DOMAIN_ID, else {DOMAIN_BASE}); give two campaigns on "
+                             f"one machine different bases")
     return parser.parse_args(argv)
 
 
 def main(argv=None) -> int:
+    from puma_force_control.tools.report import write_report
+
     args = parse_args(argv)
     jobs = args.jobs or default_jobs()
-    if args.target == "reproduce":
-        groups = campaign_groups("experiments/reproduce.yaml")
+    started = time.monotonic()
+    if args.target in ("reproduce", "demo"):
+        name = "experiments/reproduce.yaml" if args.target == "reproduce" else "experiments/demo.yaml"
+        campaign = load_campaign(name)
         if args.only:
-            groups = [g for g in groups if g.name in args.only]
-        title = "Reproducing Dede (2003), chapter 5"
-    elif args.target == "demo":
-        groups = campaign_groups("experiments/demo.yaml")
-        title = "Demo: admittance control on the circle"
+            unknown = set(args.only) - {g.name for g in campaign.groups}
+            if unknown:
+                print(f"puma_experiment: no group {', '.join(sorted(unknown))}", file=sys.stderr)
+                return 2
+            campaign.groups = [g for g in campaign.groups if g.name in args.only]
+        title = ("Reproducing Dede (2003), chapters 5 and 6" if args.target == "reproduce"
+                 else "Demo: admittance control on the circle")
     else:
         params = load_scenario(args.target)
         name = Path(args.target).stem
@@ -339,18 +491,33 @@ def main(argv=None) -> int:
             runs = sweep_runs(name, params, node, parameter, values)
         else:
             runs = [RunSpec(name, name, params)]
-        groups = [Group(name, name, runs, drawn_path=True)]
+        campaign = Campaign([Group(name, name, runs, drawn_path=True)])
         title = f"Experiment {name}"
     out_dir = Path(args.output or Path("output") / Path(args.target).stem)
     out_dir.mkdir(parents=True, exist_ok=True)
-    results = run_all(groups, out_dir, jobs, args.domain_base, args.from_bags)
-    claims = write_report(groups, out_dir, title, "puma_experiment " + " ".join(argv or sys.argv[1:]))
+    base = args.domain_base if args.domain_base is not None else domain_base_default()
+    if args.backend == "nodes" and not args.from_bags:
+        print(f"ROS domains {base}..{base + jobs - 1}, loopback only", flush=True)
+    results, runs_time = run_all(campaign.groups, out_dir, jobs, base, args.from_bags,
+                                 args.backend)
+    stability_rows = [] if args.no_stability or args.only else run_stability(
+        campaign.stability, jobs)
+    command = "puma_experiment " + " ".join(argv if argv is not None else sys.argv[1:])
+    claims = write_report(campaign, out_dir, title, command, stability_rows,
+                          {"runs": runs_time, "total": time.monotonic() - started,
+                           "jobs": jobs, "backend": args.backend})
     failed = [r for r in results if r.error]
-    print(f"report: {out_dir / 'report.md'}  figures: {out_dir / 'figures'}  bags: {out_dir / 'runs'}")
+    print(f"report: {out_dir / 'report.md'}  figures: {out_dir / 'figures'}"
+          + (f"  bags: {out_dir / 'runs'}" if args.backend == "nodes" else ""))
     if claims:
         print(f"claims: {sum(c.passed for c in claims)} of {len(claims)} hold in this simulation")
+    print(f"total wall time {time.monotonic() - started:.0f} s")
     if failed:
         print(f"{len(failed)} run(s) failed:", *(f"  {r.spec.group}/{r.spec.label}: {r.error}" for r in failed),
               sep="\n", file=sys.stderr)
         return 1
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

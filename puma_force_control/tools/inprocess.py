@@ -51,10 +51,14 @@ def flatten(section, prefix="") -> dict:
 
 
 def load_params(scenario) -> dict:
-    """A scenario file merged as puma_launch merges it: per node, the flat parameters; the
-    controller's config/controller_<algorithm>.yaml first, the scenario's values over it."""
+    """A scenario file merged as puma_launch merges it (``merged``)."""
     with open(config_file(scenario), encoding="utf-8") as f:
-        raw = yaml.safe_load(f) or {}
+        return merged(yaml.safe_load(f) or {})
+
+
+def merged(raw: dict) -> dict:
+    """A ros2 params file's content as the nodes see it: per node, the flat parameters; the
+    controller's config/controller_<algorithm>.yaml first, the file's values over it."""
     params = {node: flatten((raw.get(node) or {}).get("ros__parameters")) for node in NODES}
     algorithm = params["force_controller"].get("algorithm")
     gains = config_dir() / f"controller_{algorithm}.yaml"
@@ -169,17 +173,19 @@ def run_scenario(params: dict, overrides: dict = None, duration=None, model=None
     end = task.end_time if duration is None else float(duration)
     clock_every = max(1, round(float(sim.get("rate_hz", 1000.0))
                                / float(sim.get("clock_rate_hz", 100.0))))
-    rows = {k: [] for k in ("t", "tip", "force", "reference", "desired", "torque", "measured")}
+    rows = {k: [] for k in ("t", "tip", "force", "reference", "desired", "torque", "measured",
+                            "force_error")}
     world = make_world(sim)
     try:
         state = world.state
-        next_clock, divergences = 0, 0
+        next_clock, divergences, max_speed = 0, 0, 0.0
         feed(buffer, stream.tick(0))
         while state.time < end - 0.5 * world.dt:
             if state.step >= next_clock:  # puma_sim's /clock, which ticks the trajectory node
                 feed(buffer, stream.tick(round(state.time * 1e9)))
                 next_clock = (state.step // clock_every + 1) * clock_every
-            t = state.time
+            # the controller's time is the stamp's: integer nanoseconds (ros_common)
+            t = round(state.time * 1e9) * 1e-9
             reference = buffer.sample(t, axes)
             tau = cycle.step(t, state.q, state.qd, state.ft_force, reference)
             rows["t"].append(t)
@@ -189,6 +195,8 @@ def run_scenario(params: dict, overrides: dict = None, duration=None, model=None
             rows["desired"].append(reference.force)
             rows["torque"].append(tau)
             rows["measured"].append(cycle.force)
+            rows["force_error"].append(cycle.force_error)
+            max_speed = max(max_speed, float(np.max(np.abs(state.qd))))
             buffer.prune(t)
             try:
                 state = world.step_control(tau)
@@ -204,7 +212,9 @@ def run_scenario(params: dict, overrides: dict = None, duration=None, model=None
                        path_start=task.path_start_time, path_end=task.path_end_time,
                        switch_time=(task_params.switch_time
                                     if task_params.task == "discontinuous_circle" else None),
-                       labels=labels or {})
+                       labels=labels or {},
+                       extra={"force_error": np.array(rows["force_error"]),
+                              "divergences": divergences, "max_joint_speed": max_speed})
     return InprocessRun(series, np.array(rows["torque"]), np.array(rows["measured"]),
                         cycle.inner.failures, cycle.restarts, divergences)
 

@@ -1,8 +1,11 @@
 """Read a recorded run (rosbag2 directory) into the time series that the metrics and figures use.
 
-Everything comes from the bag: the ground-truth tip pose and contact wrench of the simulator, and
-the reference the trajectory node streamed (its horizon points, later messages overriding earlier
-ones, interpolated on the tip-pose time base).
+Everything comes from the bag: the ground-truth tip pose and contact wrench of the simulator, the
+reference the trajectory node streamed (its horizon points, later messages overriding earlier
+ones, interpolated on the tip-pose time base), and as extras the controller's force error
+(``extra["force_error"]``, zero where no axis is force-controlled, e.g. the hybrid law before
+contact) and the simulator's count of physics divergences (``extra["divergences"]``, from its
+latest ~/statistics).
 """
 from pathlib import Path
 
@@ -13,7 +16,7 @@ from rosbags.typesys import Stores, get_typestore
 from puma_force_control.analysis import RunSeries
 
 TOPICS = ("/tip_pose", "/contact/wrench", "/reference/trajectory", "/reference/wrench",
-          "/joint_states")
+          "/joint_states", "/force_controller/force_error", "/puma_sim/statistics")
 
 
 def _stamp(header):
@@ -71,7 +74,18 @@ def load_run(bag_dir, path_start=0.0, path_end=np.inf, switch_time=None, labels=
     else:
         desired = np.zeros((len(t), 3))
     keep = np.all(np.isfinite(force), axis=1)
+    errors = {round(_stamp(m.header), 9): (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z)
+              for m in msgs["/force_controller/force_error"]}
+    extra = {}
+    if errors:
+        extra["force_error"] = np.array([errors.get(round(ti, 9), (0.0,) * 3) for ti in t[keep]])
+    if msgs["/joint_states"]:
+        extra["max_joint_speed"] = max((max(abs(v) for v in m.velocity) for m in
+                                        msgs["/joint_states"] if len(m.velocity)), default=0.0)
+    if msgs["/puma_sim/statistics"]:
+        values = {kv.key: kv.value for kv in msgs["/puma_sim/statistics"][-1].values}
+        extra["divergences"] = int(values.get("divergences", 0))
     return RunSeries(t=t[keep], tip=tip[keep], force=force[keep],
                      reference=_interp_columns(t[keep], ref_t, ref_p), desired_force=desired[keep],
                      path_start=path_start, path_end=path_end, switch_time=switch_time,
-                     labels=labels or {})
+                     labels=labels or {}, extra=extra)

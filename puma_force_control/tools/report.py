@@ -1,0 +1,229 @@
+"""The experiment report: report.md (setup, claims, groups with figures and metrics, stability
+limits, thesis setup against ours), metrics.csv and figures/ (ROS-free)."""
+import csv
+import math
+import time
+from pathlib import Path
+
+from puma_force_control import plots
+from puma_force_control.control import ALGORITHMS
+from puma_force_control.control.base import INNER_LOOP_GAINS, THESIS
+from puma_force_control.tools import inprocess
+from puma_force_control.tools.claims import evaluate_claims
+
+METRIC_COLUMNS = [
+    ("time_to_first_contact", "first contact (s)"), ("force_rmse", "force RMSE (N)"),
+    ("overshoot_percent", "overshoot (%)"), ("settling_time", "settling 2 % (s)"),
+    ("steady_state_mean", "steady mean (N)"), ("steady_state_std", "steady std (N)"),
+    ("peak_impact_force", "impact peak (N)"), ("peak_corner_force", "corner peak (N)"),
+    ("contact_losses", "contact losses"), ("path_rmse", "path RMSE (m)"), ("diverged", "diverged"),
+]
+COMPARED = ("time_to_first_contact", "force_rmse", "overshoot_percent", "peak_corner_force",
+            "contact_losses", "path_rmse")
+
+
+def _fmt(value, digits=3):
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return "-" if math.isnan(value) else f"{value:.{digits}g}"
+    return str(value)
+
+
+def _slug(text):
+    return "".join(c if c.isalnum() or c in "._-" else "_" for c in text)
+
+
+def _origin(origin, note):
+    label = "thesis" if origin == THESIS else "added here"
+    return f"**{label}**: {note}" if note else f"**{label}**"
+
+
+def write_figures(group, fig_dir: Path) -> list:
+    ok = [(r.spec.label, r.series) for r in group.results if r.series is not None]
+    if not ok:
+        return []
+    figures = [fig_dir / f"{group.name}_positions.png", fig_dir / f"{group.name}_force.png"]
+    plots.plot_positions(ok, figures[0], group.title)
+    plots.plot_forces(ok, figures[1], group.title, axes_to_plot=group.force_axes)
+    if group.compare:
+        figures.append(fig_dir / f"{group.name}_comparison.png")
+        plots.plot_comparison(ok, figures[-1], group.title)
+    if group.drawn_path:
+        discontinuous = len(group.force_axes) > 1
+        for label, series in ok:
+            drawn = fig_dir / f"{group.name}_{_slug(label)}_drawn.png"
+            plots.plot_drawn_path(series, drawn, f"{group.title}: {label}",
+                                  discontinuous=discontinuous)
+            figures.append(drawn)
+        followed = fig_dir / f"{group.name}_path_followed.png"
+        plots.plot_path_followed(ok, followed, f"{group.title}: path followed",
+                                 discontinuous=discontinuous)
+        figures.append(followed)
+    return figures
+
+
+def setup_section(campaign) -> list:
+    if not campaign.setup:
+        return []
+    params = inprocess.load_params(campaign.setup_scenario) if campaign.setup_scenario else {}
+    lines = ["## The setup: the thesis' where it says, ours where it is silent", "",
+             f"Values as in `{campaign.setup_scenario}` (every scenario of the campaign shares "
+             "them unless its group says otherwise); each labelled **thesis** (its words) or "
+             "**added here** (why).", "", "| setting | value | origin |", "|---|---|---|"]
+    for row in campaign.setup:
+        node, _, name = row["parameter"].partition(":")
+        value = (params.get(node) or {}).get(name, row.get("value", "(default)"))
+        lines.append(f"| `{row['parameter']}` | {_fmt(value)} | "
+                     f"{_origin(row['origin'], row.get('note', ''))} |")
+    lines += ["", "The laws' gains (config/controller_<law>.yaml is generated from these):", "",
+              "| gain | default | origin |", "|---|---|---|"]
+    for key, spec in INNER_LOOP_GAINS.items():
+        lines.append(f"| `inner_loop.{key}` | {_fmt(spec.default)} | "
+                     f"{_origin(spec.origin, spec.note)} |")
+    for name, law in ALGORITHMS.items():
+        for key, spec in law.GAINS.items():
+            default = list(spec.default) if spec.per_axis else spec.default
+            lines.append(f"| `{name}.{key}` | {_fmt(default)} | {_origin(spec.origin, spec.note)} |")
+    if campaign.variants:
+        lines += ["", "Variants (our choices, run beside the thesis setup where they differ):", ""]
+        for name, variant in campaign.variants.items():
+            lines.append(f"- `{name}`: {variant.get('description', '')} Overrides: "
+                         + "; ".join(f"{node}: " + ", ".join(f"{k} = {_fmt(v)}" for k, v in
+                                                             values.items())
+                                     for node, values in variant["overrides"].items()))
+    return lines + [""]
+
+
+def claims_section(claims) -> list:
+    if not claims:
+        return []
+    passed = sum(c.passed for c in claims)
+    lines = ["## Claims of the thesis, checked from the data", "",
+             f"{passed} of {len(claims)} hold. Each states the thesis' words, the criterion and "
+             "the numbers; a FAIL names the measured reason.", "",
+             "| # | claim | result | evidence |", "|---|---|---|---|"]
+    for c in claims:
+        why = f" **Why not:** {c.reason}." if not c.passed and c.reason else ""
+        lines.append(f"| {c.number} | {c.text} | **{'PASS' if c.passed else 'FAIL'}** | "
+                     f"{c.evidence}.{why} |")
+    return lines + [""]
+
+
+def group_section(group, fig_dir, rows) -> list:
+    lines = [f"## {group.title}", "", f"Group `{group.name}`"
+             + (f", variant `{group.variant}`" if group.variant else "") + "."
+             + (f" {group.note}" if group.note else ""), ""]
+    for figure in write_figures(group, fig_dir):
+        lines += [f"![{figure.stem}](figures/{figure.name})", ""]
+    lines += ["| run | " + " | ".join(label for _, label in METRIC_COLUMNS) + " |",
+              "|" + "---|" * (len(METRIC_COLUMNS) + 1)]
+    for r in group.results:
+        if r.metrics is None:
+            lines.append(f"| {r.spec.label} | failed: {r.error} |")
+            rows.append({"group": group.name, "run": r.spec.label, "error": r.error})
+            continue
+        m = r.metrics.as_dict()
+        lines.append(f"| {r.spec.label} | " + " | ".join(_fmt(m[k]) for k, _ in METRIC_COLUMNS)
+                     + " |")
+        rows.append({"group": group.name, "run": r.spec.label,
+                     "wall_time_s": round(r.wall_time, 2), **m})
+    return lines + [""]
+
+
+def stability_section(rows, fig_dir) -> list:
+    if not rows:
+        return []
+    figure = fig_dir / "stability_limits.png"
+    plots.plot_stability(rows, figure)
+    lines = ["## Stability limits: predicted and measured", "",
+             "Each measured limit is a bisection on the gain (in-process runs of the line task in "
+             "the thesis setup, 2.5 s each, judged unstable on three contact losses after the "
+             "impact or a sustained force swing: `analysis.instability`); the closed forms are "
+             "`puma_force_control.stability`'s.", "",
+             f"![stability_limits](figures/{figure.name})", "",
+             "| gain | control period (ms) | closed form | measured: stable at | unstable at | "
+             "probes |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        value, how = r["closed_form"]
+        closed = f"{_fmt(value)} ({how})" if not math.isnan(value) else how
+        probes = ", ".join(f"{_fmt(v)}{_mark(verdict)}" for v, verdict in r["probes"])
+        lines.append(f"| `{r['gain']}` | {r['period'] * 1e3:g} | {closed} | {_fmt(r['stable'])} "
+                     f"| {_fmt(r['unstable'])} | {probes}{' ' + r['note'] if r['note'] else ''} |")
+    return lines + ["", "Probes: x unstable (contact lost repeatedly, or the force swinging), r the "
+                    "modified reference out of the arm's reach (the loop ran away, or the gain "
+                    "pushes the reference beyond the workspace), - no contact at the end.", ""]
+
+
+def _mark(verdict):
+    if not verdict:
+        return ""
+    if verdict.startswith("modified reference out of reach"):
+        return " r"
+    return " -" if verdict.startswith("not in contact") else " x"
+
+
+def comparison_section(campaign) -> list:
+    by_name = {g.name: g for g in campaign.groups}
+    pairs = [(by_name[g.name[: -len("_" + g.variant)]], g) for g in campaign.groups
+             if g.variant and g.name.endswith("_" + g.variant)
+             and g.name[: -len("_" + g.variant)] in by_name]
+    if not pairs:
+        return []
+    lines = ["## Thesis setup against ours", "",
+             "The same runs with our choices where the thesis is silent or where we changed it "
+             "(the variants above). Values: thesis setup / ours.", ""]
+    for thesis, ours in pairs:
+        lines += [f"### {thesis.title}", "",
+                  "| run | " + " | ".join(dict(METRIC_COLUMNS)[k] for k in COMPARED) + " |",
+                  "|" + "---|" * (len(COMPARED) + 1)]
+        theirs = {r.spec.label: r for r in ours.results}
+        for r in thesis.results:
+            other = theirs.get(r.spec.label)
+            if r.metrics is None or other is None or other.metrics is None:
+                continue
+            a, b = r.metrics.as_dict(), other.metrics.as_dict()
+            lines.append(f"| {r.spec.label} | " + " | ".join(
+                f"{_fmt(a[k])} / {_fmt(b[k])}" for k in COMPARED) + " |")
+        lines.append("")
+    return lines
+
+
+def write_report(campaign, out_dir: Path, title: str, command: str, stability_rows=(),
+                 timing=None):
+    """report.md, metrics.csv and figures/ for the campaign's groups (results filled in)."""
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    timing = timing or {}
+    runs = {g.name: {r.spec.label: r.series for r in g.results if r.series is not None}
+            for g in campaign.groups}
+    claims = evaluate_claims(runs)
+    n_runs = len({r.spec.key for g in campaign.groups for r in g.results})
+    backend = timing.get("backend", "nodes")
+    how = ("the real nodes (puma_sim, force_controller, trajectory) in lockstep mode, each run "
+           "recorded to a rosbag2 (MCAP) bag, the figures and metrics computed from the bags"
+           if backend == "nodes" else "the nodes' core objects in one process (tools.inprocess, "
+           "the nodes' trajectories exactly in lockstep), without bags")
+    lines = [f"# {title}", "",
+             f"Made by `{command}` on {time.strftime('%Y-%m-%d %H:%M %Z')}: {n_runs} runs through "
+             f"{how}."]
+    if "total" in timing:
+        lines[-1] += (f" Wall time on this machine: {timing['total']:.0f} s in all "
+                      f"({timing.get('runs', 0):.0f} s of runs, {timing.get('jobs', 1)} parallel "
+                      f"jobs; the rest stability bisections and figures).")
+    lines += [""]
+    lines += setup_section(campaign)
+    lines += claims_section(claims)
+    rows = []
+    for group in campaign.groups:
+        lines += group_section(group, fig_dir, rows)
+    lines += stability_section(stability_rows, fig_dir)
+    lines += comparison_section(campaign)
+    (out_dir / "report.md").write_text("\n".join(lines))
+    with open(out_dir / "metrics.csv", "w", newline="", encoding="utf-8") as f:
+        keys = ["group", "run", "wall_time_s", "error"] + [k for k, _ in METRIC_COLUMNS] + \
+            ["max_force"]
+        writer = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    return claims
