@@ -21,7 +21,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 import yaml
@@ -30,34 +30,15 @@ from puma_force_control import geometry
 from puma_force_control.control import ControlCycle, Reference
 from puma_force_control.paths import config_dir, config_file
 from puma_force_control.robot import PumaModel
+from puma_force_control.tools.inprocess import flatten, task_parameters
 from puma_force_control.trajectory import TaskParameters, task_from_parameters
 from puma_sim.world import SimWorld
 
 DEFAULT_SCENARIO = "scenarios/circle_admittance.yaml"
 
 
-def flatten(section, prefix=""):
-    """A ros2 params section with nested dicts -> {'inner_loop.wn': 50.0, ...}."""
-    out = {}
-    for key, value in (section or {}).items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
-
-
 def node_parameters(params: dict, node: str) -> dict:
     return flatten((params.get(node) or {}).get("ros__parameters") or {})
-
-
-def task_parameters(trajectory: dict) -> TaskParameters:
-    """TaskParameters from the trajectory node's (flattened) parameters."""
-    names = {f.name for f in fields(TaskParameters)}
-    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in trajectory.items()
-              if k in names}
-    return TaskParameters(**values)
 
 
 @dataclass

@@ -77,6 +77,8 @@ def test_setup_values_are_the_scenarios_and_the_nodes_defaults():
 
 
 def test_task_timeline_of_the_discontinuous_circle():
-    start, end, switch = task_timeline(load_scenario("scenarios/discontinuous_circle_admittance.yaml"))
+    start, end, switch, stop = task_timeline(
+        load_scenario("scenarios/discontinuous_circle_admittance.yaml"))
     assert start == 0.0 and switch == pytest.approx(3.0) and end == pytest.approx(6.0)
+    assert stop == pytest.approx(6.5)
     assert task_timeline(load_scenario("scenarios/line_admittance.yaml"))[2] is None

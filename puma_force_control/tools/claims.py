@@ -298,9 +298,13 @@ def claim_hybrid_gains(runs):
     kp_time = (math.isnan(a) != math.isnan(b)) or (
         not math.isnan(a) and abs(b - a) >= EFFECT * max(a, 1e-3))
     passed = more_overshoot and steady_error and kp_time
+    circle = _group(runs, "hybrid_circle_gains", *names)
+    circle_note = ("; on the circle: overshoot " + ", ".join(
+        f"{k}: {_f(_overshoot(circle[k]))} %" for k in names)) if circle else ""
     reason = "; ".join(r for r, bad in (
         (f"ki changes the overshoot by less than {OVERSHOOT_EFFECT:g} points: the PI on the "
-         "damped contact approaches F_D from below, its integral slower than the contact mode",
+         "contact, damped by the servo's K_v, approaches F_D from below, its integral "
+         "(time constant (1 + k_p) / k_i, over a second) far slower than the contact mode",
          not more_overshoot),
         ("the small ki leaves no steady error of 2 %", not steady_error),
         ("kp changes the time to the 5 % band by less than 20 %", not kp_time)) if bad)
@@ -310,8 +314,8 @@ def claim_hybrid_gains(runs):
                       "the steady state'", passed,
                  "overshoot: " + ", ".join(f"{k}: {_f(o[k])} %" for k in names)
                  + "; error at the end: " + ", ".join(f"{k}: {_f(err[k])} N" for k in names)
-                 + "; time to the 5 % band: " + ", ".join(f"{k}: {_f(t5[k])} s" for k in names),
-                 reason)
+                 + "; time to the 5 % band: " + ", ".join(f"{k}: {_f(t5[k])} s" for k in names)
+                 + circle_note, reason)
 
 
 def claim_hybrid_later(runs):
@@ -605,8 +609,9 @@ def claim_first_order_impedance(runs):
     stiff, first = group["stiffness"], group["first_order_impedance"]
     t0 = min(_first_contact(stiff), _first_contact(first))
     free = stiff.t < t0
+    other = np.column_stack([np.interp(stiff.t[free], first.t, first.tip[:, a]) for a in range(3)])
     # the measured F is not exactly 0 in free motion (the F/T compensation's residual)
-    same_free = bool(free.any()) and np.allclose(stiff.tip[free], first.tip[free], atol=1e-4)
+    same_free = bool(free.any()) and np.allclose(stiff.tip[free], other, atol=1e-4)
     f_s, f_1 = _steady(stiff), _steady(first)
     # springs in series: the overrun of the reference over the force gives the stiffness law's
     # total compliance; the velocity term adds 2 zeta K_F2 / wn to it (first_order_impedance.py)

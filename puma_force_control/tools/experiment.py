@@ -180,12 +180,12 @@ def _merge(a: dict, b: dict) -> dict:
 
 
 def task_timeline(params: dict):
-    """(path_start, path_end, switch_time or None) of a scenario's trajectory section."""
+    """(path_start, path_end, switch_time or None, end) of a scenario's trajectory section."""
     trajectory = inprocess.merged(params)["trajectory"]
     task_params = inprocess.task_parameters(trajectory)
     task = task_from_parameters(task_params)
     switch = task_params.switch_time if task_params.task == "discontinuous_circle" else None
-    return task.path_start_time, task.path_end_time, switch
+    return task.path_start_time, task.path_end_time, switch, task.end_time
 
 
 def _launcher():
@@ -224,9 +224,9 @@ def analyze(spec: RunSpec, result: RunResult = None) -> RunResult:
     """Metrics of a recorded run, from its bag alone."""
     result = result or RunResult(spec, 0, 0.0)
     try:
-        path_start, path_end, switch = task_timeline(spec.params)
+        path_start, path_end, switch, end = task_timeline(spec.params)
         result.series = load_run(spec.directory / "bag", path_start, path_end, switch,
-                                 labels=_labels(spec))
+                                 labels=_labels(spec), end_time=end)
         result.metrics = compute_metrics(result.series)
     except Exception as exc:  # a broken run is reported, the campaign goes on
         result.error = f"analysis failed: {exc}"

@@ -52,7 +52,10 @@ def _interp_columns(t, times, values):
     return np.column_stack([np.interp(t, times, values[:, k]) for k in range(values.shape[1])])
 
 
-def load_run(bag_dir, path_start=0.0, path_end=np.inf, switch_time=None, labels=None) -> RunSeries:
+def load_run(bag_dir, path_start=0.0, path_end=np.inf, switch_time=None, labels=None,
+             end_time=np.inf) -> RunSeries:
+    """The run's series up to (not including) ``end_time``, the task's end: the launcher stops
+    the nodes on done, a state or two later, and an in-process run ends there."""
     msgs = read_messages(bag_dir)
     poses = msgs["/tip_pose"]
     if len(poses) < 2:
@@ -63,6 +66,10 @@ def load_run(bag_dir, path_start=0.0, path_end=np.inf, switch_time=None, labels=
               for m in msgs["/contact/wrench"]}
     force = np.array([wrench.get(round(ti, 9), (np.nan,) * 3) for ti in t])
     ref_t, ref_p = _reference_points(msgs["/reference/trajectory"])
+    if len(ref_t) and ref_t[0] > t[0] + 1e-9:
+        # interpolating would hold the first recorded point over the missing start
+        raise ValueError(f"{bag_dir}: the reference is recorded from t = {ref_t[0]:.3f} s only "
+                         f"(the recorder joined /reference/trajectory late)")
     wrench_samples = sorted((_stamp(m.header), (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z))
                             for m in msgs["/reference/wrench"])
     if wrench_samples:
@@ -73,7 +80,7 @@ def load_run(bag_dir, path_start=0.0, path_end=np.inf, switch_time=None, labels=
         desired = w_f[idx]
     else:
         desired = np.zeros((len(t), 3))
-    keep = np.all(np.isfinite(force), axis=1)
+    keep = np.all(np.isfinite(force), axis=1) & (t < end_time - 1e-9)
     errors = {round(_stamp(m.header), 9): (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z)
               for m in msgs["/force_controller/force_error"]}
     extra = {}

@@ -1,0 +1,32 @@
+"""The in-process backend against the real nodes: in lockstep, the same trajectories.
+
+Each law on the line, once through puma_launch (sim, controller, trajectory and recorder as
+processes over DDS, the experiment runner's own path) and once in-process; the recorded tip pose
+and contact force equal the in-process ones to 1e-9 (in practice bit for bit).
+"""
+import numpy as np
+import pytest
+
+from puma_force_control.control import ALGORITHMS
+from puma_force_control.tools import inprocess
+from puma_force_control.tools.experiment import RunSpec, execute, load_scenario, with_overrides
+
+SHORT = {"trajectory": {"duration": 1.0}, "puma_sim": {"duration": 1.5}}
+
+
+@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
+def test_lockstep_nodes_and_inprocess_give_the_same_run(algorithm, ros_domain, tmp_path):
+    params = with_overrides(load_scenario(f"scenarios/line_{algorithm}.yaml"), SHORT)
+    spec = RunSpec("equality", algorithm, params, tmp_path / algorithm)
+    nodes = execute(spec, ros_domain)
+    assert not nodes.error, (tmp_path / algorithm / "launch.log").read_text()[-3000:]
+    alone = inprocess.run_scenario(inprocess.merged(params), duration=1.0).series
+    recorded = nodes.series
+    common = np.intersect1d(np.round(recorded.t, 9), np.round(alone.t, 9))
+    assert len(common) >= 499  # every control instant of the second (2 ms)
+    pick = lambda s: np.isin(np.round(s.t, 9), common)
+    np.testing.assert_allclose(recorded.tip[pick(recorded)], alone.tip[pick(alone)],
+                               atol=1e-9, rtol=0)
+    np.testing.assert_allclose(recorded.force[pick(recorded)], alone.force[pick(alone)],
+                               atol=1e-9, rtol=0)
+    assert np.abs(alone.force[:, 0]).max() > 1.0  # the run did press the wall
