@@ -1,7 +1,29 @@
 # The PUMA 560 of Dede (2003), section 4.1 and appendix A: the single source of truth for the robot.
 # config/puma560.urdf is generated from this file (puma_model_info --write-urdf); the simulator and
 # the controllers' model both load that URDF. Units: SI (m, kg, rad) unless a key says otherwise.
+# It is also the robot's model file (robots/__init__.py), as config/xarm6.yaml and panda.yaml are.
 name: puma560_thesis
+
+# The model file's part (every robot has it): the thesis' closed-form kinematics, the URDF.
+model:
+  kind: puma_analytic
+  urdf: puma560.urdf
+joint_names: [joint1, joint2, joint3, joint4, joint5, joint6]
+# The start of every task: tip at (0.45, 0, 0), 0.15 m in front of the wall, elbow up, the tool axis
+# 20 deg off the wall normal toward -u2 (R = Rz(-20 deg) Ry(90 deg)). The thesis' start is
+# misoriented too (fig. 5.12: "not set along the surface normal") but not given: the yaw is added
+# here, toward -u2 so that the orientation correction moves the tip against the circle's first
+# direction, as fig. 5.12 describes. `near` picks the IK branch.
+start:
+  position: [0.45, 0.0, 0.0]
+  rpy_deg: [0.0, 90.0, -20.0]
+  near: [-0.25, -1.0, -2.7, -0.3, -1.0, 0.15]
+# Where the tasks go: the thesis' wall 0.6 m along u1 (chapter 5), the paths centred on it.
+task:
+  wall_x: 0.6
+  centre_y: 0.0
+  centre_z: 0.0
+  seam_y: 0.1
 
 # Table 4.1, standard Denavit-Hartenberg (T_i = Rz(theta) Tz(s) Tx(a) Rx(alpha)).
 # Joint 3's origin was moved along u3 of frame 2 (d3 = 93.5 mm -> 0, d2 = 175 -> 81.5 mm).
@@ -10,8 +32,6 @@ denavit_hartenberg:
   s: [0.0, 0.0815, 0.0, 0.3045, 0.0, 0.0]
   a: [0.0, 0.300, 0.0, 0.0, 0.0, 0.0]
 
-# d_p = O6P, tool tip along u3 of frame 6 (eq. 4.9).
-tool_length: 0.120
 # The F/T sensor sits at the wrist flange, the origin of frame 6.
 ft_sensor_offset: 0.0
 # The ground is 0.6 m below the shoulder (q1* + q1 of section 4.1.2).
@@ -56,6 +76,7 @@ links:
 tool:
   mass: 1.0
   com_along_tool_axis: 0.116
+  length: 0.120     # d_p = O6P, tool tip along u3 of frame 6 (eq. 4.9)
 
 # Peak joint torques of a real PUMA 560 (N*m; not in the thesis, which has no actuator model):
 # the simulator's default torque_limits. Joints are not position-limited (the thesis has no stops).

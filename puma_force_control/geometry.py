@@ -61,47 +61,63 @@ class Surface:
         return tuple(tuple(float(c) for c in a) for a in self._arrays)
 
 
-def planar_wall(seam_y=None) -> Surface:
-    """The wall x = WALL_X (normal -u1); cut at the seam for the discontinuous surface."""
-    return Surface(
-        name="wall", point=(WALL_X, 0.0, 0.0), normal=(-1.0, 0.0, 0.0), tangent_u=(0.0, 1.0, 0.0),
-        extent_u=(-0.4, 0.4 if seam_y is None else seam_y + 0.2), extent_v=(-0.4, 0.4))
+@dataclass(frozen=True)
+class TaskPlacement:
+    """Where the thesis' tasks go in a robot's workspace (world, m): the wall x = wall_x, the paths
+    centred at (wall_x, centre_y, centre_z), the discontinuous surface's corner wall at
+    y = seam_y, and the tool's roll about its axis (the task orientations are the thesis' turned
+    by it: a robot whose wrist prefers another roll). A robot's model file gives it (its
+    ``task`` section); the simulator's surfaces and the trajectory's paths both take it."""
+
+    wall_x: float = WALL_X
+    centre_y: float = 0.0
+    centre_z: float = 0.0
+    seam_y: float = SEAM_Y
+    tool_roll_deg: float = 0.0
 
 
-def corner_wall(seam_y=SEAM_Y) -> Surface:
-    """The second plane of fig. 5.2: y = seam_y, normal -u2, for x <= WALL_X."""
+def planar_wall(place: TaskPlacement = TaskPlacement(), cut_at_seam=False) -> Surface:
+    """The wall x = wall_x (normal -u1) about the paths' centre; cut at the seam for the
+    discontinuous surface."""
     return Surface(
-        name="corner_wall", point=(WALL_X, seam_y, 0.0), normal=(0.0, -1.0, 0.0),
-        tangent_u=(1.0, 0.0, 0.0), extent_u=(-0.4, 0.2), extent_v=(-0.4, 0.4))
+        name="wall", point=(place.wall_x, place.centre_y, place.centre_z), normal=(-1.0, 0.0, 0.0),
+        tangent_u=(0.0, 1.0, 0.0),
+        extent_u=(-0.4, 0.4 if not cut_at_seam else place.seam_y - place.centre_y + 0.2),
+        extent_v=(-0.4, 0.4))
+
+
+def corner_wall(place: TaskPlacement = TaskPlacement()) -> Surface:
+    """The second plane of fig. 5.2: y = seam_y, normal -u2, for x <= wall_x."""
+    return Surface(
+        name="corner_wall", point=(place.wall_x, place.seam_y, place.centre_z),
+        normal=(0.0, -1.0, 0.0), tangent_u=(1.0, 0.0, 0.0), extent_u=(-0.4, 0.2),
+        extent_v=(-0.4, 0.4))
 
 
 # The slotted wall (added here, for the thesis' chapter-6 point that a task may lose contact): a
-# vertical through-slot across the line task's path, 3 cm wide from y = 0, which the line crosses
-# in 0.2 s.
+# vertical through-slot across the line task's path, 3 cm wide from the centre on, which the line
+# crosses in 0.2 s.
 SLOT_Y = 0.0
 SLOT_WIDTH = 0.03
 SURFACES = ("none", "planar", "discontinuous", "planar_slot")
 
 
-def slotted_wall(slot_y=SLOT_Y, width=SLOT_WIDTH) -> list:
-    """The wall x = WALL_X in two parts with a through-slot y in (slot_y, slot_y + width)."""
-    return [replace(planar_wall(), name="wall_below_slot", extent_u=(-0.4, slot_y)),
-            replace(planar_wall(), name="wall_above_slot", extent_u=(slot_y + width, 0.4))]
+def slotted_wall(place: TaskPlacement = TaskPlacement(), slot_y=SLOT_Y,
+                 width=SLOT_WIDTH) -> list:
+    """The wall in two parts with a through-slot y - centre_y in (slot_y, slot_y + width)."""
+    wall = planar_wall(place)
+    return [replace(wall, name="wall_below_slot", extent_u=(-0.4, slot_y)),
+            replace(wall, name="wall_above_slot", extent_u=(slot_y + width, 0.4))]
 
 
-def surfaces_for(kind: str, seam_y=SEAM_Y) -> list:
+def surfaces_for(kind: str, place: TaskPlacement = TaskPlacement()) -> list:
     """Surfaces of the sim parameter ``surface``: none | planar | discontinuous | planar_slot."""
     if kind == "none":
         return []
     if kind == "planar":
-        return [planar_wall()]
+        return [planar_wall(place)]
     if kind == "discontinuous":
-        return [planar_wall(seam_y), corner_wall(seam_y)]
+        return [planar_wall(place, cut_at_seam=True), corner_wall(place)]
     if kind == "planar_slot":
-        return slotted_wall()
+        return slotted_wall(place)
     raise ValueError(f"unknown surface {kind!r}: expected one of {', '.join(SURFACES)}")
-
-
-def translated(surface: Surface, offset) -> Surface:
-    """The surface moved by ``offset`` (world, m): puma_sim's ``wall_x`` moves every face."""
-    return replace(surface, point=tuple(float(p) + float(o) for p, o in zip(surface.point, offset)))

@@ -11,20 +11,13 @@ the ZYZ wrist (joints 4-6): 2 shoulder x 2 elbow x 2 wrist = 8 branches. The bra
 ``q_near`` is returned with every angle wrapped to its nearest equivalent of ``q_near``;
 ``inverse_kinematics_all`` returns all of them.
 Scalar ``math`` is used on purpose: these run in the 1 kHz loop, where numpy's per-call overhead
-on 3-vectors dominates.
+on 3-vectors dominates. ``PumaKinematics`` holds the four lengths of one parameter file (no
+module-level robot state); ``robots.puma.PumaModel`` puts it behind the robot-model contract.
 """
 import math
 
 import numpy as np
 
-from puma_force_control.model import load_robot_parameters
-from puma_force_control.rotations import rot_y, rot_z
-
-_P = load_robot_parameters()
-D2 = float(_P.s[1])
-A2 = float(_P.a[1])
-D4 = float(_P.s[3])
-DP = float(_P.tool_length)
 TWO_PI = 2.0 * math.pi
 # |sin th5| below this is the wrist singularity: th4 and th6 are then only defined as a sum/difference.
 WRIST_SINGULARITY = 1e-9
@@ -94,96 +87,10 @@ def _rotation(q1, q23, q4, q5, q6):
     ]
 
 
-def _wrist_point(q1, q2, q23):
-    """r of eq. 4.10."""
-    c1, s1 = math.cos(q1), math.sin(q1)
-    rho = D4 * math.sin(q23) + A2 * math.cos(q2)
-    return (c1 * rho - s1 * D2, s1 * rho + c1 * D2, D4 * math.cos(q23) - A2 * math.sin(q2))
-
-
-def forward_kinematics(q):
-    """Tool-tip position p (3,) in metres and hand orientation C06 (3x3), eqs. 4.7-4.10."""
-    q1, q2, q3, q4, q5, q6 = _check_vector("q", q, 6)
-    q23 = q2 + q3
-    R = _rotation(q1, q23, q4, q5, q6)
-    rx, ry, rz = _wrist_point(q1, q2, q23)
-    p = np.array([rx + DP * R[0][2], ry + DP * R[1][2], rz + DP * R[2][2]])
-    return p, np.array(R)
-
-
-def wrist_position(q):
-    """Wrist point r (3,) of eq. 4.10 (the intersection of the last three joint axes)."""
-    q1, q2, q3, _, _, _ = _check_vector("q", q, 6)
-    return np.array(_wrist_point(q1, q2, q2 + q3))
-
-
-def jacobian(q, point="tip"):
-    """6x6 Jacobian in frame 0, linear rows first (eqs. 4.11-4.15); point is 'tip' or 'wrist'.
-
-    Column k: angular part J_ak = axis of joint k; linear part J_ak x (point - a point on the axis).
-    """
-    q1, q2, q3, q4, q5, _ = _check_vector("q", q, 6)
-    if point not in ("tip", "wrist"):
-        raise ValueError(f"point must be 'tip' or 'wrist', got {point!r}")
-    q23 = q2 + q3
-    c1, s1 = math.cos(q1), math.sin(q1)
-    c2, s2 = math.cos(q2), math.sin(q2)
-    c23, s23 = math.cos(q23), math.sin(q23)
-    c4, s4 = math.cos(q4), math.sin(q4)
-    c5, s5 = math.cos(q5), math.sin(q5)
-    r = _wrist_point(q1, q2, q23)
-    # A = Rz(q1) Ry(q23); joint axes: z0 = u3, z1 = z2 = Rz(q1) u2, z3 = A u3,
-    # z4 = A Rz(q4) u2, z5 = A Rz(q4) Ry(q5) u3
-    A = ((c1 * c23, -s1, c1 * s23), (s1 * c23, c1, s1 * s23), (-s23, 0.0, c23))
-
-    def apply(v):
-        return tuple(A[i][0] * v[0] + A[i][1] * v[1] + A[i][2] * v[2] for i in range(3))
-
-    z5 = apply((c4 * s5, s4 * s5, c5))
-    axes = ((0.0, 0.0, 1.0), (-s1, c1, 0.0), (-s1, c1, 0.0), (A[0][2], A[1][2], A[2][2]),
-            apply((-s4, c4, 0.0)), z5)
-    elbow = (c1 * A2 * c2 - s1 * D2, s1 * A2 * c2 + c1 * D2, -A2 * s2)
-    origins = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), elbow, r, r, r)
-    x = (r[0] + DP * z5[0], r[1] + DP * z5[1], r[2] + DP * z5[2]) if point == "tip" else r
-    columns = []
-    for z, o in zip(axes, origins):
-        dx, dy, dz = x[0] - o[0], x[1] - o[1], x[2] - o[2]
-        columns.append((z[1] * dz - z[2] * dy, z[2] * dx - z[0] * dz, z[0] * dy - z[1] * dx,
-                        *z))
-    # built column-wise in Python (cheaper than 36 item writes), returned C-contiguous as before
-    return np.ascontiguousarray(np.array(columns).T)
-
 
 def _wrap_near(angle, reference):
     return angle + TWO_PI * round((reference - angle) / TWO_PI)
 
-
-def _arm_solutions(rx, ry, rz):
-    """(q1, q2, q3) for the wrist point: up to 2 shoulder x 2 elbow branches."""
-    rho_sq = rx * rx + ry * ry - D2 * D2
-    if rho_sq < -_REACH_TOLERANCE:
-        raise ValueError(
-            f"wrist point ({rx:.4f}, {ry:.4f}, {rz:.4f}) is inside the shoulder offset cylinder "
-            f"(radius {D2} m): unreachable")
-    rho_abs = math.sqrt(max(rho_sq, 0.0))
-    s3 = (rho_sq + rz * rz - A2 * A2 - D4 * D4) / (2.0 * A2 * D4)
-    if abs(s3) > 1.0 + _REACH_TOLERANCE:
-        distance = math.sqrt(max(rho_sq, 0.0) + rz * rz)
-        raise ValueError(
-            f"wrist point ({rx:.4f}, {ry:.4f}, {rz:.4f}) is out of reach: {distance:.4f} m from the "
-            f"shoulder axis, the arm spans {abs(A2 - D4):.4f} to {A2 + D4:.4f} m")
-    s3 = max(-1.0, min(1.0, s3))
-    base = math.atan2(ry, rx)
-    solutions = []
-    for rho in (rho_abs, -rho_abs):
-        q1 = base - math.atan2(D2, rho)
-        for q3 in (math.asin(s3), math.pi - math.asin(s3)):
-            # rho = A c2 + B s2, z = B c2 - A s2 with A = d4 s3 + a2, B = d4 c3
-            a = D4 * math.sin(q3) + A2
-            b = D4 * math.cos(q3)
-            q2 = math.atan2(b * rho - a * rz, a * rho + b * rz)
-            solutions.append((q1, q2, q3))
-    return solutions
 
 
 def _wrist_solutions(R, q1, q23, q4_near):
@@ -211,39 +118,6 @@ def _wrist_solutions(R, q1, q23, q4_near):
     return [(q4, q5, q6), (q4 + math.pi, -q5, q6 + math.pi)]
 
 
-def _solve(p, R, q_near):
-    """All branches; p, q_near lists, R nested lists."""
-    rx, ry, rz = (p[0] - DP * R[0][2], p[1] - DP * R[1][2], p[2] - DP * R[2][2])
-    out = []
-    for q1, q2, q3 in _arm_solutions(rx, ry, rz):
-        q1, q2, q3 = _wrap_near(q1, q_near[0]), _wrap_near(q2, q_near[1]), _wrap_near(q3, q_near[2])
-        for q4, q5, q6 in _wrist_solutions(R, q1, q2 + q3, q_near[3]):
-            out.append((q1, q2, q3, _wrap_near(q4, q_near[3]), _wrap_near(q5, q_near[4]),
-                        _wrap_near(q6, q_near[5])))
-    return out
-
-
-def inverse_kinematics_all(p, R, q_near=None):
-    """All analytic solutions (k, 6), k = 8 away from singularities (fewer at the wrist one)."""
-    near = [0.0] * 6 if q_near is None else _check_vector("q_near", q_near, 6)
-    return np.array(_solve(_check_vector("p", p, 3), _check_rotation(R), near))
-
-
-def inverse_kinematics(p, R, q_near):
-    """The branch nearest ``q_near``, angles wrapped to it.
-
-    Nearest is decided in two stages, which is what the 1 kHz loop can afford: the shoulder/elbow
-    branch nearest in joints 1-3, then the wrist branch nearest in joints 4-6 (sums of squared
-    differences). Raises ValueError for unreachable poses or bad input; never returns NaN.
-    """
-    near = _check_vector("q_near", q_near, 6)
-    p = _check_vector("p", p, 3)
-    R = _check_rotation(R)
-    rx, ry, rz = (p[0] - DP * R[0][2], p[1] - DP * R[1][2], p[2] - DP * R[2][2])
-    arm = _nearest(_arm_solutions(rx, ry, rz), *near[:3])
-    wrist = _nearest(_wrist_solutions(R, arm[0], arm[1] + arm[2], near[3]), *near[3:])
-    return np.array(arm + wrist)
-
 
 def _nearest(branches, n1, n2, n3):
     """The branch (a, b, c) nearest (n1, n2, n3) after wrapping each angle to its reference
@@ -259,15 +133,134 @@ def _nearest(branches, n1, n2, n3):
     return best
 
 
-# Start pose of every task: tool tip at (0.45, 0, 0), 0.15 m in front of the wall, elbow up, the
-# tool axis 20 deg off the wall normal toward -u2. The thesis' start is misoriented too ("initial
-# condition of the end-effector orientation is not set along the surface normal", fig. 5.12) but
-# not given: the yaw is added here, toward -u2 so that the orientation correction moves the tip
-# against the circle's first direction, as fig. 5.12 describes. Solved once here from that pose so
-# that it is exact; it lives here (not in robot.py) so that the tasks and the simulator get it
-# without loading the dynamics.
-INITIAL_TIP_POSITION = np.array([0.45, 0.0, 0.0])
-INITIAL_TOOL_YAW = math.radians(-20.0)
-INITIAL_TOOL_ORIENTATION = rot_z(INITIAL_TOOL_YAW) @ rot_y(math.pi / 2)
-DEFAULT_INITIAL_JOINT_POSITIONS = inverse_kinematics(
-    INITIAL_TIP_POSITION, INITIAL_TOOL_ORIENTATION, np.array([-0.25, -1.0, -2.7, -0.3, -1.0, 0.15]))
+
+class PumaKinematics:
+    """The closed-form kinematics of one PUMA geometry (table 4.1 and d_p)."""
+
+    def __init__(self, d2, a2, d4, dp):
+        self.d2, self.a2, self.d4, self.dp = float(d2), float(a2), float(d4), float(dp)
+
+    @classmethod
+    def from_parameters(cls, params):
+        """From model.RobotParameters (the thesis parameter file)."""
+        return cls(params.s[1], params.a[1], params.s[3], params.tool_length)
+
+    def _wrist_point(self, q1, q2, q23):
+        """r of eq. 4.10."""
+        c1, s1 = math.cos(q1), math.sin(q1)
+        D2, A2, D4 = self.d2, self.a2, self.d4
+        rho = D4 * math.sin(q23) + A2 * math.cos(q2)
+        return (c1 * rho - s1 * D2, s1 * rho + c1 * D2, D4 * math.cos(q23) - A2 * math.sin(q2))
+
+    def forward_kinematics(self, q):
+        """Tool-tip position p (3,) in metres and hand orientation C06 (3x3), eqs. 4.7-4.10."""
+        q1, q2, q3, q4, q5, q6 = _check_vector("q", q, 6)
+        q23 = q2 + q3
+        R = _rotation(q1, q23, q4, q5, q6)
+        rx, ry, rz = self._wrist_point(q1, q2, q23)
+        DP = self.dp
+        p = np.array([rx + DP * R[0][2], ry + DP * R[1][2], rz + DP * R[2][2]])
+        return p, np.array(R)
+
+    def wrist_position(self, q):
+        """Wrist point r (3,) of eq. 4.10 (the intersection of the last three joint axes)."""
+        q1, q2, q3, _, _, _ = _check_vector("q", q, 6)
+        return np.array(self._wrist_point(q1, q2, q2 + q3))
+
+    def jacobian(self, q, point="tip"):
+        """6x6 Jacobian in frame 0, linear rows first (eqs. 4.11-4.15); point is 'tip' or 'wrist'.
+
+        Column k: angular part J_ak = axis of joint k; linear part J_ak x (point - a point on the axis).
+        """
+        q1, q2, q3, q4, q5, _ = _check_vector("q", q, 6)
+        if point not in ("tip", "wrist"):
+            raise ValueError(f"point must be 'tip' or 'wrist', got {point!r}")
+        q23 = q2 + q3
+        c1, s1 = math.cos(q1), math.sin(q1)
+        c2, s2 = math.cos(q2), math.sin(q2)
+        c23, s23 = math.cos(q23), math.sin(q23)
+        c4, s4 = math.cos(q4), math.sin(q4)
+        c5, s5 = math.cos(q5), math.sin(q5)
+        r = self._wrist_point(q1, q2, q23)
+        D2, A2, DP = self.d2, self.a2, self.dp
+        # A = Rz(q1) Ry(q23); joint axes: z0 = u3, z1 = z2 = Rz(q1) u2, z3 = A u3,
+        # z4 = A Rz(q4) u2, z5 = A Rz(q4) Ry(q5) u3
+        A = ((c1 * c23, -s1, c1 * s23), (s1 * c23, c1, s1 * s23), (-s23, 0.0, c23))
+
+        def apply(v):
+            return tuple(A[i][0] * v[0] + A[i][1] * v[1] + A[i][2] * v[2] for i in range(3))
+
+        z5 = apply((c4 * s5, s4 * s5, c5))
+        axes = ((0.0, 0.0, 1.0), (-s1, c1, 0.0), (-s1, c1, 0.0), (A[0][2], A[1][2], A[2][2]),
+                apply((-s4, c4, 0.0)), z5)
+        elbow = (c1 * A2 * c2 - s1 * D2, s1 * A2 * c2 + c1 * D2, -A2 * s2)
+        origins = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), elbow, r, r, r)
+        x = (r[0] + DP * z5[0], r[1] + DP * z5[1], r[2] + DP * z5[2]) if point == "tip" else r
+        columns = []
+        for z, o in zip(axes, origins):
+            dx, dy, dz = x[0] - o[0], x[1] - o[1], x[2] - o[2]
+            columns.append((z[1] * dz - z[2] * dy, z[2] * dx - z[0] * dz, z[0] * dy - z[1] * dx,
+                            *z))
+        # built column-wise in Python (cheaper than 36 item writes), returned C-contiguous as before
+        return np.ascontiguousarray(np.array(columns).T)
+
+    def _arm_solutions(self, rx, ry, rz):
+        """(q1, q2, q3) for the wrist point: up to 2 shoulder x 2 elbow branches."""
+        D2, A2, D4 = self.d2, self.a2, self.d4
+        rho_sq = rx * rx + ry * ry - D2 * D2
+        if rho_sq < -_REACH_TOLERANCE:
+            raise ValueError(
+                f"wrist point ({rx:.4f}, {ry:.4f}, {rz:.4f}) is inside the shoulder offset cylinder "
+                f"(radius {D2} m): unreachable")
+        rho_abs = math.sqrt(max(rho_sq, 0.0))
+        s3 = (rho_sq + rz * rz - A2 * A2 - D4 * D4) / (2.0 * A2 * D4)
+        if abs(s3) > 1.0 + _REACH_TOLERANCE:
+            distance = math.sqrt(max(rho_sq, 0.0) + rz * rz)
+            raise ValueError(
+                f"wrist point ({rx:.4f}, {ry:.4f}, {rz:.4f}) is out of reach: {distance:.4f} m from the "
+                f"shoulder axis, the arm spans {abs(A2 - D4):.4f} to {A2 + D4:.4f} m")
+        s3 = max(-1.0, min(1.0, s3))
+        base = math.atan2(ry, rx)
+        solutions = []
+        for rho in (rho_abs, -rho_abs):
+            q1 = base - math.atan2(D2, rho)
+            for q3 in (math.asin(s3), math.pi - math.asin(s3)):
+                # rho = A c2 + B s2, z = B c2 - A s2 with A = d4 s3 + a2, B = d4 c3
+                a = D4 * math.sin(q3) + A2
+                b = D4 * math.cos(q3)
+                q2 = math.atan2(b * rho - a * rz, a * rho + b * rz)
+                solutions.append((q1, q2, q3))
+        return solutions
+
+    def _solve(self, p, R, q_near):
+        """All branches; p, q_near lists, R nested lists."""
+        DP = self.dp
+        rx, ry, rz = (p[0] - DP * R[0][2], p[1] - DP * R[1][2], p[2] - DP * R[2][2])
+        out = []
+        for q1, q2, q3 in self._arm_solutions(rx, ry, rz):
+            q1, q2, q3 = _wrap_near(q1, q_near[0]), _wrap_near(q2, q_near[1]), _wrap_near(q3, q_near[2])
+            for q4, q5, q6 in _wrist_solutions(R, q1, q2 + q3, q_near[3]):
+                out.append((q1, q2, q3, _wrap_near(q4, q_near[3]), _wrap_near(q5, q_near[4]),
+                            _wrap_near(q6, q_near[5])))
+        return out
+
+    def inverse_kinematics_all(self, p, R, q_near=None):
+        """All analytic solutions (k, 6), k = 8 away from singularities (fewer at the wrist one)."""
+        near = [0.0] * 6 if q_near is None else _check_vector("q_near", q_near, 6)
+        return np.array(self._solve(_check_vector("p", p, 3), _check_rotation(R), near))
+
+    def inverse_kinematics(self, p, R, q_near):
+        """The branch nearest ``q_near``, angles wrapped to it.
+
+        Nearest is decided in two stages, which is what the 1 kHz loop can afford: the shoulder/elbow
+        branch nearest in joints 1-3, then the wrist branch nearest in joints 4-6 (sums of squared
+        differences). Raises ValueError for unreachable poses or bad input; never returns NaN.
+        """
+        near = _check_vector("q_near", q_near, 6)
+        p = _check_vector("p", p, 3)
+        R = _check_rotation(R)
+        DP = self.dp
+        rx, ry, rz = (p[0] - DP * R[0][2], p[1] - DP * R[1][2], p[2] - DP * R[2][2])
+        arm = _nearest(self._arm_solutions(rx, ry, rz), *near[:3])
+        wrist = _nearest(_wrist_solutions(R, arm[0], arm[1] + arm[2], near[3]), *near[3:])
+        return np.array(arm + wrist)

@@ -78,7 +78,7 @@ def load_robot_parameters(path=None) -> RobotParameters:
     links = raw["links"]
     return RobotParameters(
         alpha=np.radians(np.array(dh["alpha_deg"], float)), s=np.array(dh["s"], float),
-        a=np.array(dh["a"], float), tool_length=float(raw["tool_length"]),
+        a=np.array(dh["a"], float), tool_length=float(raw["tool"]["length"]),
         ft_sensor_offset=float(raw["ft_sensor_offset"]), base_height=float(raw["base_height"]),
         q_reference=np.radians(np.array(raw["reference_configuration_deg"], float)),
         masses=np.array([link["mass"] for link in links], float), com_world=com,
@@ -130,7 +130,7 @@ def link_inertials(params: RobotParameters):
     return out
 
 
-def _principal_axes(inertia):
+def principal_axes(inertia):
     """Eigen-decomposition with a right-handed rotation (columns = principal axes)."""
     values, vectors = np.linalg.eigh(0.5 * (inertia + inertia.T))
     if np.linalg.det(vectors) < 0.0:
@@ -138,7 +138,7 @@ def _principal_axes(inertia):
     return values, vectors
 
 
-def _rpy(R) -> tuple:
+def rpy_of(R) -> tuple:
     """URDF roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll))."""
     pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
     if abs(math.cos(pitch)) > 1e-9:
@@ -185,7 +185,7 @@ def generate_urdf(params: RobotParameters = None) -> str:
             xyz, rpy = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
         else:
             xyz, rpy = (params.a[i - 1], 0.0, params.s[i - 1]), (params.alpha[i - 1], 0.0, 0.0)
-        values, axes = _principal_axes(inertia)
+        values, axes = principal_axes(inertia)
         effort = params.torque_limits[i]
         lines += [
             f'  <joint name="{JOINT_NAMES[i]}" type="revolute">',
@@ -198,7 +198,7 @@ def generate_urdf(params: RobotParameters = None) -> str:
             "  </joint>",
             f'  <link name="link{i + 1}">',
             "    <inertial>",
-            f'      <origin xyz="{_vec(com)}" rpy="{_vec(_rpy(axes))}"/>',
+            f'      <origin xyz="{_vec(com)}" rpy="{_vec(rpy_of(axes))}"/>',
             f'      <mass value="{_f(mass)}"/>',
             f'      <inertia ixx="{_f(values[0])}" ixy="0" ixz="0" iyy="{_f(values[1])}" iyz="0" izz="{_f(values[2])}"/>',
             "    </inertial>",
@@ -258,12 +258,12 @@ def _link_visual(params, i, rgba):
 
 
 def summary(params: RobotParameters = None) -> str:
-    params = params or load_robot_parameters()
-    from puma_force_control import dynamics, kinematics
-    from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
+    from puma_force_control.robots.puma import PumaModel
 
-    q0 = DEFAULT_INITIAL_JOINT_POSITIONS
-    p, R = kinematics.forward_kinematics(q0)
+    params = params or load_robot_parameters()
+    model = PumaModel()
+    q0 = model.initial_joint_positions
+    p, R = model.fk(q0)
     rows = [
         f"robot: {params.name}  (URDF: {urdf_path()})",
         f"links: 6, total mass {params.total_mass:.3f} kg (link 6 includes the {params.tool_mass:g} kg tool)",
@@ -272,9 +272,9 @@ def summary(params: RobotParameters = None) -> str:
         f"tool tip d_p = {params.tool_length} m along u3 of frame 6; ground {params.base_height} m below the shoulder",
         f"initial joints (deg): {np.round(np.degrees(q0), 2).tolist()}",
         f"initial tip position (m): {np.round(p, 4).tolist()}, tool axis: {np.round(R[:, 2], 3).tolist()}",
-        f"gravity torque at the initial joints (N m): {np.round(dynamics.gravity_torque(q0), 3).tolist()}",
+        f"gravity torque at the initial joints (N m): {np.round(model.gravity_torque(q0), 3).tolist()}",
         f"mass matrix diagonal at the initial joints (kg m^2): "
-        f"{np.round(np.diag(dynamics.mass_matrix(q0)), 4).tolist()}",
+        f"{np.round(model.mass_matrix_diagonal(q0), 4).tolist()}",
     ]
     return "\n".join(rows)
 

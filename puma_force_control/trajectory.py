@@ -4,13 +4,18 @@ Units: m, s, rad, N; every vector is in ``world`` (thesis frame 0).
 
 Tasks (parameter ``task``), geometry from :mod:`puma_force_control.geometry`:
 
-* ``line``: on the wall x = WALL_X from (0.6, -0.1, 0.05) towards (0.6, 0.15, -0.05), a diagonal so
-  that u2 and u3 both move as in the thesis' figures; ``line_length`` shortens or extends it.
-* ``circle``: radius ``radius`` about (0.6, 0, 0) on the wall, starting at the top and going
-  first towards -u2.
-* ``discontinuous_circle``: the same circle centred on the seam (0.6, SEAM_Y, 0) and folded over
-  the inside corner: the first half on the wall x = WALL_X (y <= SEAM_Y, desired F along +u1), the
-  second half on the corner wall y = SEAM_Y (x <= WALL_X, desired F along +u2). It starts at the
+The tasks are placed by ``wall_x``, ``centre_y``, ``centre_z``, ``seam_y`` and ``tool_roll_deg``
+(geometry.TaskPlacement: the robot model file's ``task`` section, which the simulator's surfaces
+use too; the defaults are the thesis PUMA's: the wall x = 0.6 m, centred on the shoulder):
+
+* ``line``: on the wall from the centre + (-0.1, 0.05) towards the centre + (0.15, -0.05) in
+  (u2, u3), a diagonal so that u2 and u3 both move as in the thesis' figures; ``line_length``
+  shortens or extends it.
+* ``circle``: radius ``radius`` about the centre on the wall, starting at the top and going first
+  towards -u2.
+* ``discontinuous_circle``: the same circle centred on the seam (wall_x, seam_y, centre_z) and
+  folded over the inside corner: the first half on the wall (y <= seam_y, desired F along +u1),
+  the second half on the corner wall y = seam_y (x <= wall_x, desired F along +u2). It starts at the
   top of the seam, so both seam crossings are at the seam; the second one is at ``switch_time``
   (3 s as in the thesis). Each half has its own minimum-jerk profile: a path that turns a 90 deg
   corner can keep a continuous velocity only by stopping there, so the tip is at rest at the seam.
@@ -35,7 +40,7 @@ Timeline, by ``profile``:
   continuous velocity only by stopping there).
 
 Orientation: on the planar wall the tool axis z6 points into the wall along +u1
-(R = rot_y(pi/2): x6 = -u3, y6 = u2, z6 = u1). On the discontinuous surface the tool is held along
+(R = rot_y(pi/2) rot_z(tool_roll): with no roll x6 = -u3, y6 = u2, z6 = u1). On the discontinuous surface the tool is held along
 the corner bisector (u1 + u2)/sqrt(2) throughout (added here: with the tool along +u2 at the seam
 the wrist would sit at x = 0.6 m, within 2 mm of the arm's full stretch, the elbow singularity,
 and the force laws press further in than the reference). In the smooth profile the approach
@@ -63,9 +68,7 @@ from functools import cached_property
 
 import numpy as np
 
-from puma_force_control import kinematics
-from puma_force_control.geometry import DESIRED_FORCE, SEAM_Y, WALL_X
-from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
+from puma_force_control.geometry import DESIRED_FORCE, TaskPlacement
 from puma_force_control.rotations import matrix_exp, matrix_log, rot_y, rot_z
 
 TASKS = ("line", "circle", "discontinuous_circle")
@@ -73,12 +76,23 @@ PROFILES = ("thesis", "smooth")
 FORCE_PROFILES = ("constant", "ramp", "sine", "step")
 
 U1, U2, U3 = np.eye(3)
-LINE_START = np.array([WALL_X, -0.1, 0.05])
-LINE_END = np.array([WALL_X, 0.15, -0.05])
-PLANAR_CIRCLE_CENTRE = np.array([WALL_X, 0.0, 0.0])
-SEAM_CIRCLE_CENTRE = np.array([WALL_X, SEAM_Y, 0.0])
-WALL_ORIENTATION = rot_y(math.pi / 2)                           # z6 = u1
-CORNER_ORIENTATION = rot_z(math.pi / 4) @ WALL_ORIENTATION      # z6 = (u1 + u2)/sqrt(2)
+# the line from the centre, in (u2, u3)
+LINE_FROM, LINE_TO = np.array([0.0, -0.1, 0.05]), np.array([0.0, 0.15, -0.05])
+WALL_ORIENTATION = rot_y(math.pi / 2)                           # z6 = u1 (no roll)
+
+
+def wall_orientation(params) -> np.ndarray:
+    """The hand on the planar wall: z6 = u1, turned by the tool's roll about it."""
+    return WALL_ORIENTATION @ rot_z(math.radians(params.tool_roll_deg))
+
+
+def corner_orientation(params) -> np.ndarray:
+    """The hand on the discontinuous surface: z6 = (u1 + u2)/sqrt(2), the corner bisector."""
+    return rot_z(math.pi / 4) @ wall_orientation(params)
+
+
+def centre(params) -> np.ndarray:
+    return np.array([params.wall_x, params.centre_y, params.centre_z])
 
 
 @dataclass(frozen=True)
@@ -92,7 +106,7 @@ class TaskParameters:
     hold_time: float = 1.0           # s, used only when duration is 0
     speed: float = 0.15              # m/s, mean speed along the path (line, circle)
     switch_time: float = 3.0         # s, seam crossing of discontinuous_circle
-    line_length: float = float(np.linalg.norm(LINE_END - LINE_START))
+    line_length: float = float(np.linalg.norm(LINE_TO - LINE_FROM))
     radius: float = 0.1
     desired_force: float = DESIRED_FORCE
     force_profile: str = "constant"
@@ -103,7 +117,14 @@ class TaskParameters:
     force_step_value: float = 10.0   # N
     surface_offset: float = 0.0      # m, the path lies this far behind the surface(s)
     align_during_approach: bool = True
-    initial_joint_positions: tuple = tuple(float(q) for q in DEFAULT_INITIAL_JOINT_POSITIONS)
+    # the start pose (rad); empty: the robot model's start
+    initial_joint_positions: tuple = ()
+    # the task placement (geometry.TaskPlacement), the thesis PUMA's by default
+    wall_x: float = TaskPlacement.wall_x
+    centre_y: float = TaskPlacement.centre_y
+    centre_z: float = TaskPlacement.centre_z
+    seam_y: float = TaskPlacement.seam_y
+    tool_roll_deg: float = TaskPlacement.tool_roll_deg
 
 
 @dataclass(frozen=True, eq=False)
@@ -260,19 +281,19 @@ class Task:
 
 def _line_phases(params: TaskParameters):
     """(path, duration) of each path phase, the hand orientation, the force directions."""
-    direction = (LINE_END - LINE_START) / np.linalg.norm(LINE_END - LINE_START)
-    start = LINE_START + params.surface_offset * U1
+    direction = (LINE_TO - LINE_FROM) / np.linalg.norm(LINE_TO - LINE_FROM)
+    start = centre(params) + LINE_FROM + params.surface_offset * U1
     line = Line(start, start + params.line_length * direction)
-    return [(line, line.length / params.speed)], WALL_ORIENTATION, ((0.0, U1),)
+    return [(line, line.length / params.speed)], wall_orientation(params), ((0.0, U1),)
 
 
 def _circle_phases(params: TaskParameters):
-    centre = PLANAR_CIRCLE_CENTRE + params.surface_offset * U1
-    arc = Arc(centre, params.radius, U2, U3, math.pi / 2, math.pi / 2 + 2 * math.pi)
+    arc = Arc(centre(params) + params.surface_offset * U1, params.radius, U2, U3, math.pi / 2,
+              math.pi / 2 + 2 * math.pi)
     # thesis: half a circle per switch_time, as on its discontinuous surface
     duration = (2.0 * params.switch_time if params.profile == "thesis"
                 else arc.length / params.speed)
-    return [(arc, duration)], WALL_ORIENTATION, ((0.0, U1),)
+    return [(arc, duration)], wall_orientation(params), ((0.0, U1),)
 
 
 def _discontinuous_circle_phases(params: TaskParameters):
@@ -286,10 +307,11 @@ def _discontinuous_circle_phases(params: TaskParameters):
     # Unfolded, the circle lies on the wall; its half beyond the seam (u2 offset > 0) is turned
     # onto the corner wall, where that offset runs along -u1.
     # surface_offset moves the seam line into both walls, so the folded path stays continuous
-    centre = SEAM_CIRCLE_CENTRE + params.surface_offset * (U1 + U2)
-    on_wall = Arc(centre, params.radius, U2, U3, math.pi / 2, 3 * math.pi / 2)
-    on_corner = Arc(centre, params.radius, -U1, U3, 3 * math.pi / 2, 5 * math.pi / 2)
-    return ([(on_wall, half_time), (on_corner, half_time)], CORNER_ORIENTATION,
+    seam = np.array([params.wall_x, params.seam_y, params.centre_z])
+    seam = seam + params.surface_offset * (U1 + U2)
+    on_wall = Arc(seam, params.radius, U2, U3, math.pi / 2, 3 * math.pi / 2)
+    on_corner = Arc(seam, params.radius, -U1, U3, 3 * math.pi / 2, 5 * math.pi / 2)
+    return ([(on_wall, half_time), (on_corner, half_time)], corner_orientation(params),
             ((0.0, U1), (params.switch_time, U2)))
 
 
@@ -345,9 +367,14 @@ def build_task(params: TaskParameters, initial_position, initial_rotation) -> Ta
     return Task(params.task, tuple(segments), force_directions, profile, end_time, path_start)
 
 
-def task_from_parameters(params: TaskParameters) -> Task:
-    """The task of ``params`` starting from the tip pose of ``params.initial_joint_positions``."""
-    position, rotation = kinematics.forward_kinematics(np.asarray(params.initial_joint_positions))
+def task_from_parameters(params: TaskParameters, model=None) -> Task:
+    """The task of ``params`` starting from the tip pose of ``params.initial_joint_positions``
+    (empty: the start of ``model``, a robot model, by default the thesis PUMA's)."""
+    if model is None:
+        from puma_force_control.robots import load_robot
+        model = load_robot()
+    q = np.asarray(params.initial_joint_positions or model.initial_joint_positions, float)
+    position, rotation = model.fk(q)
     return build_task(params, position, rotation)
 
 

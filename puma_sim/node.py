@@ -69,8 +69,7 @@ from std_srvs.srv import Trigger
 
 from puma_force_control import geometry
 from puma_force_control.model import load_robot_parameters
-from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
-from puma_force_control.robot import PumaModel
+from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
                                            SubscriptionPoller, fill_pose, fill_wrench,
                                            polled_callback, run_with_spinner, seconds_to_stamp,
@@ -266,10 +265,9 @@ class SimNode(Node):
 
     @staticmethod
     def _make_world(config) -> SimWorld:
-        offset = np.array([config["wall_x"] - geometry.WALL_X, 0.0, 0.0])
         try:
-            surfaces = [geometry.translated(s, offset)
-                        for s in geometry.surfaces_for(config["surface"], config["seam_y"])]
+            surfaces = geometry.surfaces_for(config["surface"], geometry.TaskPlacement(
+                wall_x=config["wall_x"], seam_y=config["seam_y"]))
             contact = ContactParameters(
                 sensor_stiffness=config["sensor_stiffness"],
                 environment_stiffness=config["environment_stiffness"],

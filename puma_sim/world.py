@@ -1,9 +1,11 @@
-"""PyBullet world of the thesis PUMA 560: arm, compliant surfaces, wrist F/T sensor (ROS-free).
+"""PyBullet world of a robot (the thesis PUMA 560 by default): arm, compliant surfaces, wrist F/T
+sensor (ROS-free).
 
 Units: SI throughout (m, rad, s, kg, N, N m). Frame ``world`` is thesis frame 0.
 
 Physics
-    The URDF (``config/puma560.urdf``) is loaded with its own inertias
+    The robot model's URDF (``config/puma560.urdf`` for the thesis PUMA; the same file the
+    model's dynamics use) is loaded with its own inertias
     (``URDF_USE_INERTIA_FROM_FILE``); link and joint damping are zeroed, the default velocity
     motors are disabled and every step applies pure ``TORQUE_CONTROL`` for one fixed time step.
     The URDF's +-2 pi joint limits get a zero limit force and PyBullet's joint-speed clamp is
@@ -54,12 +56,10 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
-from puma_force_control import geometry, kinematics
-from puma_force_control.model import JOINT_NAMES, load_robot_parameters, urdf_path
+from puma_force_control import geometry
 from puma_force_control.rotations import matrix_to_quaternion
 
-TIP_LINK = "tool_tip"
-# PyBullet's link poses come in single precision; the URDF and the thesis kinematics must agree
+# PyBullet's link poses come in single precision; the URDF and the model's kinematics must agree
 # to within that (a mismatch means a stale URDF).
 MODEL_AGREEMENT = 1e-6  # m
 # Above this joint speed (rad/s) the state is taken as diverged. A PUMA joint stays below 10 rad/s;
@@ -203,12 +203,18 @@ class SimWorld:
     live in one process: every PyBullet call names this world's physics client.
     """
 
-    def __init__(self, urdf=None, *, rate_hz=1000.0, control_period=None, surfaces=(),
+    def __init__(self, model=None, *, rate_hz=1000.0, control_period=None, surfaces=(),
                  contact=ContactParameters(), sensor=SensorParameters(), torque_limits=None,
                  initial_joint_positions=None, gui=False):
+        """``model``: a robot model (robots.RobotModel; default the thesis PUMA): its URDF, joint
+        names, tip and sensor links, tool, torque limits and start pose."""
         if not rate_hz > 0.0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz}")
-        params = load_robot_parameters()
+        if model is None:
+            from puma_force_control.robots import load_robot
+            model = load_robot()
+        self.model = model
+        self.dof = model.dof
         self.rate_hz = float(rate_hz)
         self.dt = 1.0 / self.rate_hz
         self.steps_per_control = steps_per_control(control_period, self.rate_hz)
@@ -216,17 +222,17 @@ class SimWorld:
         self.surfaces = tuple(surfaces)
         self.contact = contact
         self.torque_limits = np.asarray(
-            params.torque_limits if torque_limits is None else torque_limits, float)
-        if self.torque_limits.shape != (6,) or not (self.torque_limits > 0.0).all():
-            raise ValueError(f"torque_limits must be 6 positive values, got {torque_limits}")
-        self.gravity = params.gravity
-        tool_com = (0.0, 0.0, params.tool_com - params.ft_sensor_offset)  # sensor frame
-        self.sensor = WristSensor(sensor, self.dt, params.tool_mass, tool_com, params.gravity)
+            model.torque_limits if torque_limits is None else torque_limits, float)
+        if self.torque_limits.shape != (self.dof,) or not (self.torque_limits > 0.0).all():
+            raise ValueError(f"torque_limits must be {self.dof} positive values, got "
+                             f"{torque_limits}")
+        self.gravity = -float(model.gravity[2])
+        self.sensor = WristSensor(sensor, self.dt, model.tool_mass, model.tool_com, self.gravity)
         self._client = p.connect(p.GUI if gui else p.DIRECT)
-        self._body = self._load_robot(str(urdf or urdf_path()))
-        self._joints = [self._joint_index(name) for name in JOINT_NAMES]
-        self._tip_link = self._link_index(TIP_LINK)
-        self._tip_offset = np.array([0.0, 0.0, params.tool_length - params.ft_sensor_offset])
+        self._body = self._load_robot(str(model.urdf))
+        self._joints = [self._joint_index(name) for name in model.joint_names]
+        self._tip_link = self._link_index(model.tip_link)
+        self._tip_offset = np.asarray(model.tip_offset, float)
         self._trace = ContactTrace(self._client, self.surfaces) if gui else None
         self._step = 0
         self.initial_joint_positions = self._initial_pose(initial_joint_positions)
@@ -274,13 +280,13 @@ class SimWorld:
                               physicsClientId=self._client)
         error = np.abs(np.array(link[4]) - self.state.tip_position).max()
         if error > MODEL_AGREEMENT:
-            raise ValueError(f"the URDF's tool tip is {error:.2e} m off the thesis kinematics: "
-                             "regenerate config/puma560.urdf (puma_model_info --write-urdf)")
+            raise ValueError(f"the URDF's tool tip is {error:.2e} m off the model's kinematics: "
+                             "a stale URDF? (the PUMA's: puma_model_info --write-urdf)")
 
     def _initial_pose(self, q):
-        if q is None:
-            q = kinematics.DEFAULT_INITIAL_JOINT_POSITIONS
-        return _finite_vector("initial_joint_positions", q).copy()
+        if q is None or not len(q):
+            q = self.model.initial_joint_positions
+        return _finite_vector("initial_joint_positions", q, self.dof).copy()
 
     # -- stepping -------------------------------------------------------------------------------
 
@@ -300,30 +306,30 @@ class SimWorld:
         period (the time advances by control_period), so that a stream of states never repeats a
         time stamp.
         """
-        q = self.initial_joint_positions if q is None else _finite_vector("q", q)
-        qd = np.zeros(6) if qd is None else _finite_vector("qd", qd)
+        q = self.initial_joint_positions if q is None else _finite_vector("q", q, self.dof)
+        qd = np.zeros(self.dof) if qd is None else _finite_vector("qd", qd, self.dof)
         if next_step:
             self._step += self.steps_per_control
         for j, qj, qdj in zip(self._joints, q, qd):
             p.resetJointState(self._body, j, float(qj), float(qdj), physicsClientId=self._client)
         self.sensor.reset()
-        self.saturated = np.zeros(6, bool)
+        self.saturated = np.zeros(self.dof, bool)
         kin = self._tip_kinematics(q, qd)
         self._com_velocity = self._tool_com_velocity(kin)
         if self._trace:
             self._trace.break_line()
-        self.state = self._snapshot(q.copy(), qd.copy(), np.zeros(6), kin, np.zeros(3))
+        self.state = self._snapshot(q.copy(), qd.copy(), np.zeros(self.dof), kin, np.zeros(3))
         return self.state
 
     def step(self, tau) -> SimState:
-        """Apply tau (6,) N m, clamped to the torque limits, for one step; return the new state.
+        """Apply tau (dof,) N m, clamped to the torque limits, for one step; return the new state.
 
         ``saturated`` then tells which joints were clamped.
 
         Raises ValueError for a malformed tau and PhysicsDivergence if the state blew up (the
         world must then be reset; the failed step did not advance the clock).
         """
-        tau = _finite_vector("tau", tau)
+        tau = _finite_vector("tau", tau, self.dof)
         applied = np.minimum(np.maximum(tau, -self.torque_limits), self.torque_limits)
         self.saturated = applied != tau
         c = self._client
@@ -372,12 +378,12 @@ class SimWorld:
                                     f"{np.round(qd, 1).tolist()} rad/s (limit {DIVERGENCE_SPEED})")
         return q, qd
 
-    @staticmethod
-    def _tip_kinematics(q, qd) -> _Kinematics:
-        """From PyBullet's joint state (double precision) through eqs. 4.7-4.15 of the thesis:
-        the same chain as the URDF, without the single precision of PyBullet's link states."""
-        position, rotation = kinematics.forward_kinematics(q)
-        twist = kinematics.jacobian(q) @ qd
+    def _tip_kinematics(self, q, qd) -> _Kinematics:
+        """From PyBullet's joint state (double precision) through the model's kinematics (the
+        thesis' eqs. 4.7-4.15 for the PUMA): the same chain as the URDF, without the single
+        precision of PyBullet's link states."""
+        position, rotation = self.model.fk(q)
+        twist = self.model.jacobian(q) @ qd
         return _Kinematics(position, rotation, twist[:3], twist[3:])
 
     def _tool_com_velocity(self, kin: _Kinematics):
@@ -484,7 +490,7 @@ def _cross(a, b) -> np.ndarray:
                      a[0] * b[1] - a[1] * b[0]])
 
 
-def _finite_vector(name, value, size=6) -> np.ndarray:
+def _finite_vector(name, value, size) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (size,):
         raise ValueError(f"{name} must have {size} values, got shape {arr.shape}")

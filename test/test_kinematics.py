@@ -4,8 +4,10 @@ import pinocchio as pin
 import pybullet
 import pytest
 
-from puma_force_control import kinematics
 from puma_force_control.model import urdf_path
+from puma_force_control.robots.puma import PumaModel
+
+KIN = PumaModel().kinematics
 
 RNG = np.random.default_rng(20030901)
 
@@ -21,7 +23,7 @@ def test_fk_matches_urdf_in_pinocchio_to_1e9():
     tip = model.getFrameId("tool_tip")
     for q in random_configurations(1000):
         pin.framesForwardKinematics(model, data, q)
-        p, R = kinematics.forward_kinematics(q)
+        p, R = KIN.forward_kinematics(q)
         assert np.abs(data.oMf[tip].translation - p).max() < 1e-9
         assert np.abs(data.oMf[tip].rotation - R).max() < 1e-9
 
@@ -43,7 +45,7 @@ def test_fk_matches_urdf_in_pybullet():
             state = pybullet.getLinkState(body, index["tool_tip"], computeForwardKinematics=True,
                                           physicsClientId=client)
             R_bullet = np.array(pybullet.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-            p, R = kinematics.forward_kinematics(q)
+            p, R = KIN.forward_kinematics(q)
             assert np.abs(np.array(state[4]) - p).max() < 2e-7
             assert np.abs(R_bullet - R).max() < 2e-6
     finally:
@@ -53,23 +55,23 @@ def test_fk_matches_urdf_in_pybullet():
 def test_ik_round_trip_every_branch():
     count = 0
     for q in random_configurations(10000):
-        p, R = kinematics.forward_kinematics(q)
-        solutions = kinematics.inverse_kinematics_all(p, R, q)
+        p, R = KIN.forward_kinematics(q)
+        solutions = KIN.inverse_kinematics_all(p, R, q)
         assert len(solutions) == 8
         for sol in solutions:
-            p2, R2 = kinematics.forward_kinematics(sol)
+            p2, R2 = KIN.forward_kinematics(sol)
             assert np.abs(p2 - p).max() < 1e-9 and np.abs(R2 - R).max() < 1e-9
             count += 1
         # the pose came from q: the nearest branch is q itself
-        assert np.abs(kinematics.inverse_kinematics(p, R, q) - q).max() < 1e-9
+        assert np.abs(KIN.inverse_kinematics(p, R, q) - q).max() < 1e-9
     assert count == 80000
 
 
 def test_ik_wraps_angles_to_q_near():
     q = np.array([0.3, -0.8, 2.5, 0.4, -0.7, 0.2])
     near = q + 2 * np.pi * np.array([1, -1, 0, 2, 0, -1]) + 1e-3
-    p, R = kinematics.forward_kinematics(q)
-    assert np.abs(kinematics.inverse_kinematics(p, R, near) - (near - 1e-3)).max() < 1e-9
+    p, R = KIN.forward_kinematics(q)
+    assert np.abs(KIN.inverse_kinematics(p, R, near) - (near - 1e-3)).max() < 1e-9
 
 
 def test_path_through_wrist_singularity_keeps_branch():
@@ -79,11 +81,11 @@ def test_path_through_wrist_singularity_keeps_branch():
     for q5 in np.linspace(-0.3, 0.3, 601):  # passes exactly through 0
         q = q_start.copy()
         q[4] = q5
-        p, R = kinematics.forward_kinematics(q)
-        sol = kinematics.inverse_kinematics(p, R, q_prev)
+        p, R = KIN.forward_kinematics(q)
+        sol = KIN.inverse_kinematics(p, R, q_prev)
         assert np.abs(sol[:3] - q_prev[:3]).max() < 1e-9
         assert np.abs(sol[3] - q_prev[3]).max() < 1e-6
-        p2, R2 = kinematics.forward_kinematics(sol)
+        p2, R2 = KIN.forward_kinematics(sol)
         assert np.abs(p2 - p).max() < 1e-9 and np.abs(R2 - R).max() < 1e-9
         q_prev = sol
 
@@ -92,13 +94,13 @@ def test_jacobian_matches_finite_differences_of_fk():
     h = 1e-6
     for point in ("tip", "wrist"):
         for q in random_configurations(200):
-            J = kinematics.jacobian(q, point=point)
-            p0, R0 = kinematics.forward_kinematics(q)
+            J = KIN.jacobian(q, point=point)
+            p0, R0 = KIN.forward_kinematics(q)
             for k in range(6):
                 dq = np.zeros(6)
                 dq[k] = h
-                fk = kinematics.forward_kinematics if point == "tip" else (
-                    lambda x: (kinematics.wrist_position(x), kinematics.forward_kinematics(x)[1]))
+                fk = KIN.forward_kinematics if point == "tip" else (
+                    lambda x: (KIN.wrist_position(x), KIN.forward_kinematics(x)[1]))
                 (pp, Rp), (pm, Rm) = fk(q + dq), fk(q - dq)
                 assert np.abs((pp - pm) / (2 * h) - J[:3, k]).max() < 1e-6
                 W = (Rp - Rm) / (2 * h) @ R0.T  # eq. 4.14: col[dC/dq C^t]
@@ -109,21 +111,21 @@ def test_jacobian_matches_finite_differences_of_fk():
 @pytest.mark.parametrize("bad", [np.zeros(5), np.zeros((6, 1)), [0, 0, np.nan, 0, 0, 0], [np.inf] * 6])
 def test_bad_joint_vectors_are_rejected(bad):
     with pytest.raises(ValueError, match="q"):
-        kinematics.forward_kinematics(bad)
+        KIN.forward_kinematics(bad)
     with pytest.raises(ValueError):
-        kinematics.jacobian(bad)
+        KIN.jacobian(bad)
 
 
 def test_bad_poses_are_rejected():
     q = np.zeros(6)
     with pytest.raises(ValueError, match="out of reach"):
-        kinematics.inverse_kinematics(np.array([2.0, 0.0, 0.0]), np.eye(3), q)
+        KIN.inverse_kinematics(np.array([2.0, 0.0, 0.0]), np.eye(3), q)
     with pytest.raises(ValueError, match="rotation"):
-        kinematics.inverse_kinematics(np.array([0.4, 0.0, 0.0]), 2 * np.eye(3), q)
+        KIN.inverse_kinematics(np.array([0.4, 0.0, 0.0]), 2 * np.eye(3), q)
     with pytest.raises(ValueError, match="p must"):
-        kinematics.inverse_kinematics(np.array([np.nan, 0.0, 0.0]), np.eye(3), q)
+        KIN.inverse_kinematics(np.array([np.nan, 0.0, 0.0]), np.eye(3), q)
     with pytest.raises(ValueError, match="point"):
-        kinematics.jacobian(q, point="elbow")
+        KIN.jacobian(q, point="elbow")
     # a wrist point on the joint-1 axis lies inside the shoulder-offset cylinder
     with pytest.raises(ValueError, match="shoulder offset"):
-        kinematics.inverse_kinematics(np.array([0.0, 0.0, 0.12 + 0.3]), np.eye(3), q)
+        KIN.inverse_kinematics(np.array([0.0, 0.0, 0.12 + 0.3]), np.eye(3), q)

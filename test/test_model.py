@@ -3,10 +3,10 @@ import numpy as np
 import pybullet
 import pytest
 
-from puma_force_control import dynamics
 from puma_force_control.model import generate_urdf, link_inertials, load_robot_parameters, urdf_path
 from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
 
+PUMA = PumaModel()
 RNG = np.random.default_rng(14263)
 
 
@@ -56,27 +56,27 @@ def test_dynamics_match_pybullet(bullet_arm):
     for _ in range(200):
         q, qd, qdd = RNG.uniform(-np.pi, np.pi, 6), RNG.uniform(-3, 3, 6), RNG.uniform(-10, 10, 6)
         M_bullet = np.array(pybullet.calculateMassMatrix(body, list(q), physicsClientId=client))
-        assert np.abs(M_bullet - dynamics.mass_matrix(q)).max() < 1e-8
+        assert np.abs(M_bullet - PUMA.mass_matrix(q)).max() < 1e-8
         tau_bullet = pybullet.calculateInverseDynamics(body, list(q), list(qd), list(qdd),
                                                        physicsClientId=client)
-        assert np.abs(np.array(tau_bullet) - dynamics.inverse_dynamics(q, qd, qdd)).max() < 1e-8
+        assert np.abs(np.array(tau_bullet) - PUMA.inverse_dynamics(q, qd, qdd)).max() < 1e-8
 
 
 def test_dynamics_terms_are_consistent():
     for _ in range(50):
         q, qd, qdd = RNG.uniform(-np.pi, np.pi, 6), RNG.uniform(-3, 3, 6), RNG.uniform(-10, 10, 6)
-        M = dynamics.mass_matrix(q)
+        M = PUMA.mass_matrix(q)
         assert np.allclose(M, M.T) and np.all(np.linalg.eigvalsh(M) > 0)
-        tau = M @ qdd + dynamics.coriolis_torque(q, qd) + dynamics.gravity_torque(q)
-        assert np.abs(tau - dynamics.inverse_dynamics(q, qd, qdd)).max() < 1e-10
-        assert np.abs(dynamics.coriolis_torque(q, np.zeros(6))).max() < 1e-12
+        tau = M @ qdd + PUMA.coriolis_torque(q, qd) + PUMA.gravity_torque(q)
+        assert np.abs(tau - PUMA.inverse_dynamics(q, qd, qdd)).max() < 1e-10
+        assert np.abs(PUMA.coriolis_torque(q, np.zeros(6))).max() < 1e-12
 
 
 def test_bad_dynamics_input_is_rejected():
     with pytest.raises(ValueError, match="q must"):
-        dynamics.mass_matrix(np.zeros(5))
+        PUMA.mass_matrix(np.zeros(5))
     with pytest.raises(ValueError, match="qd must"):
-        dynamics.coriolis_torque(np.zeros(6), [np.nan] * 6)
+        PUMA.coriolis_torque(np.zeros(6), [np.nan] * 6)
 
 
 def test_default_initial_pose_faces_the_wall_misoriented():

@@ -4,13 +4,14 @@ import math
 import numpy as np
 import pytest
 
-from puma_force_control import kinematics
+from puma_force_control.robots import load_robot
 from puma_force_control.geometry import SEAM_Y, WALL_X
 from puma_force_control.rotations import matrix_log
 from puma_force_control.trajectory import (
     TASKS, ReferenceStream, TaskParameters, build_task, task_from_parameters)
 
 MS = 1_000_000  # ns
+MODEL = load_robot()
 
 
 def make_task(name, **overrides):
@@ -59,7 +60,7 @@ def test_smooth_pose_velocity_and_acceleration_are_continuous_at_phase_boundarie
 @pytest.mark.parametrize("name", TASKS)
 def test_smooth_starts_at_the_initial_pose_and_reaches_the_surface_after_the_approach(name):
     params = TaskParameters(task=name, profile="smooth")
-    p0, R0 = kinematics.forward_kinematics(np.asarray(params.initial_joint_positions))
+    p0, R0 = MODEL.fk(MODEL.initial_joint_positions)
     task = task_from_parameters(params)
     start = task.sample(0.0)
     np.testing.assert_allclose(start.position, p0, atol=1e-12)
@@ -86,7 +87,7 @@ def test_thesis_runs_the_path_from_t0_at_constant_rate_with_the_task_orientation
               for t in np.linspace(0.0, task.path_end_time - 1e-6, 50)]
     np.testing.assert_allclose(speeds, speeds[0], rtol=1e-9)
     assert speeds[0] > 0.05
-    start_pose = kinematics.forward_kinematics(np.asarray(TaskParameters.initial_joint_positions))
+    start_pose = MODEL.fk(MODEL.initial_joint_positions)
     assert np.linalg.norm(start.position - start_pose[0]) > 0.1  # the robot starts off the path
     end = task.sample(task.path_end_time)
     np.testing.assert_allclose(end.linear_velocity, 0.0)  # stops at the end and holds
@@ -182,12 +183,11 @@ def test_every_reference_pose_is_reachable_on_one_smooth_branch(name, profile, a
     params = TaskParameters(task=name, profile=profile, align_during_approach=align)
     task = task_from_parameters(params)
     start = task.sample(0.0)   # without aligning, the reference starts off the robot's pose
-    q = kinematics.inverse_kinematics(start.position, start.rotation,
-                                      np.asarray(params.initial_joint_positions))
+    q = MODEL.ik(start.position, start.rotation, MODEL.initial_joint_positions)
     for t in np.arange(0.0, task.end_time, 0.02):
         point = task.sample(t)
-        q_next = kinematics.inverse_kinematics(point.position, point.rotation, q)
-        p, R = kinematics.forward_kinematics(q_next)
+        q_next = MODEL.ik(point.position, point.rotation, q)
+        p, R = MODEL.fk(q_next)
         np.testing.assert_allclose(p, point.position, atol=1e-9)
         np.testing.assert_allclose(R, point.rotation, atol=1e-9)
         assert np.abs(q_next - q).max() < 0.1, f"IK branch jump at t = {t:.2f} s"

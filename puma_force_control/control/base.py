@@ -110,6 +110,16 @@ class ArmState:
         return self.jacobian[:3] @ self.qd
 
 
+def task_to_joints(J, v) -> np.ndarray:
+    """J^-1 v for a square J, else the least-norm solution J^+ v (a redundant arm); raises
+    np.linalg.LinAlgError where J is singular."""
+    if J.shape[0] == J.shape[1]:
+        return np.linalg.solve(J, v)
+    if np.linalg.matrix_rank(J) < J.shape[0]:
+        raise np.linalg.LinAlgError("singular Jacobian")
+    return J.T @ np.linalg.solve(J @ J.T, v)
+
+
 def wrap_angles(d: np.ndarray) -> np.ndarray:
     """Joint differences wrapped to [-pi, pi)."""
     return (d + math.pi) % TWO_PI - math.pi
@@ -169,11 +179,11 @@ class JointSpaceInnerLoop:
         p_from = state.position if p_measured is None else p_measured
         error = np.concatenate((p_target - p_from, rotation_error(R_target, state.rotation)))
         try:
-            delta = np.linalg.solve(state.jacobian, error)
+            delta = task_to_joints(state.jacobian, error)
         except np.linalg.LinAlgError:
             self.failures += 1
             if self._last_target is None:
-                return np.zeros(6)
+                return np.zeros_like(state.q)
             return wrap_angles(self._last_target - state.q)
         self._last_target = state.q + delta
         return delta
@@ -414,7 +424,10 @@ def position_subspace_torque(inner, state, reference, s) -> np.ndarray:
 def force_from_torque(state: ArmState, torque, rest) -> np.ndarray:
     """Tip force f with J^T [f; m] = torque - rest (bumpless start of a torque-based force law)."""
     try:
-        wrench = np.linalg.solve(state.jacobian.T, np.asarray(torque, float) - rest)
+        # J^T w = tau - rest: exact for a square J, the least-squares wrench for a redundant arm
+        J, rhs = state.jacobian, np.asarray(torque, float) - rest
+        wrench = np.linalg.solve(J.T, rhs) if J.shape[0] == J.shape[1] else np.linalg.lstsq(
+            J.T, rhs, rcond=None)[0]
     except np.linalg.LinAlgError:
         return np.zeros(3)
     return wrench[:3]

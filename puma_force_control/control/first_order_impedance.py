@@ -17,7 +17,7 @@ set-point and no internal state (a switch to it is not bumpless).
 """
 import numpy as np
 
-from puma_force_control.control.base import ControlLaw, Gain
+from puma_force_control.control.base import ControlLaw, Gain, task_to_joints
 
 _NONE = "the thesis does not simulate this law (section 3.2 only)"
 
@@ -38,8 +38,8 @@ class FirstOrderImpedanceControl(ControlLaw):
         yielding = -self.gains["k_f2"] * measurement.force  # fig. 3.2: velocity modification
         if yielding.any():
             try:
-                qd_target = np.linalg.solve(state.jacobian, np.concatenate((yielding, np.zeros(3))))
+                qd_target = task_to_joints(state.jacobian, np.concatenate((yielding, np.zeros(3))))
             except np.linalg.LinAlgError:
-                qd_target = np.zeros(6)
+                qd_target = np.zeros_like(state.q)
             tau = tau + state.kv * qd_target  # K_v (J^-1 X_D*' - theta_dot), eq. 3.5
         return tau

@@ -130,11 +130,10 @@ def _drift(series):
 def _predicted_coupling(series, d_force):
     """|C_tn| dF: the tangential shift a normal force change causes through the servo's
     compliance C = J K_p^-1 J' (m), at the mid-path pose."""
-    from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS
     from puma_force_control.trajectory import WALL_ORIENTATION
     model = _model()
     mid = series.reference[len(series.t) // 2]
-    q = model.ik(mid, WALL_ORIENTATION, DEFAULT_INITIAL_JOINT_POSITIONS)
+    q = model.ik(mid, WALL_ORIENTATION, model.initial_joint_positions)
     Jv = model.jacobian(q)[:3]
     compliance = (Jv / (50.0 ** 2 * model.mass_matrix_diagonal(q))) @ Jv.T
     return float(np.linalg.norm(compliance[1:, 0])) * abs(d_force)
@@ -145,8 +144,9 @@ _MODEL = []
 
 def _model():
     if not _MODEL:
-        from puma_force_control.robot import PumaModel
-        _MODEL.append(PumaModel())
+        from puma_force_control.robots import load_robot
+        _MODEL.append(load_robot())  # the thesis PUMA: the claims are the thesis'
+
     return _MODEL[0]
 
 

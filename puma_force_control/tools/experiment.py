@@ -181,9 +181,11 @@ def _merge(a: dict, b: dict) -> dict:
 
 def task_timeline(params: dict):
     """(path_start, path_end, switch_time or None, end) of a scenario's trajectory section."""
-    trajectory = inprocess.merged(params)["trajectory"]
-    task_params = inprocess.task_parameters(trajectory)
-    task = task_from_parameters(task_params)
+    from puma_force_control.robots import load_robot
+    merged = inprocess.merged(params)
+    model = load_robot(inprocess.robot_of(merged))
+    task_params = inprocess.task_parameters(merged["trajectory"], model)
+    task = task_from_parameters(task_params, model)
     switch = task_params.switch_time if task_params.task == "discontinuous_circle" else None
     return task.path_start_time, task.path_end_time, switch, task.end_time
 
@@ -251,7 +253,9 @@ def execute_inprocess(spec: RunSpec) -> RunResult:
 
 def _sim_duration(params):
     """What a lockstep launch simulates: to the trajectory's end (the launcher stops on done)."""
-    task = task_from_parameters(inprocess.task_parameters(params["trajectory"]))
+    from puma_force_control.robots import load_robot
+    model = load_robot(inprocess.robot_of(params))
+    task = task_from_parameters(inprocess.task_parameters(params["trajectory"], model), model)
     sim = float(params["puma_sim"].get("duration", 0.0))
     return min(task.end_time, sim) if sim > 0.0 else task.end_time
 
@@ -379,14 +383,14 @@ def on_surface_start(params, force=0.0) -> list:
     """Joint angles with the tip pressed into the wall by ``force`` / k_SE where the task's path
     begins, in the task's orientation (the IK branch of the default start)."""
     from puma_force_control.geometry import CONTACT_STIFFNESS
-    from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS, inverse_kinematics
-    task = task_from_parameters(inprocess.task_parameters(params["trajectory"]))
+    from puma_force_control.robots import load_robot
+    model = load_robot(inprocess.robot_of(params))
+    task = task_from_parameters(inprocess.task_parameters(params["trajectory"], model), model)
     start = task.sample(0.0)
     offset = float(params["trajectory"].get("surface_offset", 0.0))
     normal = task.force(0.0) / max(float((task.force(0.0) ** 2).sum()) ** 0.5, 1e-9)
     depth = force / CONTACT_STIFFNESS - offset
-    q = inverse_kinematics(start.position + depth * normal, start.rotation,
-                           DEFAULT_INITIAL_JOINT_POSITIONS)
+    q = model.ik(start.position + depth * normal, start.rotation, model.initial_joint_positions)
     return [float(v) for v in q]
 
 

@@ -28,7 +28,7 @@ from puma_force_control.analysis import RunSeries
 from puma_force_control.control import ControlCycle
 from puma_force_control.paths import config_dir, config_file
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
-from puma_force_control.robot import PumaModel
+from puma_force_control.robots import DEFAULT_ROBOT, load_robot
 from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_matrix
 from puma_force_control.trajectory import (ReferenceStream, StreamSettings, TaskParameters,
                                            task_from_parameters)
@@ -78,10 +78,30 @@ def with_overrides(params: dict, overrides: dict) -> dict:
     return out
 
 
-def task_parameters(trajectory: dict) -> TaskParameters:
+def robot_of(params: dict) -> str:
+    """The robot a scenario runs (every node's ``robot`` parameter; the thesis PUMA's default)."""
+    names = {(params.get(node) or {}).get("robot") for node in NODES} - {None}
+    if len(names) > 1:
+        raise ValueError(f"the nodes name different robots: {', '.join(sorted(names))}")
+    return names.pop() if names else DEFAULT_ROBOT
+
+
+def placement(model, section: dict) -> geometry.TaskPlacement:
+    """The robot's task placement, with the section's own values over it."""
+    fields_ = {f.name for f in fields(geometry.TaskPlacement)}
+    return geometry.TaskPlacement(**{**{f: getattr(model.task, f) for f in fields_},
+                                     **{k: float(v) for k, v in section.items() if k in fields_}})
+
+
+def task_parameters(trajectory: dict, model=None) -> TaskParameters:
+    """The trajectory node's TaskParameters: its section over the robot's task placement."""
     names = {f.name for f in fields(TaskParameters)}
-    return TaskParameters(**{k: (tuple(v) if isinstance(v, list) else v)
-                             for k, v in trajectory.items() if k in names})
+    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in trajectory.items()
+              if k in names}
+    if model is not None:
+        place = placement(model, trajectory)
+        values.update({f.name: getattr(place, f.name) for f in fields(geometry.TaskPlacement)})
+    return TaskParameters(**values)
 
 
 def stream_settings(trajectory: dict) -> StreamSettings:
@@ -89,11 +109,9 @@ def stream_settings(trajectory: dict) -> StreamSettings:
     return StreamSettings(**{k: float(v) for k, v in trajectory.items() if k in names})
 
 
-def make_world(sim: dict) -> SimWorld:
+def make_world(sim: dict, model) -> SimWorld:
     """The SimWorld puma_sim builds from these parameters (defaults: the node's)."""
-    offset = np.array([float(sim.get("wall_x", geometry.WALL_X)) - geometry.WALL_X, 0.0, 0.0])
-    surfaces = [geometry.translated(s, offset) for s in geometry.surfaces_for(
-        sim.get("surface", "planar"), float(sim.get("seam_y", geometry.SEAM_Y)))]
+    surfaces = geometry.surfaces_for(sim.get("surface", "planar"), placement(model, sim))
     contact = ContactParameters(
         sensor_stiffness=float(sim.get("sensor_stiffness", geometry.SENSOR_STIFFNESS)),
         environment_stiffness=float(sim.get("environment_stiffness",
@@ -103,29 +121,29 @@ def make_world(sim: dict) -> SimWorld:
     sensor = SensorParameters(noise_std=float(sim.get("ft_noise_std", 0.0)),
                               lowpass_hz=float(sim.get("ft_lowpass_hz", 0.0)),
                               seed=int(sim.get("ft_noise_seed", 0)))
-    return SimWorld(rate_hz=float(sim.get("rate_hz", 1000.0)),
+    return SimWorld(model, rate_hz=float(sim.get("rate_hz", 1000.0)),
                     control_period=float(sim.get("control_period", 0.0)) or None,
                     surfaces=surfaces, contact=contact, sensor=sensor,
                     torque_limits=sim.get("torque_limits"),
                     initial_joint_positions=sim.get("initial_joint_positions"))
 
 
-def make_cycle(controller: dict, model=None) -> ControlCycle:
+def make_cycle(controller: dict, model) -> ControlCycle:
     """The ControlCycle force_controller builds from these parameters."""
     from puma_force_control.control import ALGORITHMS
-    law_gains = {}
+    law_gains = {law: dict(gains) for law, gains in (getattr(model, "gains", None) or {}).items()}
     for name, value in controller.items():
         law, _, key = name.partition(".")
         if law in ALGORITHMS and key:
             law_gains.setdefault(law, {})[key] = value
     return ControlCycle(
-        model or PumaModel(), controller.get("algorithm", "admittance"), law_gains=law_gains,
+        model, controller.get("algorithm", "admittance"), law_gains=law_gains,
         wn=float(controller.get("inner_loop.wn", 50.0)),
         zeta=float(controller.get("inner_loop.zeta", 0.8)),
         error_mapping=controller.get("error_mapping", "ik"),
         tool_inertia_compensation=bool(controller.get("tool_inertia_compensation", True)),
         max_contact_force=float(controller.get("max_contact_force", 100.0)),
-        stale_timeout=float(controller.get("stale_timeout", 0.1)),
+        stale_timeout=float(controller.get("stale_timeout", 0.1)), tip_offset=model.tip_offset,
         ft_lowpass_hz=float(controller.get("ft_lowpass_hz", 0.0)))
 
 
@@ -161,11 +179,12 @@ class InprocessRun:
 def run_scenario(params: dict, overrides: dict = None, duration=None, model=None,
                  labels=None) -> InprocessRun:
     """Run the flat ``params`` (``load_params``) with ``overrides`` for ``duration`` s of sim time
-    (default: the trajectory's end)."""
+    (default: the trajectory's end); ``model``: the robot model (default: the params' robot)."""
     params = with_overrides(params, overrides)
     sim, controller, trajectory = (params.get(n, {}) for n in NODES)
-    task_params = task_parameters(trajectory)
-    task = task_from_parameters(task_params)
+    model = model or load_robot(robot_of(params))
+    task_params = task_parameters(trajectory, model)
+    task = task_from_parameters(task_params, model)
     stream = ReferenceStream(task, stream_settings(trajectory))
     buffer = ReferenceBuffer()
     cycle = make_cycle(controller, model)
@@ -175,7 +194,7 @@ def run_scenario(params: dict, overrides: dict = None, duration=None, model=None
                                / float(sim.get("clock_rate_hz", 100.0))))
     rows = {k: [] for k in ("t", "tip", "force", "reference", "desired", "torque", "measured",
                             "force_error")}
-    world = make_world(sim)
+    world = make_world(sim, model)
     try:
         state = world.state
         next_clock, divergences, max_speed = 0, 0, 0.0
