@@ -69,6 +69,7 @@ from std_srvs.srv import Trigger
 
 from puma_force_control import geometry
 from puma_force_control.model import load_robot_parameters
+from puma_force_control.reporting import Reporter
 from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
@@ -84,7 +85,6 @@ MODES = ("lockstep", "realtime")
 WATCHDOG_WN = 10.0     # rad/s: watchdog damping D = 2 WATCHDOG_WN diag M(q) (time constant 50 ms)
 BUSY_WAIT = 2.0e-4     # s: the realtime loop spins this last part of each period
 MAX_LAG_PERIODS = 20   # realtime: further behind, the schedule restarts (no catch-up burst)
-REPORT_PERIOD = 1.0    # s of wall time between two reports of one kind
 STATISTICS_PERIOD = 1.0
 WAIT_SLICE = 0.1       # s: lockstep waits in slices, so that shutdown is noticed
 RESET_WAIT = 2.0       # s: the reset service waits this long for the loop to apply the reset
@@ -163,40 +163,6 @@ def _parse_wait_for(entries):
                                  f"a topic of {', '.join(PUBLISHED_TOPICS)}")
         out.append((topic, int(count)))
     return out
-
-
-class Reporter:
-    """Throttled logging: one line per kind per REPORT_PERIOD, telling how many were suppressed.
-
-    (One call site per severity: rclpy refuses a call site whose severity changes.)
-    """
-
-    def __init__(self, logger):
-        self._logger = logger
-        self._last = {}
-        self._suppressed = {}
-
-    def info(self, kind, text):
-        if (text := self._due(kind, text)) is not None:
-            self._logger.info(text)
-
-    def warning(self, kind, text):
-        if (text := self._due(kind, text)) is not None:
-            self._logger.warning(text)
-
-    def error(self, kind, text):
-        if (text := self._due(kind, text)) is not None:
-            self._logger.error(text)
-
-    def _due(self, kind, text):
-        """``text`` (with the count of suppressed ones) if this kind may be logged now, or None."""
-        now = time.monotonic()
-        if now - self._last.get(kind, -math.inf) < REPORT_PERIOD:
-            self._suppressed[kind] = self._suppressed.get(kind, 0) + 1
-            return None
-        self._last[kind] = now
-        suppressed = self._suppressed.pop(kind, 0)
-        return text + (f" ({suppressed} more since the last report)" if suppressed else "")
 
 
 class SimNode(Node):

@@ -201,3 +201,132 @@ def test_a_lowpassed_sensor_reads_no_force_in_free_motion_once_compensated_alike
     assert peak(0.0, 30.0) < 1e-9          # every sample seen: the same filter, exactly
     assert peak(0.002, 30.0) < 2.0         # every other sample: the filters nearly agree
     assert peak(0.002, 0.0) > 100.0        # unmatched
+
+
+# -- hardening: non-finite output, the desired-force clamp, the back-off of every law ------------
+
+def test_a_non_finite_torque_is_never_returned(model, caplog):
+    """A finite but absurd joint state (qd = 1e200) overflows the model: the cycle sends the
+    gravity hold instead, says why, and restarts the law afresh."""
+    arm = Arm(model)
+    cycle = new_cycle(model, "admittance")
+    run(cycle, arm, 20)
+    with caplog.at_level("ERROR"):
+        tau = cycle.step(arm.t, arm.q, np.full(6, 1e200), arm.reading(), arm.reference())
+    assert np.all(np.isfinite(tau))
+    np.testing.assert_array_equal(tau, model.gravity_torque(arm.q))
+    assert cycle.non_finite_outputs == 1
+    assert any("non-finite torque from admittance" in r.message for r in caplog.records)
+    arm.k += 1
+    tau = cycle.step(arm.t, arm.q, arm.qd, arm.reading(), arm.reference())  # fresh again
+    assert np.all(np.isfinite(tau)) and cycle.non_finite_outputs == 1
+    hold = cycle.hold(arm.t + DT, arm.q, np.full(6, 1e200))
+    assert np.all(np.isfinite(hold)) and cycle.non_finite_outputs == 2
+
+
+def test_a_desired_force_above_max_contact_force_is_clamped_to_it(model, caplog):
+    """The law sees F_D scaled to max_contact_force: the same command, bit for bit, as when asked
+    for max_contact_force itself; a warning when the clamp starts, a line when it ends."""
+    arms = Arm(model), Arm(model)
+    cycles = new_cycle(model, "explicit_force"), new_cycle(model, "explicit_force")
+    with caplog.at_level("INFO"):
+        for _ in range(30):
+            taus = [c.step(a.t, a.q, a.qd, a.reading(), a.reference(force))
+                    for c, a, force in zip(cycles, arms, (1e6, 100.0))]
+            assert np.array_equal(*taus)
+            for arm, tau in zip(arms, taus):
+                arm.advance(tau)
+        assert cycles[0].force_clamped and not cycles[1].force_clamped
+        cycles[0].step(arms[0].t, arms[0].q, arms[0].qd, arms[0].reading(), arms[0].reference())
+    assert not cycles[0].force_clamped
+    messages = [r.message for r in caplog.records]
+    assert sum("desired force 1e+06 N exceeds max_contact_force 100.0 N" in m
+               for m in messages) == 1
+    assert any("within max_contact_force again" in m for m in messages)
+    cycles[1].max_contact_force = 50.0  # live, and it bounds the laws' force integrators too
+    assert all(law.force_limit == 50.0 for law in cycles[1].laws.values())
+
+
+@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
+def test_the_back_off_holds_for_every_law(algorithm):
+    """F_D = 1e6 N and a path 50 mm inside the wall (5 mm for admittance, whose target would be
+    out of reach): whatever the law, once the first contact's impact has been backed off, the
+    contact force stays within 5 % of max_contact_force (100 N). On main explicit force and
+    hybrid pressed 230 N and 162 N, implicit force (a stateless law) pressed straight back
+    through the limit each time the back-off released (235 N)."""
+    from puma_force_control.tools.inprocess import load_params, run_scenario
+
+    offset = 0.005 if algorithm == "admittance" else 0.05
+    result = run_scenario(load_params(f"scenarios/line_{algorithm}.yaml"),
+                          {"trajectory": {"desired_force": 1e6, "surface_offset": offset}},
+                          duration=2.0)
+    force = np.linalg.norm(result.series.force, axis=1)
+    assert result.divergences == 0
+    assert force.max() > 85.0  # it does press into the limit
+    over = np.flatnonzero(force > 100.0)
+    released = 0 if not over.size else over[0] + np.flatnonzero(force[over[0]:] < 90.0)[0]
+    assert force[released:].max() < 105.0, f"{force[released:].max():.1f} N after the back-off"
+
+
+def _set_point_sequence(algorithm, changes, end, overrides=None):
+    """The line task (SimWorld, the scenario's controller) with F_D scaled by each change's factor
+    from its time on: (t, F_x, the cycle)."""
+    from dataclasses import replace
+
+    from puma_force_control.reference_buffer import ReferenceBuffer
+    from puma_force_control.tools.inprocess import (feed, load_params, make_cycle, make_world,
+                                                    stream_settings, task_parameters,
+                                                    with_overrides)
+    from puma_force_control.trajectory import ReferenceStream, task_from_parameters
+
+    params = with_overrides(load_params(f"scenarios/line_{algorithm}.yaml"), overrides)
+    trajectory = dict(params["trajectory"], duration=end)
+    stream = ReferenceStream(task_from_parameters(task_parameters(trajectory)),
+                             stream_settings(trajectory))
+    buffer, cycle = ReferenceBuffer(), make_cycle(params["force_controller"])
+    world = make_world(params["puma_sim"])
+    rows = []
+    try:
+        state = world.state
+        while state.time < end - 1e-9:
+            if state.step % 10 == 0:
+                feed(buffer, stream.tick(round(state.time * 1e9)))
+            reference = buffer.sample(state.time)
+            scale = ([1.0] + [k for t, k in changes if state.time >= t])[-1]
+            reference = replace(reference, force=reference.force * scale)
+            tau = cycle.step(state.time, state.q, state.qd, state.ft_force, reference)
+            rows.append((state.time, state.contact_force[0]))
+            buffer.prune(state.time)
+            state = world.step_control(tau)
+    finally:
+        world.close()
+    return np.array(rows), cycle
+
+
+SEQUENCE = ((2.0, 200.0 / 15.0), (4.0, 5.0 / 15.0))   # 15 N, 200 N from 2 s, 5 N from 4 s
+
+
+@pytest.mark.parametrize("algorithm", ["admittance", "hybrid", "explicit_force",
+                                       "hybrid_impedance"])
+def test_integrating_laws_settle_within_a_second_of_the_last_set_point_change(algorithm):
+    """15 N -> 200 N (clamped to max_contact_force, 100 N) for 2 s -> 5 N: within 1 s of the last
+    change the force is within 1 N of 5 N and stays there. On main admittance kept 15 N for the
+    whole 5 N phase (its target out of reach, the integrator winding up), explicit force pressed
+    nothing (its integrator wound down while the tool left the wall)."""
+    rows, cycle = _set_point_sequence(algorithm, SEQUENCE, end=5.6)
+    t, force = rows.T
+    assert force[(t > 2.0) & (t < 4.0)].max() < 105.0
+    settled = force[t >= 5.0]
+    assert np.abs(settled - 5.0).max() < 1.0, f"{settled.min():.2f} .. {settled.max():.2f} N"
+    assert cycle.non_finite_outputs == 0
+
+
+def test_admittance_does_not_wind_up_while_its_target_is_out_of_reach():
+    """With max_contact_force 250 N the 200 N set-point is not clamped: X_c leaves the arm's
+    reach at once (k_p E alone is 0.15 m), the integrator holds instead of winding up, and the
+    5 N phase settles within a second (on main: 15 N for the rest of the run)."""
+    rows, cycle = _set_point_sequence("admittance", SEQUENCE, end=5.6,
+                                      overrides={"force_controller": {"max_contact_force": 250.0}})
+    t, force = rows.T
+    assert cycle.inner.failures > 100  # the modified reference was out of reach
+    assert np.abs(force[t >= 5.0] - 5.0).max() < 1.0

@@ -473,3 +473,99 @@ def test_tool_centre_of_mass_acceleration_is_a_velocity_difference(puma):
     np.testing.assert_allclose(a, [10.0, 0.0, 0.0], atol=1e-9)
     sensing.reset()
     assert np.all(sensing.com_acceleration(0.002, R, spin) == 0.0)
+
+
+# -- anti-windup -----------------------------------------------------------------------------------
+
+class LimitedPointMass(PointMass):
+    """The point mass with torque limits (the simulator clamps beyond them)."""
+
+    def __init__(self, limits):
+        super().__init__()
+        self.torque_limits = np.asarray(limits, float)
+
+
+def _held_steps(law, ref, force, steps, q=None):
+    """``steps`` steps at a fixed state (the arm held still) measuring ``force`` along x."""
+    q = np.array([X_E, 0.0, 0.0, 0.0, 0.0, 0.0]) if q is None else q
+    measurement = Measurement(0.0, q, np.zeros(6), np.array([force, 0.0, 0.0]))
+    law.reset(measurement, ref)
+    for k in range(steps):
+        measurement.t = (k + 1) * DT
+        tau = law.step(measurement, ref, DT)
+    return tau
+
+
+def test_admittance_holds_its_integrator_while_the_target_is_out_of_reach():
+    """X_c beyond the point mass's reach (|p| > 10 m): the integrator stops moving X_c further
+    out, the reach is the bound; a force error of the other sign unwinds it at once."""
+    law = ALGORITHMS["admittance"](JointSpaceInnerLoop(PointMass()))
+    far = reference(x_d=9.99)  # X_c = X_D + k_p E + int: 12 mm beyond, out of reach
+    _held_steps(law, far, 0.0, 1)
+    first = law._integral.copy()
+    _held_steps_more(law, far, 0.0, 200)
+    assert law.inner.failures >= 200
+    np.testing.assert_array_equal(law._integral, first)   # on main: 200 more increments
+    _held_steps_more(law, far, 30.0, 1)                     # E < 0: unwinds
+    assert law._integral[0] < first[0]
+
+
+def _held_steps_more(law, ref, force, steps):
+    q = np.array([X_E, 0.0, 0.0, 0.0, 0.0, 0.0])
+    for _ in range(steps):
+        law.step(Measurement(0.0, q, np.zeros(6), np.array([force, 0.0, 0.0])), ref, DT)
+
+
+def test_explicit_force_integrator_stops_where_it_saturates_the_torque():
+    """tau_x = F_D + k_p E + int (the arm held still): with a 40 N m limit the integrator stops
+    once its own share pushes the joint beyond it (int = 10 N), not at integral_limit."""
+    law = ALGORITHMS["explicit_force"](JointSpaceInnerLoop(LimitedPointMass([40.0] + [1e3] * 5)),
+                                      integral_limit=1e4)
+    _held_steps(law, reference(), 0.0, 1000)
+    step = law.gains["ki"] * F_D * DT
+    assert 10.0 < law._integral[0] <= 10.0 + 2 * step   # on main: 75 N after 1 s
+    _held_steps_more(law, reference(), 2 * F_D, 1)        # E < 0: unwinding goes on
+    assert law._integral[0] < 10.0 + step
+
+
+def test_explicit_force_integrator_does_not_wind_down_while_its_command_pulls_off_the_wall():
+    """F_D drops 100 -> 5 N while the tool presses 100 N: f = F_D + k_p E + int pulls (< 0), a
+    contact cannot give that, so the integrator holds instead of winding down (on main it wound
+    to -21 N while the tool left the wall, and re-contact took a second)."""
+    law = ALGORITHMS["explicit_force"](JointSpaceInnerLoop(PointMass()))
+    _held_steps(law, reference(force=5.0), 100.0, 1)   # this first command pulls
+    first = law._integral.copy()
+    _held_steps_more(law, reference(force=5.0), 100.0, 50)
+    np.testing.assert_array_equal(law._integral, first)   # on main: 50 more steps down
+    _held_steps_more(law, reference(force=5.0), 3.0, 1)   # pressing less than F_D: integrates
+    assert law._integral[0] > first[0]
+
+
+def test_hybrid_integrator_is_bounded_and_holds_while_saturated_or_clamped():
+    inner = JointSpaceInnerLoop(LimitedPointMass([150.0] + [1e3] * 5))
+    law = ALGORITHMS["hybrid"](inner)
+    # in contact from the start (PI seeded to hold the measured 5 N: int = -95 N), then
+    # tau_x = k_p E + int = 100 + int climbs until the integrator's share saturates it
+    _held_steps(law, reference(), 5.0, 3000)
+    assert law.in_contact and 50.0 < law._integral[0] < 50.1   # on main: 115 N
+    law = ALGORITHMS["hybrid"](JointSpaceInnerLoop(PointMass()))
+    law.force_limit = 30.0                              # max_contact_force
+    _held_steps(law, reference(), 5.0, 2000)
+    assert law._integral[0] == 30.0
+    law = ALGORITHMS["hybrid"](JointSpaceInnerLoop(PointMass()))
+    _held_steps(law, reference(), 5.0, 10)
+    integral = law._integral.copy()
+    law.set_point_clamped = True                        # F_D clamped: the PI does not climb
+    _held_steps_more(law, reference(), 5.0, 100)
+    np.testing.assert_array_equal(law._integral, integral)
+
+
+def test_hybrid_impedance_force_filter_holds_while_the_target_is_out_of_reach():
+    law = ALGORITHMS["hybrid_impedance"](JointSpaceInnerLoop(PointMass()))
+    far = reference(x_d=9.999)
+    _held_steps(law, far, 0.0, 300)                    # e_f climbs until X_i leaves the reach
+    assert law.inner.failures > 0
+    held = law.filter.e.copy()
+    _held_steps_more(law, far, 0.0, 100)
+    np.testing.assert_array_equal(law.filter.e, held)
+    assert law.filter.ed[0] == 0.0

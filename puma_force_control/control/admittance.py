@@ -12,6 +12,12 @@ world axis (``*_axes``): on the discontinuous surface the thesis needed other ga
 (section 5.3). The integrator stores k_i int E dt (metres), so retuning k_i live does not step
 X_c; it is cleared on axes that leave the selection. Bumpless switch: the integrator starts so
 that X_c equals the X_D* that reproduces the last command.
+
+Anti-windup (base.ControlLaw): while X_c is out of the arm's reach (the inner loop keeps its last
+valid joint target) the integrator takes no increment that moves X_c further from X_D; the
+other sign (unwinding) goes on. The reach bounds it. (Without the rule a 200 N set-point puts X_c
+out of reach at once, k_p E alone being 0.15 m, and the integrator winds on: the force stays at
+the last reachable 15 N for seconds after the set-point is back at 5 N.)
 """
 import numpy as np
 
@@ -23,6 +29,7 @@ _PER_AXIS = "section 5.3: other PID gains along u2 on the discontinuous surface"
 
 class AdmittanceControl(ControlLaw):
     name = "admittance"
+    INTEGRATING = True
     GAINS = {
         "kp": Gain(0.0008, "proportional gain k_p (m/N)", 0.0, 1.0, origin=THESIS,
                    note="fig. 5.42: k_p = 0.0008, k_i = 0.01 (planar surface)"),
@@ -45,6 +52,7 @@ class AdmittanceControl(ControlLaw):
         s = reference.force_axes()
         error = s * (reference.force - measurement.force)
         self._error = error
+        self._offset = np.zeros(3)
         if torque is None:
             self._integral = np.zeros(3)
         else:
@@ -54,9 +62,11 @@ class AdmittanceControl(ControlLaw):
     def _step(self, state, measurement, reference, dt):
         s = reference.force_axes()
         error = s * (reference.force - measurement.force)  # E = F_D - F
-        self._integral = s * (self._integral + self._ki * error * dt)
+        self._integral = s * self._integrate(self._integral, self._ki * error * dt,
+                                             offset=self._offset)
         derivative = (error - self._error) / dt if dt > 0.0 else 0.0
         self._error = error
         self.force_error = error
         offset = self._kp * error + self._integral + self._kd * derivative  # X_f, eqs. 3.10-3.12
+        self._offset = offset
         return self._position_step(state, reference, reference.position + offset)  # X_c (fig. 3.4)

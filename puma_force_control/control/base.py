@@ -260,21 +260,41 @@ INNER_LOOP_GAINS = {
 
 
 class ControlLaw:
-    """Base of the laws: gains, the shared inner loop, diagnostics.
+    """Base of the laws: gains, the shared inner loop, diagnostics, anti-windup.
 
     Subclasses set ``name`` and ``GAINS`` and implement ``_reset`` and ``_step``; after each step
     ``modified_position`` holds the Cartesian reference actually sent to the inner loop
     (X_D*, X_I or X_c) and ``force_error`` the force error F_D - F on the force-controlled axes.
+
+    Anti-windup (the laws with ``INTEGRATING``: admittance, hybrid, explicit force, hybrid
+    impedance). After each step the law notes whether its output was limited: the inner loop
+    could not reach the modified reference (IK failed: it kept the last valid joint target), or
+    the torque exceeds the model's ``torque_limits`` (the simulator clamps it). At the next step
+    ``_integrate`` then drops the parts of the integrator's increment that would deepen the limit:
+    with the target unreachable, those moving the modified reference further from X_D; with the
+    torque saturated, those whose torque pushes a saturated joint further beyond its limit. The
+    other parts (unwinding) go on. A law adds its own output limits (``against``): explicit
+    force a command that pulls on the surface, hybrid a set-point that ControlCycle clamps
+    (``set_point_clamped``). ``force_limit`` (ControlCycle sets it to max_contact_force) bounds
+    the integrators that hold a force. While nothing is limited the integrators run exactly as
+    their equations say, bit for bit.
     """
 
     name: ClassVar[str] = ""
     GAINS: ClassVar[dict] = {}
+    INTEGRATING: ClassVar[bool] = False
 
     def __init__(self, inner: JointSpaceInnerLoop, **gains):
         self.inner = inner
         self.gains = {key: spec.default for key, spec in self.GAINS.items()}
         self.modified_position = np.zeros(3)
         self.force_error = np.zeros(3)
+        self.force_limit = math.inf
+        self.set_point_clamped = False  # ControlCycle clamps F_D to force_limit this step
+        self.unreachable = False   # the last step's modified reference was out of reach
+        self.saturated = None      # the last step's sign(tau) on the joints beyond the limits
+        limits = getattr(inner.model, "torque_limits", None)
+        self._torque_limits = None if limits is None else np.asarray(limits, float)
         self.set_gains(**gains)
 
     @classmethod
@@ -323,6 +343,7 @@ class ControlLaw:
         state = self.inner.observe(measurement.q, measurement.qd)
         self.modified_position = np.array(reference.position, float)
         self.force_error = np.zeros(3)
+        self.unreachable, self.saturated = False, None
         self._reset(state, measurement, reference, torque)
 
     def step(self, measurement: Measurement, reference: Reference, dt: float,
@@ -331,7 +352,49 @@ class ControlLaw:
         caller has it already (the node needs the pose and Jacobian for the F/T sensor)."""
         if state is None:
             state = self.inner.observe(measurement.q, measurement.qd)
-        return self._step(state, measurement, reference, dt)
+        if not self.INTEGRATING:
+            return self._step(state, measurement, reference, dt)
+        failures = self.inner.failures
+        torque = self._step(state, measurement, reference, dt)
+        self.unreachable = self.inner.failures != failures
+        self.saturated = None
+        if self._torque_limits is not None:
+            over = np.abs(torque) > self._torque_limits
+            if over.any():
+                self.saturated = np.where(over, np.sign(torque), 0.0)
+                self._last_torque = torque
+        return torque
+
+    def _integrate(self, value, increment, *, offset=None, influence=None, against=None):
+        """``value + increment`` (3-vectors over world x, y, z), but for the components that
+        ``_held`` holds and, with ``against`` (a law's own output limit), those along it."""
+        new = value + increment
+        held = self._held(value, increment, offset, influence)
+        if against is not None:
+            along = increment * against > 0.0
+            held = along if held is None else held | along
+        return new if held is None else np.where(held, value, new)
+
+    def _held(self, value, increment, offset=None, influence=None):
+        """The anti-windup rule of the class docstring: None while the last output was not
+        limited, else which components of an integrator's ``increment`` to drop (``value``: the
+        integrator now). With the target out of reach: those moving the modified reference
+        further along ``offset`` (its deviation from X_D; None for a law that does not move it).
+        With the torque saturated by the integrator (beyond the limit, within it without the
+        integrator's own torque): those whose torque pushes that joint further out.
+        ``influence()``: d tau / d value (6 x 3), computed only then; None for a law whose
+        output is the modified reference (its limit is the reach)."""
+        if not self.unreachable and self.saturated is None:
+            return None
+        held = np.zeros(3, bool)
+        if self.unreachable and offset is not None:
+            held |= increment * offset > 0.0
+        if self.saturated is not None and influence is not None:
+            d_tau = influence()
+            own = d_tau @ value  # the integrator's share of the torque
+            caused = self.saturated * (np.abs(self._last_torque - own) <= self._torque_limits)
+            held |= ((caused[:, None] * d_tau * increment[None, :]) > 0.0).any(axis=0)
+        return held
 
     def _reset(self, state, measurement, reference, torque):
         """Initialise internal state; with ``torque``, so that the first command reproduces it."""
@@ -366,6 +429,12 @@ class SecondOrderFilter:
         self.e = self.e + dt * self.ed
         return self.e
 
+    def hold(self, axes, e):
+        """Stop the ``axes`` (boolean, 3) at ``e`` (their previous deviation), at rest."""
+        self.e = np.where(axes, e, self.e)
+        self.ed = np.where(axes, 0.0, self.ed)
+        return self.e
+
 
 def position_subspace_torque(inner, state, reference, s) -> np.ndarray:
     """tau_pp of fig. 5.49: position control with X_m = (I - S) X + S X_D as the measured position.
@@ -375,6 +444,16 @@ def position_subspace_torque(inner, state, reference, s) -> np.ndarray:
     """
     measured = state.position + s * (reference.position - state.position)
     return inner.torque(state, reference.position, reference.rotation, p_measured=measured)
+
+
+def force_influence(state: ArmState) -> np.ndarray:
+    """d tau / d f (6 x 3) of a tip force f mapped by J^T (hybrid, explicit force)."""
+    return state.jacobian[:3].T
+
+
+def clip(v, limit):
+    """np.clip(v, -limit, limit), in a quarter of its time on a 3-vector."""
+    return np.minimum(np.maximum(v, -limit), limit)
 
 
 def force_from_torque(state: ArmState, torque, rest) -> np.ndarray:

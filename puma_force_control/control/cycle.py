@@ -21,23 +21,35 @@ Each step: ``inner.observe(q, qd)`` -> tool centre-of-mass acceleration -> F
   never shows it): time does not advance, or some joint moved more than its velocity explains,
   ``|wrap(q_k - q_k-1)| > max|qd| dt 10 + 1e-3`` rad; also a sim-time gap above ``stale_timeout``.
   The cycle restarts afresh and logs a warning (once per event).
-* over-force: |F| > ``max_contact_force``: the inner loop aims ``BACKOFF_DISTANCE`` behind the tip,
-  against F, until |F| drops below ``OVERFORCE_RELEASE`` times the limit; then the law resumes,
-  reset bumplessly from the last command.
+* desired force: |F_D| above ``max_contact_force`` is clamped to it (same direction), with a
+  warning when the clamp starts and a line when it ends; the laws see the clamped F_D.
+* over-force: |F| > ``max_contact_force``: the inner loop aims ``BACKOFF_DISTANCE`` behind the tip
+  along F (and at X_D across it), until |F| drops below ``OVERFORCE_RELEASE`` times the limit;
+  then the law resumes, reset bumplessly from the last command, and its command is blended in
+  over ``RESUME_TIME`` from the hold at the depth where the back-off ended (a law whose own
+  target lies deep in the surface, e.g. a stateless one, would otherwise press straight back
+  through the limit). ``max_contact_force`` is also each law's ``force_limit`` (anti-windup).
+* non-finite output: a torque with a NaN or inf (an absurd but finite joint state can overflow
+  the model, e.g. qd = 1e200) is never returned: the gravity hold G(q) goes out instead, the law
+  restarts afresh at the next step and a throttled error says why; ``non_finite_outputs`` counts
+  these cycles. ``hold`` is checked the same way.
 
 ``hold(t, q, qd, q_hold=None)`` is the node's hold command on stale inputs (gravity compensation and
 PD to the joint angles where the hold began); the step after a hold restarts bumplessly.
 """
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from puma_force_control.control.base import JointSpaceInnerLoop, Measurement, wrap_angles
 from puma_force_control.force_sensing import ToolCompensation
+from puma_force_control.reporting import Reporter
 
 BACKOFF_DISTANCE = 0.005
 OVERFORCE_RELEASE = 0.9
+RESUME_TIME = 0.5  # s: after a back-off, the law's command is blended in over this time
 # a joint step above max|qd| dt JUMP_FACTOR + JUMP_SLACK (rad) is a discontinuity
 JUMP_FACTOR = 10.0
 JUMP_SLACK = 1e-3
@@ -76,14 +88,18 @@ class ControlCycle:
             tip_offset = (0.0, 0.0, params.tool_length - params.ft_sensor_offset)
         self.sensing = ToolCompensation(model, tip_offset, ft_lowpass_hz)
         self.tool_inertia_compensation = bool(tool_inertia_compensation)
-        self.max_contact_force = float(max_contact_force)
+        self.max_contact_force = max_contact_force
         self.stale_timeout = float(stale_timeout)
         self.log = logger or logging.getLogger(__name__)
+        self._report = Reporter(self.log)
+        self.non_finite_outputs = 0
         # diagnostics of the last step
         self.force = np.zeros(3)
         self.modified_position = np.zeros(3)
         self.force_error = np.zeros(3)
         self.backing_off = False
+        self.force_clamped = False
+        self._resume = None        # (t, F direction, depth) of the end of a back-off
         self.last_torque = None
         self.restarts = 0          # restarts caused by discontinuities and gaps
         self._started = False
@@ -92,6 +108,17 @@ class ControlCycle:
         self._hold_q = None
 
     # -- control ---------------------------------------------------------------------------------
+    @property
+    def max_contact_force(self) -> float:
+        """|F| above which the tool backs off, and the bound of |F_D| (N)."""
+        return self._max_contact_force
+
+    @max_contact_force.setter
+    def max_contact_force(self, value):
+        self._max_contact_force = float(value)
+        for law in self.laws.values():
+            law.force_limit = self._max_contact_force
+
     @property
     def algorithm(self) -> str:
         """The active law's name (a requested switch takes effect at the next step)."""
@@ -118,6 +145,7 @@ class ControlCycle:
         q = np.asarray(q, float)
         qd = np.asarray(qd, float)
         self._check_continuity(t, q, qd)
+        reference = self._limit_desired_force(t, reference)
         restart = self._restart if self._started else "fresh"
         if restart == "fresh":
             self.sensing.reset()
@@ -140,8 +168,9 @@ class ControlCycle:
                            None if restart == "fresh" else self.last_torque)
             self._started, self._restart, self._hold_q = True, None, None
             if restart == "fresh":
-                self.backing_off = False
-        torque = self._backoff_or_step(t, state, measurement, reference, force, dt)
+                self.backing_off, self._resume = False, None
+        torque = self._finite(t, q, qd, self._backoff_or_step(t, state, measurement, reference,
+                                                              force, dt))
         self.last_torque = torque
         return torque
 
@@ -160,11 +189,44 @@ class ControlCycle:
             self._hold_q = q.copy()
         torque = self.inner.hold_torque(self.inner.observe(q, qd), self._hold_q)
         self.restart(bumpless=True)
+        torque = self._finite(t, q, qd, torque)
         self._last = (t, q, qd)
         self.last_torque = torque
         return torque
 
     # -- internals -------------------------------------------------------------------------------
+    def _finite(self, t, q, qd, torque):
+        """``torque`` if every value is finite, else the gravity hold (see the module docstring)."""
+        if np.isfinite(torque).all():
+            return torque
+        self.non_finite_outputs += 1
+        fallback = self.model.gravity_torque(q)
+        if not np.isfinite(fallback).all():
+            fallback = np.zeros(6)
+        magnitude = math.hypot(*self.force)
+        self._report.error(
+            "non-finite", f"non-finite torque from {self.law.name} at t={t:.3f} s (max |qd| "
+            f"{float(np.max(np.abs(qd))):.3g} rad/s, |F| {magnitude:.3g} N): sending the gravity "
+            f"hold instead, restarting the law ({self.non_finite_outputs} such cycles so far)")
+        self._restart = "fresh"
+        return fallback
+
+    def _limit_desired_force(self, t, reference):
+        """``reference`` with |F_D| clamped to max_contact_force (a copy; the same one if not)."""
+        desired = reference.force
+        magnitude = math.hypot(*desired)  # no overflow, whatever the finite values
+        if magnitude <= self.max_contact_force:
+            if self.force_clamped:
+                self.force_clamped = False
+                self.log.info(f"desired force {magnitude:.1f} N within max_contact_force again "
+                              f"at t={t:.3f} s")
+            return reference
+        if not self.force_clamped:
+            self.force_clamped = True
+            self.log.warning(f"desired force {magnitude:.4g} N exceeds max_contact_force "
+                             f"{self.max_contact_force} N at t={t:.3f} s: clamped to it")
+        return replace(reference, force=desired * (self.max_contact_force / magnitude))
+
     def _check_continuity(self, t, q, qd):
         if self._last is None or not self._started or self._restart == "fresh":
             return
@@ -195,15 +257,39 @@ class ControlCycle:
                     f"contact force {magnitude:.1f} N exceeds max_contact_force "
                     f"{self.max_contact_force} N at t={t:.3f} s: backing off")
             self.backing_off = True
-            retreat = state.position - (BACKOFF_DISTANCE / magnitude) * force
+            self._resume = None
+            direction = force / magnitude
+            # BACKOFF_DISTANCE behind the tip along F, X_D across it
+            depth = float(direction @ (state.position - reference.position)) - BACKOFF_DISTANCE
+            retreat = reference.position + depth * direction
             self.modified_position = retreat
             self.force_error = np.zeros(3)
             return self.inner.torque(state, retreat, reference.rotation)
         if self.backing_off:
             self.backing_off = False
-            self.log.warning(f"contact force back to {magnitude:.1f} N: resuming {self.law.name}")
+            self.log.warning(f"contact force back to {magnitude:.1f} N: resuming {self.law.name} "
+                             f"over {RESUME_TIME} s")
             self.law.reset(measurement, reference, self.last_torque)
+            direction = force / magnitude if magnitude > 0.0 else np.zeros(3)
+            self._resume = (t, direction, float(direction @ (state.position - reference.position))
+                            - BACKOFF_DISTANCE)
+        self.law.set_point_clamped = self.force_clamped
         torque = self.law.step(measurement, reference, dt, state)
         self.modified_position = self.law.modified_position
         self.force_error = self.law.force_error
+        if self._resume is not None:
+            torque = self._resuming(t, state, reference, torque)
         return torque
+
+    def _resuming(self, t, state, reference, torque):
+        """After a back-off: the law's command blended in over RESUME_TIME, from the hold at the
+        depth (along F) where the back-off ended, which follows X_D across F."""
+        since, direction, depth = self._resume
+        share = (t - since) / RESUME_TIME
+        if share >= 1.0:
+            self._resume = None
+            return torque
+        hold = reference.position + depth * direction
+        held = self.inner.torque(state, hold, reference.rotation)
+        self.modified_position = hold + share * (self.modified_position - hold)
+        return held + share * (torque - held)

@@ -24,15 +24,23 @@ overshoot and steady-error findings of section 5.4 come from that start). Only a
 to this law (``reset`` with the previous command) seeds the integrator bumplessly, where
 tau_pp + tau_pf reproduces that command: the force axes of the wrench w with
 J^T w = tau_prev - tau_pp, exact when that command held a static contact (N + J^T F).
+
+Anti-windup (base.ControlLaw): |int| <= ``force_limit`` (max_contact_force) on every axis; while
+the torque exceeds the torque limits because of the integrator's own share, it takes no
+increment that pushes those joints further out; and while ControlCycle clamps F_D to
+max_contact_force it does not climb toward the clamped set-point (the P path, k_p E, presses
+about k_p / (1 + k_p) of it), since a PI without feedforward would hold that force for seconds
+((1 + k_p) / k_i = 1.6 s per e-fold) once the set-point comes back down.
 """
 import numpy as np
 
-from puma_force_control.control.base import (THESIS, ControlLaw, Gain, force_from_torque,
-                                             position_subspace_torque)
+from puma_force_control.control.base import (THESIS, ControlLaw, Gain, clip, force_from_torque,
+                                             force_influence, position_subspace_torque)
 
 
 class HybridControl(ControlLaw):
     name = "hybrid"
+    INTEGRATING = True
     GAINS = {
         "kp": Gain(10.0, "proportional gain of the force PI (N/N)", 0.0, 1000.0, origin=THESIS,
                    note="fig. 5.58: k_p = 10, k_i = 7"),
@@ -74,7 +82,12 @@ class HybridControl(ControlLaw):
         if self._update_contact(measurement.t, self._force_along(s, measurement)):
             self._integral = np.zeros(3)  # a plain PI from zero at first contact (section 5.4)
         if self.in_contact:
-            self._integral = s * (self._integral + self.gains["ki"] * error * dt)
+            increment = self.gains["ki"] * error * dt
+            # with F_D clamped the PI does not climb to it: it would hold that force for seconds
+            against = reference.force if self.set_point_clamped else None
+            integral = self._integrate(self._integral, increment, against=against,
+                                       influence=lambda: force_influence(state))
+            self._integral = s * clip(integral, self.force_limit)
             force = self.gains["kp"] * error + self._integral  # the Cartesian PI (fig. 5.49)
             tau_pp = position_subspace_torque(self.inner, state, reference, s)
             torque = tau_pp + state.jacobian[:3].T @ force  # tau = tau_pp + tau_pf (3.13)
@@ -96,7 +109,8 @@ class HybridControl(ControlLaw):
         else:
             tau_pp = position_subspace_torque(self.inner, state, reference, s)
             force = force_from_torque(state, torque, tau_pp)
-        self._integral = s * (force - self.gains["kp"] * s * (reference.force - measurement.force))
+        start = force - self.gains["kp"] * s * (reference.force - measurement.force)
+        self._integral = s * clip(start, self.force_limit)
 
     @staticmethod
     def _force_along(s, measurement):

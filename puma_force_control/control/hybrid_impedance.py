@@ -13,6 +13,10 @@ the position subspace keeps a full mass-spring-damper Z_mp (the impedance law's 
 yields to tangential forces such as friction and is exactly X_D without them. Both are integrated
 as deviations from X_D, so X_D's own motion passes through unchanged. Bumpless switch: X_i starts
 at the X_D* that reproduces the last command and X_i' at the measured tip velocity.
+
+Anti-windup (base.ControlLaw): Z_mf integrates the force error twice; while X_i is out of the
+arm's reach, a force axis whose next e_f would move X_i further from X_D stops where it was, at
+rest (e_f' = 0); the reach bounds e_f.
 """
 from puma_force_control.control.base import ControlLaw, Gain, SecondOrderFilter
 
@@ -22,6 +26,7 @@ _LIKE_IMPEDANCE = "the thesis gives no values (fig. 3.8 only): Z_mp takes the im
 
 class HybridImpedanceControl(ControlLaw):
     name = "hybrid_impedance"
+    INTEGRATING = True
     GAINS = {
         "position_wn": Gain(15.0, "natural frequency of Z_mp (rad/s), K_p = M_p wn^2", 0.1, 500.0,
                             note=_LIKE_IMPEDANCE),
@@ -56,5 +61,9 @@ class HybridImpedanceControl(ControlLaw):
         damping = s * g["force_damping"] + p * (2.0 * g["position_zeta"] * wn * m_p)
         stiffness = p * (wn * wn * m_p)
         # Z_mf on the force axes, Z_mp on the others
+        before = self.filter.e
         e = self.filter.step(error - p * measurement.force, mass, damping, stiffness, dt)
+        held = self._held(before, e - before, offset=before)
+        if held is not None:  # anti-windup: Z_mf's integration held on the force axes
+            e = self.filter.hold(held & (s > 0.0), before)
         return self._position_step(state, reference, reference.position + e)  # eq. 3.14
