@@ -181,7 +181,9 @@ class ReferenceBuffer:
         if not self.covers(t):
             raise ValueError(f"reference does not cover t = {t:.6f} s")
         t_ns = to_ns(t)
-        force = self._force_at(t_ns)
+        return self._sample(t_ns, self._force_at(t_ns), selection)
+
+    def _sample(self, t_ns, force, selection):
         i = bisect.bisect_right(self._times, t_ns) - 1
         if i == len(self._points) - 1:
             last = self._points[-1]
@@ -196,6 +198,30 @@ class ReferenceBuffer:
         rotation = _exp_times(value[3:], segment.R0)
         return Reference(value[:3], rotation, rate[:3], rate2[:3], rate[3:], rate2[3:], force,
                          selection)
+
+    def has_reference(self) -> bool:
+        """Whether any trajectory point and desired-force sample has come."""
+        return bool(self._times) and bool(self._force_times)
+
+    def end_time(self) -> float:
+        """The time of the last trajectory point (s)."""
+        return self._times[-1] / NS
+
+    def sample_held(self, t: float, selection=None) -> Reference:
+        """The reference at t if covered; else the reference held where the known one ends (real
+        time, inputs late): the trajectory at t if it covers t, else its nearest point's pose
+        at rest (the last one once the horizon ran dry), and the desired force of the newest
+        sample up to t. ValueError if there is none yet (``has_reference``)."""
+        if self.covers(t):
+            return self.sample(t, selection)
+        if not self.has_reference():
+            raise ValueError("no reference yet")
+        t_ns = to_ns(t)
+        force = self._force_at(t_ns)
+        if self.covers_trajectory(t):
+            return self._sample(t_ns, force, selection)
+        point = self._points[-1] if t_ns > self._times[-1] else self._points[0]
+        return Reference(point.position, point.rotation, force=force, selection=selection)
 
     def _force_at(self, t_ns):
         times = self._force_times

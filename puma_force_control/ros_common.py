@@ -13,8 +13,10 @@ from rclpy.callback_groups import CallbackGroup
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from std_msgs.msg import String
 
 from puma_force_control import model
 from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_matrix
@@ -105,9 +107,15 @@ class SubscriptionPoller:
     Why: an rclpy executor rebuilds its wait set over every entity of the node (parameter
     services, timers, events) for each message, 0.2-0.4 ms of CPU at 1 kHz; this wait set holds
     only the loop's inputs, so a message reaches its handler in tens of microseconds.
+
+    Shutdown: a signal shuts the context down while the loop waits or takes; the rcl calls then
+    fail (RCLError, or pybind11's "Unable to convert call argument" once the handles are gone).
+    Both methods turn that into ExternalShutdownException, which run_with_spinner takes as the
+    end of the loop; the same errors on a live context propagate.
     """
 
     def __init__(self, node, subscriptions):
+        self._context = node.context
         self._subscriptions = list(subscriptions)
         self._wait_set = _rclpy.WaitSet(len(self._subscriptions), 0, 0, 0, 0, 0,
                                         node.context.handle)
@@ -115,17 +123,63 @@ class SubscriptionPoller:
     def wait(self, timeout: float) -> bool:
         """Block up to ``timeout`` s until one of the subscriptions has a message; True if so."""
         ws = self._wait_set
-        ws.clear_entities()
-        for sub in self._subscriptions:
-            ws.add_subscription(sub.handle)
-        ws.wait(int(timeout * 1e9))
-        return bool(ws.get_ready_entities("subscription"))
+        try:
+            ws.clear_entities()
+            for sub in self._subscriptions:
+                ws.add_subscription(sub.handle)
+            ws.wait(int(timeout * 1e9))
+            return bool(ws.get_ready_entities("subscription"))
+        except (RuntimeError, TypeError, AttributeError):
+            self._raise_if_shut_down()
+            raise
 
-    @staticmethod
-    def take(sub):
+    def take(self, sub):
         """The next message waiting on ``sub``, or None."""
-        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        try:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        except (RuntimeError, TypeError, AttributeError):
+            self._raise_if_shut_down()
+            raise
         return None if taken is None else taken[0]
+
+    def _raise_if_shut_down(self):
+        if not self._context.ok():
+            raise ExternalShutdownException()
+
+
+# ~/ready (std_msgs/String, latched): the topics a node subscribes to, one per subscription,
+# published once they all exist. A lockstep puma_sim names the nodes it waits for
+# (lockstep_wait_for) and holds state 0 until each has announced itself and its subscriptions to
+# the simulator's topics are matched: no subscriber counts to keep in step with the nodes' code.
+READY_TOPIC = "~/ready"
+
+
+def announce_ready(node, publisher=None):
+    """Publish the ``~/ready`` announcement of ``node`` (its subscriptions' topics, sorted, one per
+    subscription) and return the publisher (pass it again to announce a change)."""
+    if publisher is None:
+        publisher = node.create_publisher(String, READY_TOPIC, LATCHED_QOS)
+    publisher.publish(String(data=" ".join(sorted(sub.topic_name for sub in node.subscriptions))))
+    return publisher
+
+
+def integer_overrides_as_doubles(node, defaults):
+    """Start-up values (``-p rate_hz:=1000``, a params file's ``6``) that are integers where the
+    parameter is a double (a float default; a list of floats for an array) become doubles before
+    the parameters are declared, as a set at run time does through the nodes' pre-set callbacks.
+    rclpy keeps the start-up values in ``Node._parameter_overrides`` until declaration."""
+    overrides = node._parameter_overrides  # noqa: SLF001 (no public hook before declaration)
+    for name, default in defaults.items():
+        override = overrides.get(name)
+        if override is None:
+            continue
+        if isinstance(default, float) and override.type_ == Parameter.Type.INTEGER:
+            overrides[name] = Parameter(name, Parameter.Type.DOUBLE, float(override.value))
+        elif (isinstance(default, (list, tuple)) and default
+              and all(isinstance(v, float) for v in default)
+              and override.type_ == Parameter.Type.INTEGER_ARRAY):
+            overrides[name] = Parameter(name, Parameter.Type.DOUBLE_ARRAY,
+                                        [float(v) for v in override.value])
 
 
 def set_thread_priority(priority: int, logger) -> bool:
@@ -172,6 +226,9 @@ def _spin(executor):
         executor.spin()
     except ExternalShutdownException:
         pass
+    except (RuntimeError, TypeError, AttributeError):
+        if executor.context.ok():  # a failure of its own, not the shutdown racing the spin
+            raise
 
 
 class BackgroundNode:

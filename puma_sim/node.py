@@ -25,15 +25,22 @@ Modes
     lockstep  publish state k, wait for the one command that answers it, apply it for one control
               period.
               Deterministic: no timing reaches the data. State 0 goes out only once a /joint_states
-              subscriber and a command publisher are matched. An answer missing for
-              ``lockstep_timeout`` s of wall time is reported (and counted) and the sim keeps
-              waiting; no state is ever published twice. With ``duration`` the sim awaits the
-              answer to its last state before exiting, so that none of it is lost.
+              subscriber and a command publisher are matched and every node named in
+              ``lockstep_wait_for`` is ready: it has announced its subscriptions on its latched
+              ~/ready (ros_common.announce_ready) and those on this node's topics are matched.
+              An answer missing for ``lockstep_timeout`` s of wall time is reported (and counted)
+              and the state's F/T sample and joint state go out again, the same messages (a
+              message published before its reader matched is lost; the controller answers a
+              repeated stamp with its first answer); the sim keeps waiting. With ``duration`` the
+              sim awaits the answer to its last state before exiting, so that none of it is
+              lost.
     realtime  steps paced to the wall clock by the loop's own deadlines (rclpy timers jitter by
               tens of ms at 1 kHz): it waits for commands until each deadline minus BUSY_WAIT,
               then spins. The last valid command is held. With no fresh command for
-              ``command_timeout`` s of sim time the watchdog holds the arm:
-              tau = G(q) - D qd, D = 2 WATCHDOG_WN diag M(q).
+              ``command_timeout`` s of sim time the watchdog holds the arm where the commands
+              stopped (q_w): tau = G(q) + K (q_w - q) - D qd, K = WATCHDOG_WN^2 diag M(q),
+              D = 2 WATCHDOG_ZETA WATCHDOG_WN diag M(q), the controller's inner-loop gains, so a
+              tool pressing a wall stays on it.
 
 Threading: the physics loop runs in the main thread and takes the commands itself, from its own
 rcl wait set (the command subscription's callback group is never served by an executor), so no
@@ -41,7 +48,16 @@ executor sits between a command's arrival and the step. An executor in a second 
 the reset service and the parameter services.
 
 Bad input never stops the sim: a command with the wrong length or a NaN/inf is rejected and the
-previous one held; torques beyond ``torque_limits`` are clamped; a diverged physics state is reset.
+previous one held; finite torques beyond ``torque_limits`` are clamped, however large; a diverged
+physics state is reset.
+
+One simulator per ROS domain: before it creates its own publishers the sim looks for
+``STARTUP_DISCOVERY`` s for a /joint_states publisher (another puma_sim); if there is one it
+exits with code 1, naming it. Discovery can take longer on a loaded machine, so each sim also
+names itself and its start time in its latched ~/statistics (hardware_id, started_ns) and listens
+to that topic: a sim that learns of one started before it stops there, exit code 1 (the older
+one says that the newer one refused). Any other /joint_states publisher is reported (error, once
+a second).
 Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
 fresh command / a held one / the watchdog's hold, rejected commands, clamped steps, missing-answer
 reports (lockstep), missed deadlines and schedule restarts (realtime), divergences, resets, and
@@ -49,6 +65,8 @@ the achieved steps per second and real-time factor. The same figures are logged 
 """
 import collections
 import math
+import os
+import socket
 import sys
 import threading
 import time
@@ -64,7 +82,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from puma_force_control import geometry
@@ -74,7 +92,8 @@ from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
                                            SubscriptionPoller, fill_pose, fill_wrench,
-                                           polled_callback, run_with_spinner, seconds_to_stamp,
+                                           integer_overrides_as_doubles, polled_callback,
+                                           run_with_spinner, seconds_to_stamp,
                                            set_thread_priority)
 from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld,
                             steps_per_control)
@@ -82,10 +101,12 @@ from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParamete
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 MODES = ("lockstep", "realtime")
-WATCHDOG_WN = 10.0     # rad/s: watchdog damping D = 2 WATCHDOG_WN diag M(q) (time constant 50 ms)
+WATCHDOG_WN = 50.0     # rad/s: the watchdog's position hold, the controller's inner loop (eq. 5.7)
+WATCHDOG_ZETA = 0.8
 BUSY_WAIT = 2.0e-4     # s: the realtime loop spins this last part of each period
 MAX_LAG_PERIODS = 20   # realtime: further behind, the schedule restarts (no catch-up burst)
 STATISTICS_PERIOD = 1.0
+STARTUP_DISCOVERY = 0.3  # s of wall time to find another simulator before publishing
 WAIT_SLICE = 0.1       # s: lockstep waits in slices, so that shutdown is noticed
 RESET_WAIT = 2.0       # s: the reset service waits this long for the loop to apply the reset
 LATENCY_SAMPLES = 100_000  # state -> command latencies kept for the statistics
@@ -138,11 +159,10 @@ PARAMETERS = {
                         dict(integer_range=[IntegerRange(from_value=0, to_value=99)])),
     "lockstep_timeout": (1.0, "lockstep: wall time without an answer before reporting it (s)",
                          _floats(1e-3, 1e3)),
-    "lockstep_wait_for": (["/joint_states=1"],
-                          "lockstep: publish state 0 only once these topics have this many "
-                          "subscribers ('topic=count'), e.g. /clock=2 for the trajectory node (its own "
-                          "subscription and its time source's) "
-                          "and one more each for a recorder, so nothing is missed at start-up", {}),
+    "lockstep_wait_for": ([""],
+                          "lockstep: publish state 0 only once these nodes are ready (their "
+                          "latched ~/ready names their subscriptions; those on this node's topics "
+                          "must be matched), e.g. force_controller, trajectory, recorder", {}),
 }
 
 
@@ -150,18 +170,26 @@ class ParameterError(ValueError):
     """A parameter value the sim cannot run with."""
 
 
+class AnotherSimulator(RuntimeError):
+    """Another node publishes /joint_states on this ROS domain."""
+
+
 PUBLISHED_TOPICS = ("/clock", "/ft_sensor/wrench", "/contact/wrench", "/tip_pose", "/joint_states")
 
 
 def _parse_wait_for(entries):
-    """['/clock=1', ...] -> [('/clock', 1), ...]; only topics this node publishes."""
+    """['force_controller', '/ns/node', ...] -> absolute node names (empty entries dropped)."""
     out = []
     for entry in entries:
-        topic, _, count = entry.partition("=")
-        if topic not in PUBLISHED_TOPICS or not count.isdigit():
-            raise ParameterError(f"lockstep_wait_for entry {entry!r}: expected 'topic=count' with "
-                                 f"a topic of {', '.join(PUBLISHED_TOPICS)}")
-        out.append((topic, int(count)))
+        entry = entry.strip()
+        if not entry:
+            continue
+        if "=" in entry or entry.rstrip("/") in PUBLISHED_TOPICS:
+            raise ParameterError(
+                f"lockstep_wait_for entry {entry!r}: it names the nodes to wait for (e.g. "
+                "force_controller, trajectory), which announce themselves on their ~/ready; "
+                "the subscriber counts 'topic=count' are gone")
+        out.append(entry if entry.startswith("/") else "/" + entry)
     return out
 
 
@@ -170,19 +198,25 @@ class SimNode(Node):
 
     def __init__(self):
         super().__init__("puma_sim")
+        integer_overrides_as_doubles(self, {name: spec[0] for name, spec in PARAMETERS.items()})
         self.config = self._read_parameters()
+        self._refuse_beside_another()
         self.world = self._make_world(self.config)
         self.model = PumaModel()
         self.report = Reporter(self.get_logger())
         self.counts = dict.fromkeys(
             ("steps", "fresh_command_steps", "held_command_steps", "watchdog_steps",
-             "rejected_commands", "clamped_steps", "missing_answer_reports", "missed_deadlines",
-             "schedule_restarts", "divergences", "resets"), 0)
+             "rejected_commands", "clamped_steps", "missing_answer_reports", "republished_states",
+             "missed_deadlines", "schedule_restarts", "divergences", "resets"), 0)
         self._create_interfaces()
         self._command = np.zeros(6)
         self._fresh = False              # a valid command arrived since the last step
         self._last_fresh_time = -math.inf
-        self._holding = False            # the watchdog holds the arm
+        self._holding = None             # the joint angles the watchdog holds, or None
+        self._next_duplicate_check = 0.0
+        self._instance = f"{socket.gethostname()}:{os.getpid()}"
+        self._started_ns = time.time_ns()
+        self._older = None               # another simulator that started before this one
         self._reset_requested = threading.Event()
         self._reset_done = threading.Event()
         self._start_wall = None
@@ -190,6 +224,9 @@ class SimNode(Node):
         # state -> command latency: wall time from publishing a joint state to its first answer
         self._state_published_at = None
         self._latencies = collections.deque(maxlen=LATENCY_SAMPLES)
+        self.create_subscription(DiagnosticStatus, "~/statistics", self._on_statistics,
+                                 LATCHED_QOS)
+        self.publish_statistics()        # latched at once: the name and start of this instance
 
     # -- set-up ---------------------------------------------------------------------------------
 
@@ -285,12 +322,14 @@ class SimNode(Node):
             f"{self.config['surface']}, k_SE = {self.world.contact.stiffness:.1f} N/m")
         set_thread_priority(self.config["thread_priority"], self.get_logger())
         if lockstep and not self._wait_for_peers():
-            return
+            return 1 if self._older else 0
         self._start_wall = time.perf_counter()
         self._next_statistics = self._start_wall + STATISTICS_PERIOD
         deadline = self._start_wall
         state = self.world.state
         while rclpy.ok(context=self.context):
+            if self._older is not None:
+                return 1 if self._beside_an_older_one() else 0
             self._publish(state)
             if self._finished(state):
                 if lockstep:
@@ -298,7 +337,7 @@ class SimNode(Node):
                 return
             if lockstep:
                 if not self._wait_for_answer(state):
-                    return
+                    return 1 if self._beside_an_older_one() else 0
             else:
                 deadline = self._pace(deadline)
             state = self._advance(self._torque(state, lockstep))
@@ -314,19 +353,86 @@ class SimNode(Node):
         return duration > 0.0 and state.time >= duration - 0.5 * self.world.dt
 
     def _wait_for_peers(self) -> bool:
+        """Lockstep: hold state 0 until it can be answered and every node of lockstep_wait_for is
+        ready (module docstring); False on shutdown or beside another simulator."""
+        announced = {}  # node name -> the topics of its subscriptions
+        readers = [self.create_subscription(
+            String, f"{name}/ready", lambda msg, name=name: announced.__setitem__(
+                name, msg.data.split()), LATCHED_QOS) for name in self.config["lockstep_wait_for"]]
+        try:
+            while rclpy.ok(context=self.context):
+                self._report_another_simulator()
+                if self._beside_an_older_one():
+                    return False
+                waiting = self._not_ready(announced)
+                if not waiting:
+                    return True
+                self.report.info("peers", "lockstep: state 0 waits for " + "; ".join(waiting))
+                time.sleep(0.01)
+            return False
+        finally:
+            for reader in readers:
+                self.destroy_subscription(reader)
+
+    def _not_ready(self, announced) -> list:
+        """What state 0 still waits for (empty: nothing)."""
+        waiting = []
+        if self.command_sub.get_publisher_count() == 0:
+            waiting.append("an /effort_controller/commands publisher")
+        if self.joint_pub.get_subscription_count() == 0:
+            waiting.append("a /joint_states subscriber")
         publishers = {p.topic_name: p for p in (self.clock_pub, self.ft_pub, self.contact_pub,
                                                  self.tip_pub, self.joint_pub)}
-        wanted = [(publishers[topic], count) for topic, count in self.config["lockstep_wait_for"]]
-        while rclpy.ok(context=self.context):
-            if (all(pub.get_subscription_count() >= n for pub, n in wanted)
-                    and self.command_sub.get_publisher_count() > 0):
-                return True
-            self.report.info("peers", "lockstep: waiting for an /effort_controller/commands "
-                             "publisher and subscribers: " + ", ".join(
-                                 f"{pub.topic_name} {pub.get_subscription_count()}/{n}"
-                                 for pub, n in wanted))
-            time.sleep(0.01)
-        return False
+        for name in self.config["lockstep_wait_for"]:
+            if name not in announced:
+                waiting.append(f"{name} (its ~/ready)")
+                continue
+            for topic in sorted(set(announced[name]) & set(publishers)):
+                readers = [i for i in self.get_subscriptions_info_by_topic(topic)
+                           if i.qos_profile.durability != DurabilityPolicy.TRANSIENT_LOCAL]
+                mine = sum(_full_name(i) == name for i in readers)
+                matched = publishers[topic].get_subscription_count()
+                if mine < announced[name].count(topic) or matched < len(readers):
+                    waiting.append(f"{name}'s {topic} subscription ({matched} of "
+                                   f"{len(readers)} matched)")
+        return waiting
+
+    def _refuse_beside_another(self):
+        """AnotherSimulator if a /joint_states publisher shows up within STARTUP_DISCOVERY (this
+        node has none yet, so it is not this one)."""
+        end = time.monotonic() + STARTUP_DISCOVERY
+        while True:
+            others = self._other_publishers()
+            if others:
+                raise AnotherSimulator(
+                    f"another simulator publishes /joint_states on this ROS domain ({others}): "
+                    "refusing to run beside it (their states would interleave); stop it or use "
+                    "another ROS_DOMAIN_ID")
+            if time.monotonic() >= end:
+                return
+            time.sleep(0.02)
+
+    def _other_publishers(self) -> str:
+        """The other nodes publishing /joint_states, or ''."""
+        infos = self.get_publishers_info_by_topic("/joint_states")
+        if len(infos) <= (1 if self._started_publishing() else 0):
+            return ""
+        names = sorted({_full_name(i) for i in infos})
+        return ", ".join(names)
+
+    def _started_publishing(self) -> bool:
+        return getattr(self, "joint_pub", None) is not None
+
+    def _report_another_simulator(self):
+        """Once a second: another /joint_states publisher that appeared after the start."""
+        now = time.monotonic()
+        if now < self._next_duplicate_check:
+            return
+        self._next_duplicate_check = now + STATISTICS_PERIOD
+        others = self._other_publishers()
+        if others:
+            self.report.error("duplicate", f"another /joint_states publisher on this ROS domain "
+                              f"({others}): two simulators? The newer one should have refused")
 
     def _wait_for_answer(self, state) -> bool:
         """Lockstep: block until a command arrives (True); False on shutdown."""
@@ -334,12 +440,19 @@ class SimNode(Node):
         while rclpy.ok(context=self.context):
             if self._take_commands(WAIT_SLICE):
                 return True
+            self._report_another_simulator()
+            if self._older is not None:
+                return False
             waited += WAIT_SLICE
             if waited >= self.config["lockstep_timeout"]:
                 self.counts["missing_answer_reports"] += 1
+                self.counts["republished_states"] += 1
+                # lost if published before a reader matched: the same messages once more
+                self.ft_pub.publish(self._ft_msg)
+                self.joint_pub.publish(self._joint_msg)
                 self.report.warning(
                     "missing", f"lockstep: no command answers the joint state of "
-                    f"t = {state.time:.3f} s after {waited:.1f} s; still waiting "
+                    f"t = {state.time:.3f} s after {waited:.1f} s; published it again, waiting "
                     f"({self.counts['missing_answer_reports']} reports so far)")
                 waited = 0.0
         return False
@@ -393,20 +506,22 @@ class SimNode(Node):
             self._fresh = False
             self.counts["fresh_command_steps"] += 1
             self._last_fresh_time = state.time
-            if self._holding:
-                self._holding = False
+            if self._holding is not None:
+                self._holding = None
                 self.get_logger().info(f"commands are back at t = {state.time:.3f} s")
         else:
             self.counts["held_command_steps"] += 1
         if lockstep or state.time - self._last_fresh_time <= self.config["command_timeout"]:
             return self._command
-        self._holding = True
+        if self._holding is None:
+            self._holding = state.q.copy()
         self.counts["watchdog_steps"] += 1
         self.report.warning(
             "watchdog", f"no command for {self.config['command_timeout'] * 1e3:g} ms of sim time: "
-            "holding the arm (gravity compensation + joint damping)")
-        damping = 2.0 * WATCHDOG_WN * self.model.mass_matrix_diagonal(state.q)
-        return self.model.gravity_torque(state.q) - damping * state.qd
+            "holding the arm where the commands stopped (gravity compensation + joint PD)")
+        m = self.model.mass_matrix_diagonal(state.q)
+        return (self.model.gravity_torque(state.q) + WATCHDOG_WN ** 2 * m * (self._holding - state.q)
+                - 2.0 * WATCHDOG_ZETA * WATCHDOG_WN * m * state.qd)
 
     def _advance(self, tau):
         """One step, or a reset in its place (requested, or because the physics diverged)."""
@@ -422,8 +537,9 @@ class SimNode(Node):
         if self.world.saturated.any():
             self.counts["clamped_steps"] += 1
             joints = [JOINT_NAMES[i] for i in np.flatnonzero(self.world.saturated)]
+            commanded = ", ".join(f"{v:.4g}" for v in tau)
             self.report.warning("clamped", f"torque clamped to torque_limits on {joints}: "
-                                f"commanded {np.round(tau, 2).tolist()} N m")
+                                f"commanded [{commanded}] N m")
         return state
 
     def _reset(self, reason):
@@ -431,6 +547,7 @@ class SimNode(Node):
         state = self.world.reset(next_step=True)
         self._command = self.model.gravity_torque(state.q)
         self._last_fresh_time = state.time
+        self._holding = None
         self.counts["resets"] += 1
         if reason:
             self.get_logger().info(f"{reason}: back to the initial pose at t = {state.time:.3f} s")
@@ -497,6 +614,7 @@ class SimNode(Node):
                 "latency_max_us": round(float(lat.max()), 1), "latency_samples": len(lat)}
 
     def _maybe_publish_statistics(self):
+        self._report_another_simulator()
         if time.perf_counter() >= self._next_statistics:
             self._next_statistics += STATISTICS_PERIOD
             self.publish_statistics()
@@ -505,10 +623,40 @@ class SimNode(Node):
         stats = self.statistics()
         self.statistics_pub.publish(DiagnosticStatus(
             level=DiagnosticStatus.OK, name="puma_sim", message=stats["mode"],
-            values=[KeyValue(key=k, value=str(v)) for k, v in stats.items()]))
+            hardware_id=self._instance,
+            values=[KeyValue(key=k, value=str(v)) for k, v in
+                    {**stats, "started_ns": self._started_ns}.items()]))
+
+    def _on_statistics(self, msg):
+        """Another simulator's statistics: the older one of the two runs on (module docstring)."""
+        if msg.hardware_id == self._instance:
+            return
+        started = next((int(kv.value) for kv in msg.values if kv.key == "started_ns"), None)
+        if started is None:
+            return
+        if (started, msg.hardware_id) < (self._started_ns, self._instance):
+            self._older = msg.hardware_id
+        else:
+            self.report.error("newer", f"another simulator ({msg.hardware_id}) started on this "
+                              "ROS domain after this one: it refuses to run")
+
+    def _beside_an_older_one(self) -> bool:
+        """True (after saying so) if another simulator started before this one."""
+        if self._older is None:
+            return False
+        self.get_logger().error(
+            f"another simulator ({self._older}, /puma_sim) started on this ROS domain before this "
+            "one: refusing to run beside it (their states would interleave); stop it or use "
+            "another ROS_DOMAIN_ID")
+        return True
 
     def close(self):
         self.world.close()
+
+
+def _full_name(info) -> str:
+    """The node of a TopicEndpointInfo as /namespace/name."""
+    return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
 
 
 def _command_problem(data):
@@ -529,6 +677,10 @@ def main(args=None) -> int:
         rclpy.logging.get_logger("puma_sim").error(f"bad parameter: {exc}")
         rclpy.try_shutdown()
         return 2
+    except AnotherSimulator as exc:
+        rclpy.logging.get_logger("puma_sim").error(str(exc))
+        rclpy.try_shutdown()
+        return 1
 
     def report_and_close():
         try:

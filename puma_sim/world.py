@@ -488,6 +488,8 @@ def _finite_vector(name, value, size=6) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (size,):
         raise ValueError(f"{name} must have {size} values, got shape {arr.shape}")
-    if not math.isfinite(arr.sum()):  # a NaN or inf anywhere makes the sum non-finite
+    # a NaN or inf anywhere makes the sum non-finite (cheap); so can finite values whose sum
+    # overflows (1e308 + 1e308): only then look at each value
+    if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr

@@ -130,7 +130,8 @@ def test_commands_pass_the_scenario_as_params_file(tmp_path):
     scenario = config_dir() / "scenarios" / "line_admittance.yaml"
     commands = launch.scenario_commands(scenario, record_dir=tmp_path / "bag")
     assert [c.name for c in commands] == ["recorder", "puma_sim", "force_controller", "trajectory"]
-    assert commands[0].argv[1:] == ["bag", "record", "-o", str(tmp_path / "bag"), "--all"]
+    assert commands[0].argv[1:] == ["bag", "record", "-o", str(tmp_path / "bag"), "--all",
+                                    "--node-name", "recorder", "--ready-for", "puma_sim"]
     for command in commands[1:]:
         assert Path(command.argv[0]).name == command.name
         assert command.argv[1] == "--ros-args"

@@ -3,6 +3,7 @@
 Lockstep runs are deterministic, so most checks are exact: the Probe answers every joint state
 (from the state it got) and the sim's answers come back on the topics stamped with the step time.
 """
+import collections
 import math
 import threading
 import time
@@ -244,41 +245,67 @@ def test_static_contact_stiffness_and_ft_reading_through_the_topics(ros_env, con
 
 
 def test_lockstep_bad_commands_and_a_missing_answer(ros_env, controller):
-    bad = {0.010: [float("nan")] * 6, 0.011: [1.0] * 5, 0.012: [1e6] * 6}
+    bad = {0.010: [float("nan")] * 6, 0.011: [1.0] * 5, 0.012: [1e6] * 6,
+           0.013: [1e308, 1e308, 0.0, 0.0, 0.0, 0.0]}  # finite, its sum overflows
     silent_at = 0.020
-    sent = threading.Event()
+    seen = collections.Counter()
 
     def law(t, q, qd):
         t = round(t, 6)
-        if t == silent_at and not sent.is_set():
-            sent.set()
-            return None  # answered later, from the test
+        seen[t] += 1
+        if t == silent_at and seen[t] == 1:
+            return None  # no answer: after lockstep_timeout the sim publishes this state again
         return bad.get(t, G0)
 
     probe = controller(law)
     sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.05", "lockstep_timeout:=0.3")
-    reached = probe.wait_for(lambda: any(round(stamp_to_seconds(m.header.stamp), 6) == silent_at
-                                         for m in probe.joint_states()), 20.0)
-    assert reached, stop_process(sim)[1]
-    time.sleep(0.8)  # the sim reports the missing answer, and keeps waiting
-    last = max(stamp_to_seconds(m.header.stamp) for m in probe.joint_states())
-    assert last == pytest.approx(silent_at)
-    probe.send(G0)
     code, output = finish(sim)
     assert code == 0, output
+    assert seen[silent_at] == 2 and set(seen.values()) == {1, 2} and len(seen) == 51
     efforts = {round(stamp_to_seconds(m.header.stamp), 6): np.array(m.effort)
                for m in probe.joint_states()}
     # effort at t_k+1 = the torque applied in answer to state k
     assert efforts[0.011] == pytest.approx(G0)    # NaN rejected: G0 held
     assert efforts[0.012] == pytest.approx(G0)    # 5 values rejected: G0 held
     assert efforts[0.013] == pytest.approx(MODEL.torque_limits)  # clamped
+    assert efforts[0.014] == pytest.approx([*MODEL.torque_limits[:2], 0, 0, 0, 0])  # clamped too
     assert len(efforts) == 51
     assert "non-finite torque" in output and "5 values, expected 6" in output
     assert "torque clamped" in output
     assert "no command answers the joint state of t = 0.020 s" in output
+    assert "published it again" in output
     assert probe.wait_for(lambda: probe.statistics.get("rejected_commands") == "2", 5.0)
-    assert probe.statistics["clamped_steps"] == "1"
-    assert int(probe.statistics["missing_answer_reports"]) >= 1
+    assert probe.statistics["clamped_steps"] == "2"
+    assert probe.statistics["republished_states"] == "1"
+
+
+def test_a_state_published_before_its_reader_matched_is_published_again(ros_env, ros_domain):
+    """The lockstep start-up hang: state 0 went out before the reader that answers it matched,
+    so it never came. The sim publishes an unanswered state again after lockstep_timeout."""
+    probe = Probe(ros_domain, "late_reader")
+    try:
+        commands = probe.node.create_publisher(Float64MultiArray, "/effort_controller/commands",
+                                               CONTROL_QOS)
+        early = []  # matched before state 0 (the sim waits for a /joint_states subscriber)
+        probe.node.create_subscription(JointState, "/joint_states", early.append, CONTROL_QOS)
+        sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.01", "lockstep_timeout:=0.3")
+        assert probe.wait_for(lambda: early, 20.0), stop_process(sim)[1]
+        answered = []
+
+        def answer(msg):  # this reader came after state 0
+            answered.append(round(stamp_to_seconds(msg.header.stamp), 6))
+            probe.wait_for(lambda: commands.get_subscription_count() > 0, 5.0, 0.001)
+            commands.publish(Float64MultiArray(data=list(MODEL.gravity_torque(msg.position))))
+
+        probe.node.create_subscription(JointState, "/joint_states", answer, CONTROL_QOS)
+        code, output = finish(sim)
+    finally:
+        probe.close()
+    assert code == 0, output
+    assert answered[0] == 0.0 and sorted(set(answered)) == [round(0.001 * k, 6)
+                                                           for k in range(11)]
+    assert "no command answers the joint state of t = 0.000 s" in output
+    assert "published it again" in output
 
 
 def test_lockstep_runs_are_bit_identical(ros_env, controller):
@@ -344,3 +371,50 @@ def test_bad_parameters_are_refused_at_start(ros_env, param, reason):
     code, output = finish(start_sim(ros_env, param), timeout=20.0)
     assert code != 0
     assert reason in output
+
+
+def test_the_watchdog_holds_the_position_where_the_commands_stopped(ros_env, controller):
+    """Pressing the wall in real time, the controller goes silent at 1.5 s: the watchdog keeps the
+    tool where it was, on the wall (on main, gravity compensation and damping only, the tip
+    sagged 9 mm and left the wall)."""
+    target = np.array([WALL_X, 0.0, 0.0])
+    q_start = MODEL.ik(target, INITIAL_TOOL_ORIENTATION, DEFAULT_INITIAL_JOINT_POSITIONS)
+    press = push_law(np.array([15.0, 0.0, 0.0]), target, wn=20.0)
+    probe = controller(lambda t, q, qd: press(t, q, qd) if t < 1.5 else None)
+    # 250 Hz: the in-test pressing law (Python, not the controller) keeps up in real time
+    sim = start_sim(ros_env, "duration:=2.5", "rate_hz:=250.0", "clock_rate_hz:=50.0",
+                    "initial_joint_positions:=[" + ",".join(map(str, q_start)) + "]")
+    code, output = finish(sim)
+    assert code == 0, output
+    assert "holding the arm where the commands stopped" in output
+    contact, tips = probe.by_stamp("/contact/wrench"), probe.by_stamp("/tip_pose")
+    force = {t: wrench_to_arrays(m.wrench)[0][0] for t, m in contact.items()}
+    pressed = [f for t, f in force.items() if 1.3 < t < 1.5]
+    assert pressed and min(pressed) > 5.0, f"pressing {min(pressed, default=0):.1f} N"
+    x_stop = np.mean([m.pose.position.x for t, m in tips.items() if 1.45 < t < 1.5])
+    held = [m.pose.position.x for t, m in tips.items() if t > 1.6]
+    assert held and max(abs(x - x_stop) for x in held) < 2e-3
+    assert min(f for t, f in force.items() if t > 1.6) > 0.5 * np.mean(pressed)
+
+
+def test_a_second_simulator_on_the_domain_refuses_to_run(ros_env, controller):
+    probe = controller()
+    first = start_sim(ros_env)
+    try:
+        assert probe.wait_for(lambda: len(probe.joint_states()) > 100, 20.0), "no joint states"
+        code, output = finish(start_sim(ros_env, "mode:=lockstep"), timeout=20.0)
+        assert code == 1, output
+        assert "another simulator" in output and "refusing to run beside it" in output
+        count = len(probe.joint_states())
+        assert probe.wait_for(lambda: len(probe.joint_states()) > count + 100, 5.0)  # runs on
+    finally:
+        code, output = stop_process(first)
+    assert code == 0, output
+
+
+def test_integers_for_double_parameters_are_taken_as_doubles(ros_env):
+    code, output = finish(start_sim(ros_env, "rate_hz:=500", "duration:=1", "wall_x:=1",
+                                    "mode:=lockstep", "initial_joint_positions:=[0, -1, 1, 0, 0, 0]"),
+                          timeout=20.0)
+    assert code != 2 and "bad parameter" not in output, output
+    assert "lockstep at 500 Hz" in output

@@ -153,6 +153,11 @@ def test_torques_are_clamped_to_the_limits(model):
         state = world.step(np.full(6, 1e6))
         assert state.tau == pytest.approx(world.torque_limits)
         assert world.saturated.all()
+        # finite values whose sum overflows are finite torques too (main raised 'tau must be
+        # finite' and puma_sim died)
+        state = world.step([1e308, 1e308, 0.0, 0.0, 0.0, -1e308])
+        assert state.tau == pytest.approx([*world.torque_limits[:2], 0.0, 0.0, 0.0,
+                                           -world.torque_limits[5]])
         state = world.step(model.gravity_torque(state.q))
         assert not world.saturated.any()
 

@@ -6,9 +6,9 @@
 puma_sim:
   ros__parameters:
     mode: lockstep
-    # state 0 waits for the controller and the trajectory node (two /clock subscriptions: its
-    # own and its use_sim_time time source's)
-    lockstep_wait_for: ["/joint_states=1", "/clock=2"]
+    # state 0 waits for the controller and the trajectory node (each announces its subscriptions
+    # on its latched ~/ready)
+    lockstep_wait_for: ["force_controller", "trajectory"]
     # thesis setup: a 2 ms digital controller (added here: the thesis gives no sample time; 2 ms
     # is the one whose stability limit matches its finding, stable at K_F = 0.01, unstable above)
     control_period: 0.002   # s

@@ -3,11 +3,25 @@
 Each /joint_states message is answered by exactly one /effort_controller/commands message, computed
 from the inputs stamped for that joint state's time (sim time): the F/T sample with the same stamp
 and the reference the ReferenceBuffer has for that time. If one is still missing the answer waits
-for it (only the latest joint state is kept), at most ``input_wait_timeout`` seconds of wall time;
-then the node answers with a hold command (gravity compensation and PD to the position where the
-hold began), warns, and treats that input as stale: until it delivers again, joint states lacking
-it are answered with the hold at once. A lockstep simulator therefore never waits in vain, and the
-data of a lockstep run never depend on message timing.
+for it, at most ``input_wait_timeout`` seconds of wall time; then the node answers with a hold
+command (gravity compensation and PD to the position where the hold began), warns, and treats that
+input as stale: until it delivers again, joint states lacking it are answered with the hold at
+once. A lockstep simulator therefore never waits in vain, and the data of a lockstep run never
+depend on message timing.
+
+Late inputs in real time: a newer joint state that comes while one waits shows that the inputs
+lag the simulator (a lockstep simulator sends the next state only after the answer). The newest
+state is then answered at once with what is there, and the older one dropped: the newest F/T
+sample up to its stamp, and the reference held at its last sample if the horizon ran dry (its
+pose at rest, the last desired force); the hold command only if an input never came at all. So
+the node is never silent for longer than the simulator's state period, far below its watchdog.
+
+A joint state whose stamp was answered already (a lockstep simulator publishes a state again when
+its answer is missing: one published before its reader matched is lost) gets the same answer
+again, without running the law a second time.
+
+On start-up the node announces its subscriptions on the latched ~/ready
+(ros_common.announce_ready); a lockstep puma_sim names it in ``lockstep_wait_for``.
 
 Parameters (all live; refused changes leave everything as it was, with the reason in the result):
 ``algorithm`` (switches bumplessly at the next joint state: the new law starts from the state that
@@ -56,8 +70,9 @@ from puma_force_control.control.base import ERROR_MAPPINGS, INNER_LOOP_GAINS
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
-                                           CallerPolled, SubscriptionPoller, fill_pose,
-                                           fill_wrench, polled_callback, run_with_spinner,
+                                           CallerPolled, SubscriptionPoller, announce_ready,
+                                           fill_pose, fill_wrench, integer_overrides_as_doubles,
+                                           polled_callback, run_with_spinner,
                                            set_thread_priority)
 from puma_force_control.rotations import quaternion_to_matrix
 
@@ -120,6 +135,10 @@ def _gain_value(value):
 class ForceController(Node):
     def __init__(self, algorithm="admittance"):
         super().__init__("force_controller")
+        integer_overrides_as_doubles(self, {
+            **{name: spec[0] for name, spec in NODE_PARAMETERS.items()},
+            **{f"{law}.{key}": float(spec.default) for law, cls in ALGORITHMS.items()
+               for key, spec in cls.GAINS.items() if not spec.per_axis}})
         self._declare_parameters(algorithm)
         self._thread_priority = self.declare_parameter("thread_priority", 0, ParameterDescriptor(
             description="SCHED_FIFO priority of the input loop (1-99, needs CAP_SYS_NICE or an "
@@ -150,6 +169,8 @@ class ForceController(Node):
         self._joint_index = None
         self._pending = None           # (t_ns, q, qd), the latest unanswered joint state
         self._pending_since = None     # wall time the oldest unanswered joint state arrived
+        self._superseded = False       # a newer joint state came while one waited (real time)
+        self._answered = None          # (t_ns, command data) of the last answer
         self._ft = {}                  # stamp ns -> F/T force reading (sensor frame)
         self._stale = set()            # inputs that timed out and have not delivered since
         self._last_state_wall = None
@@ -184,6 +205,7 @@ class ForceController(Node):
         self.add_pre_set_parameters_callback(self._integers_as_doubles)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._publish_algorithm()
+        self._ready_pub = announce_ready(self)
         self.get_logger().info(f"force_controller ready, algorithm {self.cycle.algorithm}")
 
     # -- parameters ------------------------------------------------------------------------------
@@ -345,16 +367,22 @@ class ForceController(Node):
             self._drop("joint state", "non-finite position or velocity")
             return
         now = time.monotonic()
-        if self._pending is not None:
-            # only in real-time mode (a lockstep simulator waits): the newest state counts
-            self.get_logger().warning(
-                f"joint state of t={self._pending[0] * 1e-9:.3f} s superseded before its inputs "
-                "came", throttle_duration_sec=WARN_PERIOD)
-        else:
-            self._pending_since = now
         self._last_state_wall = now
         self._silence_reported = False
-        self._pending = (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, q, qd)
+        t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self._answered is not None and t_ns == self._answered[0]:
+            # published again (its answer was missing): the same answer, the law not run twice
+            self._command.data = self._answered[1]
+            self.command_pub.publish(self._command)
+            self.get_logger().info(f"joint state of t={t_ns * 1e-9:.3f} s again: sent the same "
+                                   "answer again", throttle_duration_sec=WARN_PERIOD)
+            return
+        if self._pending is None:
+            self._pending_since = now
+        elif t_ns != self._pending[0]:
+            # only in real time (a lockstep simulator waits): the newest state is answered now
+            self._superseded = True
+        self._pending = (t_ns, q, qd)
 
     def _on_ft(self, msg: WrenchStamped):
         f = msg.wrench.force
@@ -368,6 +396,10 @@ class ForceController(Node):
         self._stale.discard("F/T sample")
 
     def _on_trajectory(self, msg: MultiDOFJointTrajectory):
+        if not msg.points:
+            self._drop("trajectory", "no points", " (a horizon needs at least one; a single point "
+                       "holds that pose)")
+            return
         t0 = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         points = []
         for k, point in enumerate(msg.points):
@@ -447,17 +479,42 @@ class ForceController(Node):
             self._answer(hold=False)
         elif self._stale.issuperset(missing):
             self._answer(hold=True)
+        elif self._superseded:
+            self._answer_late(missing)
 
-    def _answer(self, hold):
+    def _answer_late(self, missing):
+        """Real time, inputs behind the joint states: answer the newest state now with the newest
+        F/T sample and the reference held (module docstring); the hold if one never came."""
+        t_ns = self._pending[0]
+        ft_stamp = max((s for s in self._ft if s <= t_ns), default=None)
+        if ft_stamp is None or not self.buffer.has_reference():
+            self._answer(hold=True)
+            return
+        what = []
+        if "F/T sample" in missing:
+            what.append(f"an F/T sample {(t_ns - ft_stamp) * 1e-6:.1f} ms old")
+        if "reference" in missing:
+            what.append(f"the reference held at {self.buffer.end_time():.3f} s")
+        self.get_logger().warning(
+            f"inputs late at t={t_ns * 1e-9:.3f} s (joint states come faster): answering with "
+            + " and ".join(what), throttle_duration_sec=WARN_PERIOD)
+        self._answer(hold=False, ft_stamp=ft_stamp,
+                     reference=self.buffer.sample_held(t_ns * 1e-9, self._selection))
+
+    def _answer(self, hold, ft_stamp=None, reference=None):
         t_ns, q, qd = self._pending
         self._pending = None
+        self._superseded = False
         t = t_ns * 1e-9
         if hold:
             torque = self.cycle.hold(t, q, qd)
         else:
-            reference = self.buffer.sample(t, self._selection)
-            torque = self.cycle.step(t, q, qd, self._ft[self._ft_stamp(t_ns)], reference)
+            if reference is None:
+                reference = self.buffer.sample(t, self._selection)
+            ft = self._ft[self._ft_stamp(t_ns) if ft_stamp is None else ft_stamp]
+            torque = self.cycle.step(t, q, qd, ft, reference)
         self._command.data = torque.tolist()
+        self._answered = (t_ns, self._command.data)
         self.command_pub.publish(self._command)
         if self.cycle.algorithm != self._published_algorithm:
             self._publish_algorithm()

@@ -6,7 +6,9 @@ ends, a single hold point and ~/done = True (latched). Publishing is driven by /
 data at a given sim time never depend on when a message arrived, which keeps lockstep runs
 reproducible. The horizon for t = 0 goes out at start-up, and the latest horizon is sent again
 whenever a subscriber joins (identical data), so a controller that starts later is never left
-without a reference. The node keeps running after done; the launcher stops it.
+without a reference. The node keeps running after done; the launcher stops it. Its latched
+~/ready names its subscriptions (/clock twice: its own and its time source's), for a lockstep
+puma_sim that waits for it (lockstep_wait_for).
 
 Parameters: the fields of trajectory.TaskParameters and trajectory.StreamSettings (publish_period,
 point_spacing, horizon). use_sim_time is true: the node lives in sim time.
@@ -25,8 +27,9 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from puma_force_control.ros_common import (LATCHED_QOS, REFERENCE_QOS, make_wrench_stamped,
-                                           seconds_to_stamp, spin_until_shutdown)
+from puma_force_control.ros_common import (LATCHED_QOS, REFERENCE_QOS, announce_ready,
+                                           make_wrench_stamped, seconds_to_stamp,
+                                           spin_until_shutdown)
 from puma_force_control.rotations import matrix_to_quaternion
 from puma_force_control.trajectory import (ReferenceStream, StreamSettings, TaskParameters,
                                            task_from_parameters)
@@ -52,6 +55,7 @@ class TrajectoryNode(Node):
         self.done_pub = self.create_publisher(Bool, "~/done", LATCHED_QOS)
         self.done_pub.publish(Bool(data=False))
         self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+        self._ready_pub = announce_ready(self)  # a lockstep puma_sim may wait for it
         self.get_logger().info(
             f"task {params.task}: path until {self.stream.task.path_end_time:.3f} s, "
             f"end at {self.stream.task.end_time:.3f} s")

@@ -32,11 +32,10 @@ from puma_force_control.tools.run_data import load_run
 from puma_force_control.trajectory import TaskParameters, task_from_parameters
 
 DOMAIN_BASE = 102          # experiment domains start above the test suite's (1..90)
-# lockstep state 0 waits for the controller, the trajectory node and the recorder, so the bag
-# holds every step from t = 0
-# (/clock: the trajectory node's own subscription and its time source's, plus the recorder's)
-RECORDED_START = {"lockstep_wait_for": ["/joint_states=2", "/clock=3", "/tip_pose=1",
-                                        "/contact/wrench=1"]}
+# lockstep state 0 waits for the controller, the trajectory node and the recorder (puma_launch
+# --record names it recorder; it announces itself once it records every topic of puma_sim), so
+# the bag holds every step from t = 0
+RECORDED_START = {"lockstep_wait_for": ["force_controller", "trajectory", "recorder"]}
 RUN_TIMEOUT = 180.0        # s of wall time for one run
 
 

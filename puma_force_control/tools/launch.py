@@ -8,7 +8,10 @@ and ``trajectory`` (and optionally ``recorder``). Each node runs as
 ``<console script> --ros-args --params-file SCENARIO``; the controller gets
 ``config/controller_<algorithm>.yaml`` (the law's thesis gains) first, if it exists, so that the
 scenario's values override it. With ``--record DIR`` the recorder
-``puma_ros bag record -o DIR --all`` runs as a fourth process. Console scripts are taken from the
+``puma_ros bag record -o DIR --all --node-name recorder --ready-for puma_sim`` runs as a fourth
+process (a lockstep sim with ``lockstep_wait_for: [..., recorder]`` waits until it records). Every
+section is checked before anything starts: a section that names no node of the scenario (a typo),
+or one that is not a mapping with ``ros__parameters``, is refused naming it. Console scripts are taken from the
 launcher's own directory (bin/ of a pip install, lib/puma_force_control/ of colcon), then from the
 directory of the running Python, then from PATH.
 
@@ -26,6 +29,7 @@ Exit status: 0 when the task is done (also when a node exits 0 and done comes wi
 s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on timeout, 128 + signal number when interrupted.
 """
 import argparse
+import difflib
 import os
 import shutil
 import signal
@@ -45,6 +49,7 @@ from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
 
 NODES = ("puma_sim", "force_controller", "trajectory")   # node name == console script name
 RECORDER = "recorder"
+WILDCARD = "/**"  # a ros2 params file's section for every node
 DONE_TOPIC = "/trajectory/done"
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
@@ -69,16 +74,38 @@ def find_executable(name: str) -> str:
     return found
 
 
+def check_sections(sections, source) -> dict:
+    """The sections of a scenario, {node: section}, or ValueError naming a bad one."""
+    if not isinstance(sections, dict):
+        raise ValueError(f"{source}: expected node sections (puma_sim: ..., force_controller: "
+                         f"...), got {type(sections).__name__}")
+    known = (*NODES, RECORDER)
+    for name, section in sections.items():
+        node = str(name).lstrip("/") if name != WILDCARD else name
+        if node not in known and name != WILDCARD:
+            close = difflib.get_close_matches(str(node), known, n=1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise ValueError(f"{source}: section {name!r} names no node of a scenario{hint}: "
+                             f"expected {', '.join(known)} or {WILDCARD}")
+        parameters = section.get("ros__parameters") if isinstance(section, dict) else None
+        if not isinstance(parameters, dict):
+            got = "null" if section is None else repr(section)[:60]
+            raise ValueError(f"{source}: section {name!r} must be a mapping with "
+                             f"ros__parameters (a mapping of parameters), got {got}")
+    missing = [name for name in NODES if not any(str(k).lstrip("/") == name for k in sections)]
+    if missing:
+        raise ValueError(f"{source}: no section for {', '.join(missing)}")
+    return {str(k).lstrip("/") if k != WILDCARD else k: v for k, v in sections.items()}
+
+
 def scenario_commands(scenario: Path, record_dir=None) -> list:
     """The processes of a scenario file, recorder first so it sees every topic appear."""
     with open(scenario, encoding="utf-8") as f:
-        sections = yaml.safe_load(f) or {}
-    missing = [name for name in NODES if name not in sections]
-    if missing:
-        raise ValueError(f"{scenario}: no section for {', '.join(missing)}")
+        sections = check_sections(yaml.safe_load(f) or {}, scenario)
     commands = []
     if record_dir is not None:
-        recorder = [find_executable("puma_ros"), "bag", "record", "-o", str(record_dir), "--all"]
+        recorder = [find_executable("puma_ros"), "bag", "record", "-o", str(record_dir), "--all",
+                    "--node-name", RECORDER, "--ready-for", NODES[0]]
         params = _params_args([scenario]) if RECORDER in sections else []
         commands.append(NodeCommand(RECORDER, recorder + params))
     for name in NODES:

@@ -8,8 +8,16 @@ Writer (batches keep thread switches rare at kHz rates). The same thread rescans
 RESCAN_PERIOD; an executor in a third thread runs only with use_sim_time (for the /clock time
 source).
 Log time = receive time in ns: wall time, or the node's /clock time with use_sim_time (as
-`ros2 bag record` does). `stop()` takes what the middleware still holds, writes the rest of the
-deque and closes the bag (MCAP summary + metadata.yaml), so a stopped bag is complete.
+`ros2 bag record` does). `stop()` takes what the middleware still holds (until DRAIN_IDLE passes
+without a message, at most DRAIN_LIMIT: a steady stream never pauses), writes the rest of the
+deque and closes the bag (MCAP summary + metadata.yaml), so a stopped bag is complete, and a stop
+takes well under a second whatever the traffic. The writer closes an MCAP chunk (and flushes the
+file) every CHUNK_PERIOD, so a SIGKILL loses at most that much besides the summary and
+metadata.yaml; `reindex()` (`puma_ros bag reindex`) rewrites those from the readable messages.
+
+Readiness: with ``ready_for`` (node names) the recorder announces its subscriptions on its latched
+~/ready (ros_common.announce_ready) once it records every topic those nodes publish, so that a
+lockstep puma_sim naming it in lockstep_wait_for holds state 0 until the bag can get it.
 
     with BagRecorder("run1_bag", ["/joint_states", "/contact/wrench"]) as recorder:
         ...                      # recording in background threads
@@ -17,6 +25,8 @@ deque and closes the bag (MCAP summary + metadata.yaml), so a stopped bag is com
 """
 import math
 import os
+import shutil
+import tempfile
 import threading
 import time
 from collections import deque
@@ -30,19 +40,26 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 from rosbags.interfaces import (
     Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
+from rosbags.rosbag2.metadata import parse_qos
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import TypesysError
 
-from puma_force_control.ros_common import CallerPolled, SubscriptionPoller, polled_callback
+from puma_force_control.ros_common import (CallerPolled, SubscriptionPoller, announce_ready,
+                                           polled_callback)
 from puma_force_control.tools.introspection import import_message_type, matching_qos, offered_qos
 
 QUEUE_DEPTH = 1000  # per subscription (KEEP_LAST): 1 s of 1 kHz joint states in the reader
 RESCAN_PERIOD = 0.5  # s, graph scan for topics that appear later
 DRAIN_IDLE = 0.05  # s without a message that ends the drain at stop
+DRAIN_LIMIT = 0.5  # s: the drain ends then even if the traffic never pauses
 WRITE_PERIOD = 0.01  # s between the writer thread's batches
+CHUNK_PERIOD = 0.5  # s between two MCAP chunks on disk (what a SIGKILL can lose)
 # rclpy adds QoS-event handlers to every subscription by default; each one costs on every wait
 # of the executor, and the subscriptions match the offered QoS anyway.
 NO_EVENT_HANDLERS = SubscriptionEventCallbacks(use_default_callbacks=False)
@@ -53,7 +70,7 @@ class BagRecorder:
     """Records topics into a new rosbag2 directory from its own node, context and threads."""
 
     def __init__(self, output, topics=(), *, all_topics=False, use_sim_time=False,
-                 domain_id=None, node_name=None, log=print):
+                 domain_id=None, node_name=None, ready_for=(), log=print):
         if not topics and not all_topics:
             raise ValueError("give topics to record or all_topics=True")
         self.output = Path(output)
@@ -63,6 +80,8 @@ class BagRecorder:
         self._use_sim_time = use_sim_time
         self._domain_id = domain_id
         self._node_name = node_name or f"puma_recorder_{os.getpid()}"
+        self._ready_for = [n if n.startswith("/") else "/" + n for n in ready_for]
+        self._ready_pub = None
         self._log = log
         self._typestore = get_typestore(Stores.ROS2_KILTED)
         self._pending = deque()  # (connection, log time ns, serialized message)
@@ -134,8 +153,10 @@ class BagRecorder:
                 if time.monotonic() >= next_scan:
                     next_scan += RESCAN_PERIOD
                     self._scan()
-            # the drain: what the middleware already holds, until DRAIN_IDLE passes without one
-            while self._take(DRAIN_IDLE):
+            # the drain: what the middleware already holds, until DRAIN_IDLE passes without one,
+            # at most DRAIN_LIMIT (a steady stream never pauses)
+            end = time.monotonic() + DRAIN_LIMIT
+            while (left := end - time.monotonic()) > 0.0 and self._take(min(DRAIN_IDLE, left)):
                 pass
         finally:  # the writer thread ends and the bag closes, whatever happened here
             self._drained.set()
@@ -155,8 +176,13 @@ class BagRecorder:
         return True
 
     def _write(self):
+        next_chunk = time.monotonic() + CHUNK_PERIOD
         while not self._drained.wait(WRITE_PERIOD):
             self._write_pending()
+            if time.monotonic() >= next_chunk:
+                next_chunk += CHUNK_PERIOD
+                with self._lock:
+                    _flush_chunk(self._writer)
         self._write_pending()
 
     def _write_pending(self):
@@ -175,6 +201,23 @@ class BagRecorder:
             if offered:  # the offered QoS decides how to subscribe
                 self._handled.add(topic)
                 self._subscribe(topic, types[0], offered)
+        if self._ready_for and self._ready_pub is None and self._records_them():
+            self._ready_pub = announce_ready(self._node)
+            self._log(f"Recording every topic of {', '.join(self._ready_for)}")
+
+    def _records_them(self) -> bool:
+        """Whether every node of ready_for is in the graph and each of its topics this recorder
+        wants is subscribed."""
+        nodes = {f"{ns.rstrip('/')}/{name}" for name, ns in
+                 self._node.get_node_names_and_namespaces()}
+        for full in self._ready_for:
+            if full not in nodes:
+                return False
+            namespace, _, name = full.rpartition("/")
+            topics = self._node.get_publisher_names_and_types_by_node(name, namespace or "/")
+            if not topics or any(t not in self._handled for t, _ in topics if self._wants(t)):
+                return False
+        return True
 
     def _wants(self, topic) -> bool:
         return topic in self._wanted or (self._all_topics and not topic_or_service_is_hidden(topic))
@@ -197,6 +240,79 @@ class BagRecorder:
         self._subscriptions.append((sub, connection))
         self._poller = SubscriptionPoller(self._node, [s for s, _ in self._subscriptions])
         self._log(f"Subscribed to {topic} [{type_name}]")
+
+
+def _flush_chunk(writer):
+    """Put the writer's pending MCAP chunk on disk (rosbags keeps up to 1 MiB of messages in
+    memory otherwise), so that a killed recorder leaves them readable for reindex()."""
+    storage = getattr(writer, "storage", None)
+    chunk = getattr(storage, "chunk", None)
+    if chunk is not None and hasattr(storage, "close_chunk") and chunk.bio.tell():
+        storage.close_chunk()
+        storage.bio.flush()
+
+
+def reindex(path, log=print) -> dict:
+    """Rewrite a bag whose recorder was killed (no MCAP summary, no metadata.yaml) from the
+    messages that can be read: every complete chunk. Returns the messages per topic. The bag is
+    rewritten in place (the same layout as a stopped recording); ValueError if nothing can be
+    read."""
+    path = Path(path)
+    source = path / f"{path.name}.mcap" if path.is_dir() else path
+    if not source.is_file():
+        raise FileNotFoundError(f"no MCAP storage file {source}")
+    schemas, channels, messages = {}, {}, []
+    with open(source, "rb") as stream:
+        try:
+            for record in StreamReader(stream).records:
+                if isinstance(record, Schema):
+                    schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message):
+                    messages.append(record)
+        except (McapError, EOFError, ValueError) as exc:
+            log(f"{source.name}: read up to a damaged or missing end ({exc.__class__.__name__})")
+    if not channels:
+        raise ValueError(f"{source}: no channel could be read (killed before its first chunk?)")
+    bag = source.parent
+    scratch = Path(tempfile.mkdtemp(prefix=".reindex-", dir=bag.parent))
+    target = scratch / bag.name  # the same name: the same storage file name in metadata.yaml
+    typestore = get_typestore(Stores.ROS2_KILTED)
+    writer = Writer(target, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.open()
+    counts = {}
+    try:
+        connections = {cid: _reindexed_connection(writer, typestore, channel,
+                                                  schemas.get(channel.schema_id))
+                       for cid, channel in channels.items()}
+        for message in messages:
+            connection = connections.get(message.channel_id)
+            if connection is not None:
+                writer.write(connection, message.log_time, message.data)
+                counts[connection.topic] = counts.get(connection.topic, 0) + 1
+    finally:
+        writer.close()
+    for old in bag.iterdir():
+        if old.name == "metadata.yaml" or old.suffix == ".mcap":
+            old.unlink()
+    for new in target.iterdir():
+        shutil.move(str(new), str(bag / new.name))
+    shutil.rmtree(scratch)
+    return counts
+
+
+def _reindexed_connection(writer, typestore, channel, schema):
+    """The writer's connection for an MCAP channel: the type from the kilted type store (from the
+    file's own definition if the store does not know it), the offered QoS from its metadata."""
+    msgtype = schema.name if schema else ""
+    if msgtype not in typestore.fielddefs and schema and schema.encoding == "ros2msg":
+        typestore.register(get_types_from_msg(schema.data.decode(), msgtype))
+    offered = channel.metadata.get("offered_qos_profiles")
+    qos = parse_qos(offered) if offered else []
+    return writer.add_connection(channel.topic, msgtype, typestore=typestore,
+                                 serialization_format=channel.message_encoding,
+                                 offered_qos_profiles=qos)
 
 
 def bag_qos(profile) -> Qos:

@@ -17,6 +17,7 @@ from collections import deque
 
 import numpy as np
 import rclpy
+import yaml
 from rcl_interfaces.msg import Parameter as ParameterMsg
 from rcl_interfaces.msg import ParameterType
 from rclpy.context import Context
@@ -30,7 +31,7 @@ from rosbags.rosbag2 import ReaderError, WriterError
 
 from puma_force_control.tools.introspection import (
     import_message_type, matching_qos, message_to_yaml, offered_qos, topic_type)
-from puma_force_control.tools.recorder import BagRecorder, bag_info, default_bag_name
+from puma_force_control.tools.recorder import BagRecorder, bag_info, default_bag_name, reindex
 
 VALUE_LABELS = {
     ParameterType.PARAMETER_BOOL: "Boolean value is",
@@ -199,15 +200,58 @@ def param_get(args):
     print(f"{VALUE_LABELS[value.type]}: {parameter_value_to_python(value)}")
 
 
+TYPE_WORDS = {  # ParameterType -> (the type in words, how to write a value of it)
+    ParameterType.PARAMETER_BOOL: ("a boolean", "true or false"),
+    ParameterType.PARAMETER_INTEGER: ("an integer", "a whole number, e.g. 3"),
+    ParameterType.PARAMETER_DOUBLE: ("a double", "a number, e.g. 0.5, 2.0 or 1.0e-3 (YAML: .nan, "
+                                                 ".inf)"),
+    ParameterType.PARAMETER_STRING: ("a string", "text; quote it ('...') where YAML would read "
+                                                 "a number or a boolean"),
+    ParameterType.PARAMETER_BYTE_ARRAY: ("a byte array", "a list of bytes"),
+    ParameterType.PARAMETER_BOOL_ARRAY: ("a boolean array", "a list, e.g. [true, false]"),
+    ParameterType.PARAMETER_INTEGER_ARRAY: ("an integer array", "a list, e.g. [1, 2, 3]"),
+    ParameterType.PARAMETER_DOUBLE_ARRAY: ("a double array", "a list, e.g. [0.5, 1.0, 2.0]"),
+    ParameterType.PARAMETER_STRING_ARRAY: ("a string array", "a list, e.g. [a, b]"),
+}
+
+
 def param_set(args):
-    parameter = ParameterMsg(name=args.name, value=get_parameter_value(args.value))
+    value = get_parameter_value(args.value)
+    parameter = ParameterMsg(name=args.name, value=value)
     with Session() as session:
         client = parameter_client(session, args)
         response = call(session, client.set_parameters([parameter]), args.timeout)
-    result = response.results[0]
-    if not result.successful:
-        raise CliError("Set parameter failed" + (f": {result.reason}" if result.reason else ""))
+        result = response.results[0]
+        if not result.successful:
+            raise CliError("Set parameter failed: " + refusal(session, client, args, value.type,
+                                                              result.reason))
     print("Set parameter successful")
+
+
+def refusal(session, client, args, sent_type, reason) -> str:
+    """The node's reason for refusing a value, in words: the types of a type mismatch and how to
+    write the value, the parameter's name if it is not declared."""
+    node = absolute(args.node)
+    if "undeclared" in reason or "not declared" in reason:
+        return (f"'{node}' has no parameter '{args.name}' (puma_ros param list {node} lists "
+                "them)")
+    if not reason.startswith("Wrong parameter type"):
+        return reason or "(no reason given)"
+    response = call(session, client.describe_parameters([args.name]), args.timeout)
+    declared = response.descriptors[0].type if response.descriptors else None
+    if declared not in TYPE_WORDS:
+        return reason
+    declared_words, how = TYPE_WORDS[declared]
+    sent_words = TYPE_WORDS.get(sent_type, ("a value of another type",))[0]
+    text = f"'{args.name}' is {declared_words}; '{args.value}' reads as {sent_words}"
+    if declared == ParameterType.PARAMETER_DOUBLE and sent_type == ParameterType.PARAMETER_STRING:
+        try:  # '1e9', 'nan', 'inf': numbers to Python, strings to YAML (a 1.1 parser)
+            spelled = yaml.safe_dump(float(args.value)).split("\n")[0]
+        except ValueError:
+            spelled = None
+        if spelled:
+            return f"{text}: write it as {spelled}"
+    return f"{text}: write {how}"
 
 
 # ---- bag -----------------------------------------------------------------------------------------
@@ -219,8 +263,9 @@ def bag_record(args):
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     recorder = BagRecorder(args.output or default_bag_name(), args.topics, all_topics=args.all,
-                           use_sim_time=args.use_sim_time, node_name=f"puma_ros_{os.getpid()}",
-                           log=lambda line: print(line, flush=True))
+                           use_sim_time=args.use_sim_time,
+                           node_name=args.node_name or f"puma_ros_{os.getpid()}",
+                           ready_for=args.ready_for, log=lambda line: print(line, flush=True))
     try:
         recorder.start()
     except WriterError as err:
@@ -240,6 +285,16 @@ def bag_info_command(args):
         raise CliError(str(err)) from None
 
 
+def bag_reindex(args):
+    try:
+        counts = reindex(args.path, log=lambda line: print(line, flush=True))
+    except (FileNotFoundError, ValueError, WriterError) as err:
+        raise CliError(str(err)) from None
+    print(f"Rewrote {args.path} from {sum(counts.values())} readable messages")
+    for topic, count in sorted(counts.items()):
+        print(f"  {topic}: {count}")
+
+
 # ---- command line --------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
@@ -249,7 +304,7 @@ def build_parser() -> argparse.ArgumentParser:
     node = groups.add_parser("node", help="list").add_subparsers(dest="command", required=True)
     with_spin_time(node.add_parser("list")).set_defaults(func=node_list)
     add_param_commands(groups.add_parser("param", help="list, get, set"))
-    add_bag_commands(groups.add_parser("bag", help="record, info"))
+    add_bag_commands(groups.add_parser("bag", help="record, info, reindex"))
     return parser
 
 
@@ -301,10 +356,18 @@ def add_bag_commands(group):
     record.add_argument("-a", "--all", action="store_true", help="every topic, also later ones")
     record.add_argument("-o", "--output", help="bag directory (default: rosbag2_<date-time>)")
     record.add_argument("--use-sim-time", action="store_true", help="log time from /clock")
+    record.add_argument("--node-name", help="the recorder's node name (default puma_ros_<pid>)")
+    record.add_argument("--ready-for", action="append", default=[], metavar="NODE",
+                        help="announce ~/ready once every topic of NODE is recorded (a lockstep "
+                             "puma_sim can wait for it); repeatable")
     record.set_defaults(func=bag_record)
     info = commands.add_parser("info", help="summary of a bag")
     info.add_argument("path")
     info.set_defaults(func=bag_info_command)
+    fix = commands.add_parser("reindex", help="rewrite the summary and metadata.yaml of a bag "
+                                              "whose recorder was killed")
+    fix.add_argument("path")
+    fix.set_defaults(func=bag_reindex)
 
 
 def main(argv=None) -> int:
