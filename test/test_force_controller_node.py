@@ -28,7 +28,7 @@ from puma_force_control.control import ALGORITHMS
 from puma_force_control.geometry import DESIRED_FORCE, WALL_X
 from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
-                                           make_wrench_stamped, seconds_to_stamp)
+                                           announce_ready, make_wrench_stamped, seconds_to_stamp)
 from puma_force_control.rotations import matrix_to_quaternion
 
 REPO = Path(__file__).resolve().parent.parent
@@ -234,8 +234,12 @@ def test_ft_max_age_answers_with_the_previous_sample_only_if_recent(controller, 
 
 
 def test_parameters_are_validated_and_the_law_switches(controller, probe, ros_env):
-    proc = controller("--params-file", str(REPO / "config" / "controller_admittance.yaml"))
+    # integers for doubles at start-up too (main refused them: "expected DOUBLE, got INTEGER")
+    proc = controller("--params-file", str(REPO / "config" / "controller_admittance.yaml"),
+                      "-p", "max_contact_force:=90", "-p", "stiffness.k_f:=0")
     probe.wait_connected()
+    assert probe.get("max_contact_force").double_value == 90.0
+    assert probe.get("stiffness.k_f").type == ParameterType.PARAMETER_DOUBLE
     assert probe.get("admittance.kp").double_value == pytest.approx(0.0008)
     refused = {
         "algorithm": "no_such_law",
@@ -332,19 +336,76 @@ def test_malformed_messages_are_dropped_and_the_node_goes_on(controller, probe):
     for msg in (no_transform, zero_quaternion):
         probe.trajectory_pub.publish(msg)
     probe.wrench_pub.publish(make_wrench_stamped(0.0, "world", [math.nan, 0.0, 0.0]))
+    probe.trajectory_pub.publish(MultiDOFJointTrajectory(joint_names=["tool_tip"]))  # no points
     time.sleep(0.5)
     assert len(probe.commands) == 3  # nothing answered the bad states
     for _ in range(20):
         probe.step()
     assert len(probe.commands) == 23 and np.all(np.isfinite(probe.commands[-1]))
     assert np.abs(probe.q - DEFAULT_INITIAL_JOINT_POSITIONS).max() < 1e-3  # still holding
+    # finite but absurd: qd = 1e200 overflows the model; the answer is the gravity hold (main
+    # published NaN torques)
+    absurd = JointState(name=JOINT_NAMES, position=probe.q.tolist(), velocity=[1e200] * 6)
+    absurd.header.stamp = seconds_to_stamp(probe.step_index * DT)
+    probe.ft_pub.publish(make_wrench_stamped(probe.step_index * DT, "ft_sensor", (0.0, 0.0, 0.0)))
+    probe.state_pub.publish(absurd)
+    assert probe.wait_for(lambda: len(probe.commands) == 24, 5.0)
+    assert np.all(np.isfinite(probe.commands[-1]))
+    np.testing.assert_allclose(probe.commands[-1], probe.model.gravity_torque(probe.q), atol=1e-9)
     assert proc.poll() is None
     _, out = stop_process(proc)
     for text in ("missing joints: joint6", "array lengths", "non-finite position",
                  "F/T sample dropped: non-finite", "no transform", "zero quaternion",
-                 "desired wrench dropped"):
+                 "desired wrench dropped", "trajectory dropped: no points",
+                 "non-finite torque from stiffness"):
         assert text in out, text
     assert "Traceback" not in out
+
+
+def _horizon(probe, end, position, rotation):
+    """A two-point horizon from t = 0 to ``end`` (not a hold: the reference ends there)."""
+    msg = MultiDOFJointTrajectory(joint_names=["tool_tip"])
+    for t in (0.0, end):
+        tf = Transform()
+        tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in position)
+        o = tf.rotation
+        o.x, o.y, o.z, o.w = (float(v) for v in matrix_to_quaternion(rotation))
+        point = MultiDOFJointTrajectoryPoint(transforms=[tf])
+        point.time_from_start.nanosec = round(t * 1e9)
+        msg.points.append(point)
+    msg.header.frame_id = "world"
+    probe.trajectory_pub.publish(msg)
+    probe.wrench_pub.publish(make_wrench_stamped(0.0, "world", (0.0, 0.0, 0.0)))
+
+
+def test_a_repeated_state_gets_the_same_answer_and_late_inputs_never_silence_the_node(
+        controller, probe):
+    """The lockstep sim publishes an unanswered state again: the same answer, the law not run
+    twice. In real time a newer state that comes while one waits for its inputs (the horizon ran
+    dry) is answered at once with the reference held, not after input_wait_timeout."""
+    proc = controller("-p", "input_wait_timeout:=10.0", "-p", "algorithm:=admittance")
+    probe.wait_connected()
+    _horizon(probe, 0.05, *_start_pose())
+    for _ in range(10):
+        probe.step()
+    before = len(probe.commands)
+    probe.step_index -= 1
+    probe.publish_state()  # t = 9 ms again, the same message
+    assert probe.wait_for(lambda: len(probe.commands) == before + 1, 5.0)
+    assert np.array_equal(probe.commands[-1], probe.commands[-2])
+    probe.step_index = 100
+    start = time.monotonic()
+    probe.publish_state()  # t = 0.1 s: the horizon ended at 0.05 s; it waits
+    assert not probe.wait_for(lambda: len(probe.commands) > before + 1, 0.3)
+    probe.step_index = 101
+    probe.publish_state()  # a newer one: real time, the inputs are late
+    assert probe.wait_for(lambda: len(probe.commands) == before + 2, 5.0)
+    assert time.monotonic() - start < 3.0  # main: silent for input_wait_timeout (10 s)
+    assert np.all(np.isfinite(probe.commands[-1]))
+    _, out = stop_process(proc)
+    assert "t=0.009 s again: sent the same answer" in out
+    assert "inputs late at t=0.101 s" in out and "the reference held at 0.050 s" in out
+    assert "discontinuity" not in out and "Traceback" not in out
 
 
 def _chain(controller, probe, ros_env, algorithm, steps, *extra):
@@ -405,6 +466,7 @@ class ChainProbe(Probe):
         n.create_subscription(String, "/force_controller/active_algorithm",
                               lambda m: self.active.append(m.data), LATCHED_QOS)
         self.params = AsyncParameterClient(n, "force_controller")
+        announce_ready(n)  # the lockstep sim waits for this probe too (lockstep_wait_for)
 
     def _on_contact(self, msg):
         f = msg.wrench.force
@@ -442,8 +504,8 @@ def chain(ros_env, ros_domain):
                 # controller waits for late inputs instead of holding, so a loaded machine
                 # changes nothing
                 ("puma_sim", ("-p", "mode:=lockstep", "-p", "surface:=planar",
-                              "-p", 'lockstep_wait_for:=["/joint_states=1", "/clock=2", '
-                                    '"/contact/wrench=1"]',
+                              "-p", 'lockstep_wait_for:=["force_controller", "trajectory", '
+                                    '"chain_probe"]',
                               "-p", f"duration:={duration + 0.5}")),
                 ("trajectory", ("-p", "task:=line", "-p", f"duration:={duration}")),
                 (f"{algorithm}_controller", ("--params-file", str(gains), "-p",
