@@ -147,6 +147,41 @@ def test_rejects_a_scenario_without_a_node_section(tmp_path):
         launch.scenario_commands(scenario)
 
 
+GOOD_SECTIONS = {name: {"ros__parameters": {}} for name in launch.NODES}
+
+
+@pytest.mark.parametrize("name, section, message", [
+    ("puma_simm", {"ros__parameters": {}}, "section 'puma_simm' names no node of a scenario "
+                                           "(did you mean puma_sim?)"),
+    ("controller", {"ros__parameters": {}}, "section 'controller' names no node"),
+    ("trajectory", 5, "section 'trajectory' must be a mapping with ros__parameters (a mapping "
+                      "of parameters), got 5"),
+    ("force_controller", None, "section 'force_controller' must be a mapping with "
+                               "ros__parameters (a mapping of parameters), got null"),
+    ("puma_sim", {"ros__parameters": None}, "section 'puma_sim' must be a mapping"),
+    ("puma_sim", {"mode": "lockstep"}, "section 'puma_sim' must be a mapping"),
+])
+def test_rejects_a_misspelled_unknown_scalar_or_null_section_naming_it(name, section, message):
+    """On main a misspelled section was ignored and a scalar or null one gave every node an
+    RCLError traceback."""
+    with pytest.raises(ValueError) as refused:
+        launch.check_sections({**GOOD_SECTIONS, name: section}, "s.yaml")
+    assert message in str(refused.value)
+    launch.check_sections({**GOOD_SECTIONS, "/**": {"ros__parameters": {"use_sim_time": False}},
+                           "/puma_sim": {"ros__parameters": {}}}, "s.yaml")  # both valid
+
+
+def test_puma_launch_refuses_a_bad_section_before_starting_anything(tmp_path, ros_env):
+    scenario = tmp_path / "typo.yaml"
+    scenario.write_text(yaml.safe_dump({**GOOD_SECTIONS, "trajectroy": {"ros__parameters": {}}}))
+    proc = start_process(node_command("puma_launch") + [str(scenario)], ros_env)
+    proc.wait(30)
+    code, output = stop_process(proc)
+    assert code == 1
+    assert "section 'trajectroy' names no node of a scenario (did you mean trajectory?)" in output
+    assert "started" not in output
+
+
 # --- process management: stand-ins for the nodes of other engineers ---------------------------
 
 def test_stops_every_process_when_the_task_is_done(tmp_path, ros_env):

@@ -122,6 +122,8 @@ def test_recording_holds_every_published_message(ros_env, tmp_path):
 
 
 def test_sigterm_stopped_recording_is_complete_and_readable(ros_env, tmp_path):
+    """Stopped mid-stream under a steady 1 kHz stream: on main the drain waited for a 50 ms pause
+    that never came (10-18 s, or never); now it ends after DRAIN_LIMIT (0.5 s) at most."""
     env, bag = tool_env(ros_env), tmp_path / "bag"
     recorder = record(env, bag, *TYPES)
     publisher = start_process(
@@ -129,12 +131,15 @@ def test_sigterm_stopped_recording_is_complete_and_readable(ros_env, tmp_path):
     try:
         wait_for_line(publisher, "PUBLISHING")
         time.sleep(1.0)
+        stop = time.monotonic()
         os.killpg(recorder.pid, signal.SIGTERM)  # mid-stream
         code = recorder.wait(15)
+        stop_time = time.monotonic() - stop
     finally:
         _, output = stop_process(recorder)
         stop_process(publisher)
     assert code == 0, output
+    assert stop_time < 3.0, f"the recorder took {stop_time:.1f} s to stop"
 
     messages, _ = read_rosbags(bag)
     mcap_messages, _ = read_mcap(bag)
@@ -147,6 +152,38 @@ def test_sigterm_stopped_recording_is_complete_and_readable(ros_env, tmp_path):
         assert len(mcap_messages[topic]) == in_metadata[topic] == count
         assert_contiguous_stream(messages[topic], count)
         assert f"  {topic}: {count}" in output
+
+
+def test_a_killed_recording_is_recovered_by_reindex(ros_env, tmp_path):
+    """SIGKILL leaves no MCAP summary and no metadata.yaml: `bag reindex` rewrites both from
+    the chunks on disk (the recorder puts one there every CHUNK_PERIOD)."""
+    env, bag = tool_env(ros_env), tmp_path / "bag"
+    recorder = record(env, bag, *TYPES)
+    publisher = start_process(
+        tool_command("publish", "--rate", "1000", "--wait-subscribers"), env, "publisher")
+    try:
+        wait_for_line(publisher, "PUBLISHING")
+        time.sleep(2.0)
+        os.killpg(recorder.pid, signal.SIGKILL)
+        recorder.wait(5)
+    finally:
+        stop_process(recorder)
+        stop_process(publisher)
+    assert not (bag / "metadata.yaml").exists()
+    fixed = run_cli(["bag", "reindex", str(bag)], env)
+    assert fixed.returncode == 0, fixed.stderr
+    assert "Rewrote" in fixed.stdout
+    messages, types = read_rosbags(bag)
+    mcap_messages, _ = read_mcap(bag)
+    assert {t: types[t] for t in STATE_TOPICS} == {t: TYPES[t] for t in STATE_TOPICS}
+    for topic in STATE_TOPICS:
+        count = len(messages[topic])
+        assert count > 500, topic   # about 1.5 s of the 2 s before the kill
+        assert_contiguous_stream(messages[topic], count)
+        assert len(mcap_messages[topic]) == count
+        assert f"  {topic}: {count}" in fixed.stdout
+    summary = run_cli(["bag", "info", str(bag)], env)
+    assert summary.returncode == 0 and "Storage id:        mcap" in summary.stdout
 
 
 def test_bag_recorder_api_logs_sim_time(ros_domain, tmp_path):

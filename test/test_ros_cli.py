@@ -127,6 +127,24 @@ def test_param_set_swaps_the_algorithm_and_reports_the_refusal(env, start):
         "String value is: hybrid\n"
 
 
+def test_param_set_refusals_name_the_types_and_how_to_write_the_value(env, start):
+    """main said "Wrong parameter type, expected '3' got '4'" for all of these."""
+    start(tool_command("param"), "READY")
+    word, exponent, nan, inf, unknown = run_all([
+        ["param", "set", "algo_node", "gain", "hello"],
+        ["param", "set", "algo_node", "gain", "1e9"],
+        ["param", "set", "algo_node", "gain", "nan"],
+        ["param", "set", "algo_node", "gain", "inf"],
+        ["param", "set", "algo_node", "gian", "1.0"]], env)
+    assert_fails(word, "'gain' is a double; 'hello' reads as a string: write a number, e.g. 0.5")
+    assert_fails(exponent, "'gain' is a double; '1e9' reads as a string: write it as "
+                           "1000000000.0")
+    assert_fails(nan, "write it as .nan")
+    assert_fails(inf, "write it as .inf")
+    assert_fails(unknown, "'/algo_node' has no parameter 'gian' (puma_ros param list "
+                          "/algo_node lists them)")
+
+
 def test_param_set_on_the_real_force_controller(env, start):
     pytest.importorskip("puma_force_control.nodes.force_controller")
     start([sys.executable, "-c", "import sys; from puma_force_control.nodes.force_controller "
