@@ -121,14 +121,7 @@ class LockstepProbe(Probe):
 
     def hold_reference(self, position, rotation, force=(0.0, 0.0, 0.0)):
         """A single-point (hold) reference from t = 0 and a 'from now on' desired force."""
-        tf = Transform()
-        tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in position)
-        q = tf.rotation
-        q.x, q.y, q.z, q.w = (float(v) for v in matrix_to_quaternion(rotation))
-        msg = MultiDOFJointTrajectory(
-            joint_names=["tool_tip"], points=[MultiDOFJointTrajectoryPoint(transforms=[tf])])
-        msg.header.frame_id = "world"
-        self.trajectory_pub.publish(msg)
+        self.trajectory_pub.publish(hold_message(position, rotation))
         self.wrench_pub.publish(make_wrench_stamped(0.0, "world", force))
 
     def set(self, name, value):
@@ -140,6 +133,18 @@ class LockstepProbe(Probe):
         future = self.params.get_parameters([name])
         assert self.wait_for(future.done, 10.0)
         return future.result().values[0]
+
+
+def hold_message(position, rotation) -> MultiDOFJointTrajectory:
+    """A single-point trajectory: hold this pose from t = 0 on."""
+    tf = Transform()
+    tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in position)
+    q = tf.rotation
+    q.x, q.y, q.z, q.w = (float(v) for v in matrix_to_quaternion(rotation))
+    msg = MultiDOFJointTrajectory(
+        joint_names=["tool_tip"], points=[MultiDOFJointTrajectoryPoint(transforms=[tf])])
+    msg.header.frame_id = "world"
+    return msg
 
 
 @pytest.fixture
@@ -494,7 +499,7 @@ def chain(ros_env, ros_domain):
     """Starts sim (lockstep, planar wall), trajectory (line) and controller for one algorithm."""
     procs, probes = [], []
 
-    def start(algorithm, duration, *controller_args):
+    def start(algorithm, duration, *controller_args, trajectory_args=()):
         probe = ChainProbe(ros_domain)
         probes.append(probe)
         gains = REPO / "config" / f"controller_{algorithm}.yaml"
@@ -507,12 +512,14 @@ def chain(ros_env, ros_domain):
                               "-p", 'lockstep_wait_for:=["force_controller", "trajectory", '
                                     '"chain_probe"]',
                               "-p", f"duration:={duration + 0.5}")),
-                ("trajectory", ("-p", "task:=line", "-p", f"duration:={duration}")),
+                ("trajectory", ("-p", "task:=line", "-p", f"duration:={duration}",
+                                *trajectory_args)),
                 (f"{algorithm}_controller", ("--params-file", str(gains), "-p",
                                              "input_wait_timeout:=30.0", *controller_args))):
             procs.append(start_process(node_command(exe, *args), ros_env, exe))
         return probe
 
+    start.procs = procs
     yield start
     outputs = [stop_process(p)[1] for p in procs]
     for probe in probes:
@@ -562,3 +569,59 @@ def test_switching_in_contact_keeps_the_force_and_bad_values_change_nothing(chai
     forces = probe.window(1.5, duration)
     print(f"F_x from 1.5 s on: {forces.min():.2f} .. {forces.max():.2f} N")
     assert np.abs(forces - DESIRED_FORCE).max() < 0.2 * DESIRED_FORCE
+
+
+@full_chain
+def test_a_set_point_sequence_is_clamped_and_settles_through_the_nodes(ros_env, ros_domain):
+    """Admittance pressing the wall: F_D 15 N, 200 N from 2 s (clamped to max_contact_force,
+    100 N), 5 N from 4 s. On main the 200 N put X_c out of reach at once, the integrator wound
+    up, and the force stayed at 15 N until the end."""
+    model = PumaModel()
+    rotation = _start_pose()[1]
+    target = np.array([WALL_X, 0.0, 0.0])
+    q_start = model.ik(target, rotation, DEFAULT_INITIAL_JOINT_POSITIONS)
+    probe = ChainProbe(ros_domain)
+    trajectory = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference/trajectory",
+                                             REFERENCE_QOS)
+    wrench = probe.node.create_publisher(WrenchStamped, "/reference/wrench", REFERENCE_QOS)
+    procs = []
+    try:
+        procs.append(start_process(node_command(
+            "puma_sim", "-p", "mode:=lockstep", "-p", "control_period:=0.002",
+            "-p", "duration:=5.2", "-p", 'lockstep_wait_for:=["force_controller", "chain_probe"]',
+            "-p", "initial_joint_positions:=[" + ",".join(map(str, q_start)) + "]"),
+            ros_env, "puma_sim"))
+        procs.append(start_process(node_command(
+            "admittance_controller", "--params-file",
+            str(REPO / "config" / "controller_admittance.yaml"), "-p", "input_wait_timeout:=30.0"),
+            ros_env, "force_controller"))
+        assert probe.wait_for(lambda: trajectory.get_subscription_count()
+                              and wrench.get_subscription_count(), 20.0)
+        trajectory.publish(hold_message(target, rotation))
+        for t, force in ((0.0, 15.0), (2.0, 200.0), (4.0, 5.0)):
+            wrench.publish(make_wrench_stamped(t, "world", (force, 0.0, 0.0)))
+        procs[0].wait(60)
+    finally:
+        outputs = [stop_process(p)[1] for p in procs]
+        probe.close()
+    assert procs[0].returncode == 0, outputs[0]
+    assert "desired force 200 N exceeds max_contact_force 100.0 N at t=2.000 s" in outputs[1]
+    assert probe.window(1.5, 2.0).min() > 14.0                  # 15 N
+    assert probe.window(2.0, 4.0).max() < 105.0                 # clamped
+    assert probe.window(3.5, 4.0).min() > 90.0                  # ... and pressed
+    settled = probe.window(5.0)
+    assert settled.size > 50 and np.abs(settled - 5.0).max() < 1.0, settled
+
+
+@full_chain
+def test_a_huge_desired_force_is_clamped_and_the_back_off_holds_through_the_nodes(chain):
+    """desired_force 1e6 N: on main explicit force pressed 230 N (max_contact_force 100 N) and
+    the run still ended "task done"; now F_D is clamped, with a warning, and the force stays at
+    the limit."""
+    probe = chain("explicit_force", 3.0, trajectory_args=("-p", "desired_force:=1000000.0"))
+    assert probe.wait_for(lambda: probe.done, 25.0), "task not done in time"
+    force = probe.window(0.0)
+    assert force.max() < 105.0 and probe.window(2.0, 3.0).mean() > 50.0  # pressing at the limit
+    controller = chain.procs[-1]
+    controller_output = stop_process(controller)[1]
+    assert "desired force 1e+06 N exceeds max_contact_force 100.0 N" in controller_output
