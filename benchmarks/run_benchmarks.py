@@ -446,7 +446,8 @@ class CountingModel:
 def compute_states(task, task_params, cycles, seed=0):
     """(t, q, qd, F, reference) along the path: q from IK of the reference pressed 3 mm into the
     wall, qd from J^-1 of the reference twist, plus small perturbations; F ~ 15 N on the wall."""
-    from puma_force_control import geometry, kinematics
+    from puma_force_control.robots import load_robot
+    model = load_robot("puma560_thesis")
     rng = np.random.default_rng(seed)
     t0 = task_params.approach_time
     # ~1 ms apart along the path, never going back in time (ControlCycle would see a jump)
@@ -456,9 +457,9 @@ def compute_states(task, task_params, cycles, seed=0):
     for t in times:
         ref = inprocess.reference_at(task, float(t))
         p = np.array(ref.position, float)
-        p[0] = geometry.WALL_X + 0.003
-        q = kinematics.inverse_kinematics(p, ref.rotation, q)
-        J = kinematics.jacobian(q)
+        p[0] = task_params.wall_x + 0.003
+        q = model.ik(p, ref.rotation, q)
+        J = model.jacobian(q)
         twist = np.concatenate((ref.velocity, ref.angular_velocity))
         qd = np.linalg.solve(J, twist)
         qn = q + rng.normal(0.0, 1e-4, 6)

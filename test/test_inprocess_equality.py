@@ -1,29 +1,31 @@
 """The in-process backend against the real nodes: in lockstep, the same trajectories.
 
-Each law on the line, once through puma_launch (sim, controller, trajectory and recorder as
+Three laws on a short line, once through puma_launch (sim, controller, trajectory and recorder as
 processes over DDS, the experiment runner's own path) and once in-process; the recorded tip pose
 and contact force equal the in-process ones to 1e-9 (in practice bit for bit).
 """
 import numpy as np
 import pytest
 
-from puma_force_control.control import ALGORITHMS
 from puma_force_control.tools import inprocess
 from puma_force_control.tools.experiment import RunSpec, execute, load_scenario, with_overrides
 
-SHORT = {"trajectory": {"duration": 1.0}, "puma_sim": {"duration": 1.5}}
+SHORT = {"trajectory": {"line_length": 0.1, "hold_time": 0.2}}  # a 0.87 s task
 
 
-@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
+# three laws cover the cycle's paths (a modified reference with an integrator, joint torques
+# straight from the law, the implicit law's own offset); the rest share them, and each launch
+# costs ~15 s of the suite's budget
+@pytest.mark.parametrize("algorithm", ["admittance", "hybrid_impedance", "implicit_force"])
 def test_lockstep_nodes_and_inprocess_give_the_same_run(algorithm, ros_domain, tmp_path):
     params = with_overrides(load_scenario(f"scenarios/line_{algorithm}.yaml"), SHORT)
     spec = RunSpec("equality", algorithm, params, tmp_path / algorithm)
     nodes = execute(spec, ros_domain)
     assert not nodes.error, (tmp_path / algorithm / "launch.log").read_text()[-3000:]
-    alone = inprocess.run_scenario(inprocess.merged(params), duration=1.0).series
+    alone = inprocess.run_scenario(inprocess.merged(params)).series
     recorded = nodes.series
     common = np.intersect1d(np.round(recorded.t, 9), np.round(alone.t, 9))
-    assert len(common) >= 499  # every control instant of the second (2 ms)
+    assert len(common) >= 430  # every control instant of the task (2 ms)
     pick = lambda s: np.isin(np.round(s.t, 9), common)
     np.testing.assert_allclose(recorded.tip[pick(recorded)], alone.tip[pick(alone)],
                                atol=1e-9, rtol=0)

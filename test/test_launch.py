@@ -130,7 +130,8 @@ def test_commands_pass_the_scenario_as_params_file(tmp_path):
     scenario = config_dir() / "scenarios" / "line_admittance.yaml"
     commands = launch.scenario_commands(scenario, record_dir=tmp_path / "bag")
     assert [c.name for c in commands] == ["recorder", "puma_sim", "force_controller", "trajectory"]
-    assert commands[0].argv[1:] == ["bag", "record", "-o", str(tmp_path / "bag"), "--all"]
+    assert commands[0].argv[1:] == ["bag", "record", "-o", str(tmp_path / "bag"), "--all",
+                                    "--node-name", "recorder", "--ready-for", "puma_sim"]
     for command in commands[1:]:
         assert Path(command.argv[0]).name == command.name
         assert command.argv[1] == "--ros-args"
@@ -144,6 +145,41 @@ def test_rejects_a_scenario_without_a_node_section(tmp_path):
     scenario.write_text("puma_sim:\n  ros__parameters: {mode: lockstep}\n")
     with pytest.raises(ValueError, match="force_controller, trajectory"):
         launch.scenario_commands(scenario)
+
+
+GOOD_SECTIONS = {name: {"ros__parameters": {}} for name in launch.NODES}
+
+
+@pytest.mark.parametrize("name, section, message", [
+    ("puma_simm", {"ros__parameters": {}}, "section 'puma_simm' names no node of a scenario "
+                                           "(did you mean puma_sim?)"),
+    ("controller", {"ros__parameters": {}}, "section 'controller' names no node"),
+    ("trajectory", 5, "section 'trajectory' must be a mapping with ros__parameters (a mapping "
+                      "of parameters), got 5"),
+    ("force_controller", None, "section 'force_controller' must be a mapping with "
+                               "ros__parameters (a mapping of parameters), got null"),
+    ("puma_sim", {"ros__parameters": None}, "section 'puma_sim' must be a mapping"),
+    ("puma_sim", {"mode": "lockstep"}, "section 'puma_sim' must be a mapping"),
+])
+def test_rejects_a_misspelled_unknown_scalar_or_null_section_naming_it(name, section, message):
+    """On main a misspelled section was ignored and a scalar or null one gave every node an
+    RCLError traceback."""
+    with pytest.raises(ValueError) as refused:
+        launch.check_sections({**GOOD_SECTIONS, name: section}, "s.yaml")
+    assert message in str(refused.value)
+    launch.check_sections({**GOOD_SECTIONS, "/**": {"ros__parameters": {"use_sim_time": False}},
+                           "/puma_sim": {"ros__parameters": {}}}, "s.yaml")  # both valid
+
+
+def test_puma_launch_refuses_a_bad_section_before_starting_anything(tmp_path, ros_env):
+    scenario = tmp_path / "typo.yaml"
+    scenario.write_text(yaml.safe_dump({**GOOD_SECTIONS, "trajectroy": {"ros__parameters": {}}}))
+    proc = start_process(node_command("puma_launch") + [str(scenario)], ros_env)
+    proc.wait(30)
+    code, output = stop_process(proc)
+    assert code == 1
+    assert "section 'trajectroy' names no node of a scenario (did you mean trajectory?)" in output
+    assert "started" not in output
 
 
 # --- process management: stand-ins for the nodes of other engineers ---------------------------
