@@ -14,19 +14,24 @@ from setuptools import setup
 
 PACKAGE = "puma_force_control"
 
+
+def _registered_laws():
+    """The law names of puma_force_control/control/registry.py, read without importing the
+    package (its dependencies need not be installed while setup.py runs)."""
+    namespace = {}
+    path = os.path.join(os.path.dirname(os.path.abspath(__file__)), PACKAGE, "control", "registry.py")
+    with open(path, encoding="utf-8") as f:
+        exec(compile(f.read(), path, "exec"), namespace)  # imports only importlib
+    return list(namespace["BUILTIN_LAWS"])
+
+
 # name -> "module:function"; one entry per executable (ros2 run name == console script name).
 EXECUTABLES = {
     "puma_sim": "puma_sim.node:main",
     "force_controller": "puma_force_control.nodes.force_controller:main",
-    "stiffness_controller": "puma_force_control.nodes.force_controller:main_stiffness",
-    "impedance_controller": "puma_force_control.nodes.force_controller:main_impedance",
-    "admittance_controller": "puma_force_control.nodes.force_controller:main_admittance",
-    "hybrid_controller": "puma_force_control.nodes.force_controller:main_hybrid",
-    "hybrid_impedance_controller": "puma_force_control.nodes.force_controller:main_hybrid_impedance",
-    "explicit_force_controller": "puma_force_control.nodes.force_controller:main_explicit_force",
-    "implicit_force_controller": "puma_force_control.nodes.force_controller:main_implicit_force",
-    "first_order_impedance_controller":
-        "puma_force_control.nodes.force_controller:main_first_order_impedance",
+    # one per law: the same node starting with it (force_controller.__getattr__)
+    **{f"{law}_controller": f"puma_force_control.nodes.force_controller:main_{law}"
+       for law in _registered_laws()},
     "trajectory": "puma_force_control.nodes.trajectory:main",
     "puma_launch": "puma_force_control.tools.launch:main",
     "puma_ros": "puma_force_control.tools.ros_cli:main",

@@ -10,7 +10,7 @@ ROS and the ReferenceBuffer, whose streamed horizons are replaced by sampling th
     state     = world.step(tau)
 
     from benchmarks.inprocess import run_inprocess, scenario_setup
-    setup = scenario_setup("scenarios/circle_admittance.yaml")
+    setup = scenario_setup("scenarios/circle.yaml")
     sim_s, wall_s, samples = run_inprocess(setup.task_params, setup.algorithm, setup.gains,
                                            setup.duration, setup.surface, inner=setup.inner)
 
@@ -24,21 +24,16 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import yaml
 
 from puma_force_control import geometry
 from puma_force_control.control import ControlCycle, Reference
-from puma_force_control.paths import config_dir, config_file
-from puma_force_control.robot import PumaModel
-from puma_force_control.tools.inprocess import flatten, task_parameters
+from puma_force_control.paths import config_file  # noqa: F401 (run_benchmarks uses it)
+from puma_force_control.robots import load_robot
+from puma_force_control.tools.inprocess import load_params, merged, task_of
 from puma_force_control.trajectory import TaskParameters, task_from_parameters
 from puma_sim.world import SimWorld
 
-DEFAULT_SCENARIO = "scenarios/circle_admittance.yaml"
-
-
-def node_parameters(params: dict, node: str) -> dict:
-    return flatten((params.get(node) or {}).get("ros__parameters") or {})
+DEFAULT_SCENARIO = "scenarios/circle.yaml"
 
 
 @dataclass
@@ -53,27 +48,19 @@ class Setup:
     duration: float        # s: the trajectory's end (the launcher stops the run on done)
 
 
-def scenario_setup(scenario=DEFAULT_SCENARIO, params: dict = None) -> Setup:
-    """A scenario's task, law, gains and surface, merged as puma_launch merges them (the law's
-    config/controller_<law>.yaml first, the scenario's own values over it)."""
-    if params is None:
-        with open(config_file(scenario), encoding="utf-8") as f:
-            params = yaml.safe_load(f)
-    controller = node_parameters(params, "force_controller")
-    algorithm = controller.get("algorithm", "admittance")
-    defaults = config_dir() / f"controller_{algorithm}.yaml"
-    if defaults.is_file():
-        with open(defaults, encoding="utf-8") as f:
-            controller = {**node_parameters(yaml.safe_load(f), "force_controller"), **controller}
+def scenario_setup(scenario=DEFAULT_SCENARIO, params: dict = None, algorithm=None) -> Setup:
+    """A scenario's task, law, gains and surface, composed as puma_launch composes them
+    (puma_force_control.scenario: the law's defaults beneath the scenario's values)."""
+    flat = load_params(scenario, algorithm) if params is None else merged(params, algorithm)
+    controller = flat["force_controller"]
+    algorithm = controller["algorithm"]
     prefix = algorithm + "."
     gains = {k[len(prefix):]: v for k, v in controller.items() if k.startswith(prefix)}
     inner = {"wn": float(controller.get("inner_loop.wn", 50.0)),
              "zeta": float(controller.get("inner_loop.zeta", 0.8)),
              "error_mapping": controller.get("error_mapping", "ik")}
-    sim = node_parameters(params, "puma_sim")
-    task_params = task_parameters(node_parameters(params, "trajectory"))
-    task = task_from_parameters(task_params)
-    return Setup(task_params, algorithm, gains, inner, sim.get("surface", "planar"),
+    _, task_params, task = task_of(flat)
+    return Setup(task_params, algorithm, gains, inner, flat["puma_sim"].get("surface", "planar"),
                  task.end_time)
 
 
@@ -99,7 +86,7 @@ def run_inprocess(task_params: TaskParameters, algorithm="admittance", gains=Non
     setup_start = time.perf_counter()
     task = task_from_parameters(task_params)
     duration = task.end_time if duration is None else float(duration)
-    cycle = ControlCycle(model or PumaModel(), algorithm, gains, **(inner or {}),
+    cycle = ControlCycle(model or load_robot(), algorithm, gains, **(inner or {}),
                          tool_inertia_compensation=inertia_compensation)
     world = SimWorld(rate_hz=rate_hz, surfaces=geometry.surfaces_for(surface),
                      initial_joint_positions=task_params.initial_joint_positions)

@@ -46,7 +46,7 @@ sys.path.insert(0, str(HERE))
 
 import inprocess  # noqa: E402  (benchmarks/inprocess.py)
 
-SCENARIO = "scenarios/circle_admittance.yaml"
+SCENARIO = "scenarios/circle.yaml"
 RATE_HZ = 1000.0
 # one ROS_DOMAIN_ID per measurement, all within 110..130 (tests: 1..90, experiments: 102..109)
 DOMAINS = {"lockstep": 111, "realtime": 112, "ping_pong": 113, "recorder": 114, "profile": 118,
@@ -228,7 +228,7 @@ def bench_pybullet(steps: int) -> dict:
     import pybullet as p
 
     from puma_force_control import geometry
-    from puma_force_control.robot import PumaModel
+    from puma_force_control.robots.puma import PumaModel
     from puma_sim.world import SimWorld
 
     world = SimWorld(rate_hz=RATE_HZ, surfaces=geometry.surfaces_for("planar"))
@@ -394,7 +394,7 @@ def bench_realtime(work: Path, seconds: float) -> dict:
     from puma_force_control.tools.experiment import load_scenario, with_overrides
 
     params = load_scenario(SCENARIO)
-    trajectory = inprocess.node_parameters(params, "trajectory")
+    trajectory = inprocess.merged(params)["trajectory"]
     # the sim stops itself after `seconds` (exit 0); the task lasts longer, so the statistics
     # cover exactly `seconds` of real-time cycles with the task running
     task_end = max(float(trajectory.get("duration", 0.0)), seconds + 1.0)
@@ -474,7 +474,7 @@ def bench_compute(cycles: int) -> dict:
     from puma_force_control.force_sensing import ToolCompensation
     from puma_force_control.model import load_robot_parameters
     from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
-    from puma_force_control.robot import PumaModel
+    from puma_force_control.robots.puma import PumaModel
     from puma_force_control.trajectory import ReferenceStream, task_from_parameters
 
     model = PumaModel()
@@ -514,7 +514,7 @@ def bench_compute(cycles: int) -> dict:
 
     laws = {}
     for name, cls in ALGORITHMS.items():
-        law_setup = inprocess.scenario_setup(f"scenarios/circle_{name}.yaml")
+        law_setup = inprocess.scenario_setup(SCENARIO, algorithm=name)
         law_task = task_from_parameters(law_setup.task_params)
         law_states = compute_states(law_task, law_setup.task_params, cycles + warmup, seed=1)
         loop = JointSpaceInnerLoop(model, **law_setup.inner)

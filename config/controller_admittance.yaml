@@ -11,3 +11,6 @@ force_controller:
       kp: 0.0008  # proportional gain k_p (m/N); thesis: fig. 5.42: k_p = 0.0008, k_i = 0.01 (planar surface)
       ki: 0.01  # integral gain k_i (m/(N s)); thesis: fig. 5.42: k_p = 0.0008, k_i = 0.01 (planar surface)
       kd: 0.0  # derivative gain k_d (m s/N); added here: the planar captions give no k_d (1e-7 on the discontinuous surface)
+trajectory:
+  ros__parameters:
+    surface_offset: 0.005  # the path lies this far behind the surface (m); added here: one path for every law, 5 mm behind the wall: the thesis' stiffness and impedance results need such an overrun ('the overrun into the surface is limited as K_F rises'); it gives no value

@@ -13,3 +13,6 @@ force_controller:
       kd: 0.0  # derivative gain on the force error (s); added here: the thesis gives no values (fig. 3.6 only); these settle in about a second on the wall
       kv: 50.0  # velocity damping along the force axes (N s/m); added here: damps the free-space approach the always-on force loop drives
       integral_limit: 30.0  # anti-windup clamp of the integral term (N); added here: twice F_D: the approach does not wind the integral up
+trajectory:
+  ros__parameters:
+    surface_offset: 0.005  # the path lies this far behind the surface (m); added here: one path for every law, 5 mm behind the wall: the thesis' stiffness and impedance results need such an overrun ('the overrun into the surface is limited as K_F rises'); it gives no value

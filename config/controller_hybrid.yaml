@@ -14,3 +14,6 @@ force_controller:
       contact_threshold_off: 0.2  # |F| below which contact ends after the dwell (N); added here: hysteresis against chattering
       contact_dwell: 0.05  # time |F| must stay below the off threshold (s); added here: a bouncing tip does not switch modes at every bounce
       approach_depth: 0.0  # before contact, aim this far past X_D along F_D (m); thesis: fig. 5.50: plain position control toward X_D before contact
+trajectory:
+  ros__parameters:
+    surface_offset: 0.005  # the path lies this far behind the surface (m); added here: one path for every law, 5 mm behind the wall: the thesis' stiffness and impedance results need such an overrun ('the overrun into the surface is limited as K_F rises'); it gives no value

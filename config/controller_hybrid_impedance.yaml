@@ -13,3 +13,6 @@ force_controller:
       position_mass: 1.0  # target inertia M_p of Z_mp (kg); added here: the thesis gives no values (fig. 3.8 only): Z_mp takes the impedance law's
       force_mass: 1.0  # target inertia M_f of Z_mf (kg); added here: the thesis gives no values (fig. 3.8 only): unit M as impedance
       force_damping: 400.0  # target damping D_f of Z_mf (N s/m); added here: settles the force in about half a second on the wall
+trajectory:
+  ros__parameters:
+    surface_offset: 0.005  # the path lies this far behind the surface (m); added here: one path for every law, 5 mm behind the wall: the thesis' stiffness and impedance results need such an overrun ('the overrun into the surface is limited as K_F rises'); it gives no value

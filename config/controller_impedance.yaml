@@ -12,3 +12,6 @@ force_controller:
       zeta: 0.8  # damping ratio of the target impedance, D = 2 zeta wn M; thesis: section 5.2: 'zeta is selected as 0.8'
       mass: 1.0  # target inertia M (kg); the thesis' unit M (20 kg holds the contact); thesis: section 5.2: (Ms^2 + Ds + K)^-1 'considered as a second order system', i.e. unit M
       two_sided_stiffness: 0.0  # k_SE assumed by the two-sided variant (N/m); 0 = one-sided (the thesis' law); added here: chapter 6 proposes a two-sided law; the thesis' own is one-sided
+trajectory:
+  ros__parameters:
+    surface_offset: 0.005  # the path lies this far behind the surface (m); added here: one path for every law, 5 mm behind the wall: the thesis' stiffness and impedance results need such an overrun ('the overrun into the surface is limited as K_F rises'); it gives no value

@@ -9,3 +9,6 @@ force_controller:
       zeta: 0.8  # thesis: section 5.1: 'zeta is selected as 0.8'
     implicit_force:
       stiffness: 4975.124378109453  # assumed contact stiffness k_E, sensor and environment in series (N/m); added here: the simulator's k_SE (eq. 4.16); fig. 3.7 gives none
+trajectory:
+  ros__parameters:
+    surface_offset: 0.0  # the path lies this far behind the surface (m); added here: X_D on the undeformed surface: the law pushes the reference in by the deflection F_D causes (fig. 3.7), an overrun would add to it

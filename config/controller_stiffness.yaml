@@ -10,3 +10,6 @@ force_controller:
     stiffness:
       k_f: 0.0001  # compliance K_F (m/N): X_D* = X_D - K_F F (thesis: unstable above 0.01); thesis: fig. 5.12: k_F = 0.0001; swept to 0.01, 'over 0.01 ... unstable'
       two_sided_stiffness: 0.0  # k_SE assumed by the two-sided variant (N/m); 0 = one-sided (the thesis' law); added here: chapter 6 proposes a two-sided law; the thesis' own is one-sided
+trajectory:
+  ros__parameters:
+    surface_offset: 0.005  # the path lies this far behind the surface (m); added here: one path for every law, 5 mm behind the wall: the thesis' stiffness and impedance results need such an overrun ('the overrun into the surface is limited as K_F rises'); it gives no value

@@ -3,14 +3,18 @@
 QoS choice (see docs/architecture.md): one reliable profile for all loop topics, in both sim modes.
 """
 import os
+import sys
 import threading
 
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                 SetParametersResult)
 from geometry_msgs.msg import Pose, Wrench, WrenchStamped
 from rclpy.callback_groups import CallbackGroup
 from rclpy.context import Context
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
@@ -18,11 +22,10 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from puma_force_control import model
+from puma_force_control.parameters import ParameterError, help_text, wants_help
 from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_matrix
 
 
-JOINT_NAMES = list(model.JOINT_NAMES)  # as JointState.name holds them
 # State and command topics of the loop.
 # Depth 100: a subscriber stalled for up to 0.1 s at 1 kHz (a recorder on a loaded machine) still
 # gets every sample; the loop itself never has more than one in flight.
@@ -271,3 +274,110 @@ def spin_until_shutdown(node) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+_ROS_TYPES = {"bool": Parameter.Type.BOOL, "int": Parameter.Type.INTEGER,
+              "float": Parameter.Type.DOUBLE, "str": Parameter.Type.STRING,
+              "float_list": Parameter.Type.DOUBLE_ARRAY, "str_list": Parameter.Type.STRING_ARRAY}
+
+
+def parameter_descriptor(spec) -> ParameterDescriptor:
+    """The ROS descriptor of a parameters.ParameterSpec: description, read-only, the range of a
+    bounded number (what `ros2 param describe` and the view's sliders show), the rest in words."""
+    descriptor = ParameterDescriptor(description=spec.description, read_only=spec.read_only,
+                                     additional_constraints=spec.constraints())
+    if spec.low is not None and spec.high is not None:
+        if spec.type == "float":
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(spec.low), to_value=float(spec.high), step=0.0)]
+        elif spec.type == "int":
+            descriptor.integer_range = [IntegerRange(
+                from_value=int(spec.low), to_value=int(spec.high), step=1)]
+    return descriptor
+
+
+def declare_parameters(node, specs, defaults=None, dof=None) -> dict:
+    """Declare ``specs`` on ``node`` and return every value, checked against its spec.
+
+    ``defaults``: {name: value} over the specs' own (the robot's values for FromRobot defaults and
+    its gains). Start-up values that are integers where the spec says double become doubles
+    (`-p rate_hz:=1000`, a params file's ``6``); an empty list default is declared with dynamic
+    typing (an empty array has no element type in ROS). ParameterError names a bad value."""
+    defaults = defaults or {}
+    overrides = node._parameter_overrides  # noqa: SLF001 (no public hook before declaration)
+    values = {}
+    for spec in specs:
+        default = spec.coerce(defaults[spec.name]) if spec.name in defaults \
+            else spec.resolved_default()
+        override = overrides.get(spec.name)
+        if override is not None:
+            coerced = spec.coerce(override.value)
+            if coerced is not override.value and spec.type in ("float", "float_list"):
+                overrides[spec.name] = Parameter(spec.name, _ROS_TYPES[spec.type], coerced)
+        descriptor = parameter_descriptor(spec)
+        if isinstance(default, list) and not default:
+            descriptor.dynamic_typing = True
+        try:
+            value = node.declare_parameter(spec.name, default, descriptor).value
+        except (InvalidParameterTypeException, InvalidParameterValueException) as exc:
+            given = overrides.get(spec.name)
+            reason = spec.check(spec.coerce(given.value), dof) if given is not None else None
+            raise ParameterError(f"{spec.name}: {reason or exc} ({spec.description})") from exc
+        value = spec.coerce(value)
+        reason = spec.check(value, dof)
+        if reason:
+            raise ParameterError(f"{spec.name}: {reason} ({spec.description})")
+        values[spec.name] = value
+    return values
+
+
+class LiveParameters:
+    """Live changes of declared specs: integers become doubles where the spec says double
+    (`param set hybrid.kp 10`), each value is checked against its spec, then ``validate(values)``
+    (the node's checks across parameters: a reason or '') and ``apply(values)``; a refused change
+    leaves everything as it was and says why."""
+
+    def __init__(self, node, specs, validate, apply, dof=None, lock=None):
+        self._specs = {spec.name: spec for spec in specs}
+        self._validate, self._apply, self._dof = validate, apply, dof
+        self._lock = lock or threading.Lock()
+        node.add_pre_set_parameters_callback(self._as_declared)
+        node.add_on_set_parameters_callback(self._on_set)
+
+    def _as_declared(self, parameters):
+        out = []
+        for p in parameters:
+            spec = self._specs.get(p.name)
+            if spec is not None and spec.type in ("float", "float_list"):
+                value = spec.coerce(p.value)
+                if value is not p.value:
+                    p = Parameter(p.name, _ROS_TYPES[spec.type], value)
+            out.append(p)
+        return out
+
+    def _on_set(self, parameters):
+        values = {}
+        for p in parameters:
+            spec = self._specs.get(p.name)
+            if spec is None:
+                continue
+            value = spec.coerce(p.value)
+            reason = spec.check(value, self._dof)
+            if reason:
+                return SetParametersResult(successful=False, reason=f"{p.name}: {reason}")
+            values[p.name] = value
+        with self._lock:
+            reason = self._validate(values) if values else ""
+            if reason:
+                return SetParametersResult(successful=False, reason=reason)
+            if values:
+                self._apply(values)
+        return SetParametersResult(successful=True)
+
+
+def main_with_help(argv, executable, summary, specs) -> bool:
+    """Print ``--help`` (the node's parameters) and return True if it was asked for."""
+    if not wants_help(argv if argv is not None else sys.argv):
+        return False
+    print(help_text(executable, summary, specs))
+    return True

@@ -11,7 +11,7 @@ Topics (QoS ``ros_common.CONTROL_QOS``: reliable, keep-last 10, volatile, see do
                 ~/statistics (diagnostic_msgs/DiagnosticStatus, latched, every second of wall time)
                 The ground-truth topics (/contact/wrench, /tip_pose) are filled and published
                 only while someone subscribes (a delivery costs ~0.1 ms of CPU here).
-    subscribes  /effort_controller/commands (Float64MultiArray, 6 torques in N m)
+    subscribes  /effort_controller/commands (Float64MultiArray, one torque per joint in N m, in the order of the joint states)
     service     ~/reset (std_srvs/Trigger): back to the initial pose at the next step; time runs on
 
 Every message of step k carries t_k = k / rate_hz (sim time; the sim itself never uses
@@ -75,8 +75,6 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -85,21 +83,19 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
-from puma_force_control import geometry
-from puma_force_control.model import load_robot_parameters
+from puma_force_control.parameters import ParameterError
 from puma_force_control.reporting import Reporter
-from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
-from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
+from puma_force_control.robots import load_robot
+from puma_force_control.ros_common import (CONTROL_QOS, LATCHED_QOS, CallerPolled,
                                            SubscriptionPoller, fill_pose, fill_wrench,
-                                           integer_overrides_as_doubles, polled_callback,
+                                           declare_parameters, main_with_help, polled_callback,
                                            run_with_spinner, seconds_to_stamp,
                                            set_thread_priority)
-from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld,
-                            steps_per_control)
+from puma_sim.config import SIM_PARAMETERS, SUMMARY, check_config, make_world
+from puma_sim.world import PhysicsDivergence
 
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-MODES = ("lockstep", "realtime")
 WATCHDOG_WN = 50.0     # rad/s: the watchdog's position hold, the controller's inner loop (eq. 5.7)
 WATCHDOG_ZETA = 0.8
 BUSY_WAIT = 2.0e-4     # s: the realtime loop spins this last part of each period
@@ -110,86 +106,8 @@ WAIT_SLICE = 0.1       # s: lockstep waits in slices, so that shutdown is notice
 RESET_WAIT = 2.0       # s: the reset service waits this long for the loop to apply the reset
 LATENCY_SAMPLES = 100_000  # state -> command latencies kept for the statistics
 
-_PARAMS = load_robot_parameters()
-
-
-def _floats(low, high):
-    return dict(floating_point_range=[FloatingPointRange(from_value=low, to_value=high)])
-
-
-# name: (default, description, extra descriptor fields)
-PARAMETERS = {
-    "mode": ("realtime", "lockstep (deterministic, as fast as the loop allows) | realtime", {}),
-    "rate_hz": (1000.0, "physics and publishing rate (Hz)", _floats(10.0, 10000.0)),
-    "clock_rate_hz": (100.0, "/clock publishing rate (Hz); rate_hz must be a whole multiple of it",
-                      _floats(0.1, 10000.0)),
-    "control_period": (0.0, "the controller's sample time (s): the state is published and a "
-                       "command taken once per period, the torque held in between (zero-order "
-                       "hold); a whole number of physics steps; 0 = every step (1/rate_hz)",
-                       _floats(0.0, 1.0)),
-    "duration": (0.0, "stop after this much sim time and exit 0 (s); 0 = run until SIGINT",
-                 _floats(0.0, 1e9)),
-    "gui": (False, "open the PyBullet window (surfaces and a contact trace)", {}),
-    "initial_joint_positions": (list(map(float, DEFAULT_INITIAL_JOINT_POSITIONS)),
-                                "start and reset pose (rad, joint1..joint6)", {}),
-    "surface": ("planar", "none | planar (the wall x = wall_x) | discontinuous (wall + corner) | "
-                "planar_slot (the wall with a 3 cm through-slot from y = 0)", {}),
-    "wall_x": (geometry.WALL_X, "position of the wall along u1 (m)", _floats(0.0, 2.0)),
-    "seam_y": (geometry.SEAM_Y, "discontinuous surface: the corner wall's plane y = seam_y (m)",
-               _floats(-1.0, 1.0)),
-    "sensor_stiffness": (geometry.SENSOR_STIFFNESS, "k_S of eq. 4.16 (N/m)", _floats(1e-3, 1e12)),
-    "environment_stiffness": (geometry.ENVIRONMENT_STIFFNESS, "k_E of eq. 4.16 (N/m)",
-                              _floats(1e-3, 1e12)),
-    "contact_damping": (0.0, "damping on the interference rate (N s/m)", _floats(0.0, 1e9)),
-    "friction_coefficient": (0.0, "Coulomb friction coefficient (the thesis has none)",
-                             _floats(0.0, 10.0)),
-    "ft_noise_std": (0.0, "Gaussian noise of the F/T reading, per component (N, N m)",
-                     _floats(0.0, 1e3)),
-    "ft_lowpass_hz": (0.0, "first-order low-pass of the F/T reading (Hz); 0 = off",
-                      _floats(0.0, 1e5)),
-    "ft_noise_seed": (0, "seed of the F/T noise (a seeded run is reproducible)",
-                      dict(integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1)])),
-    "torque_limits": (list(map(float, _PARAMS.torque_limits)),
-                      "commands are clamped to +- these (N m, joint1..joint6)", {}),
-    "command_timeout": (0.02, "realtime: sim time without a fresh command before the watchdog "
-                              "holds the arm (s)", _floats(1e-4, 1e3)),
-    "thread_priority": (0, "SCHED_FIFO priority of the physics loop (1-99, needs CAP_SYS_NICE or "
-                        "an rtprio limit); 0 = normal scheduling",
-                        dict(integer_range=[IntegerRange(from_value=0, to_value=99)])),
-    "lockstep_timeout": (1.0, "lockstep: wall time without an answer before reporting it (s)",
-                         _floats(1e-3, 1e3)),
-    "lockstep_wait_for": ([""],
-                          "lockstep: publish state 0 only once these nodes are ready (their "
-                          "latched ~/ready names their subscriptions; those on this node's topics "
-                          "must be matched), e.g. force_controller, trajectory, recorder", {}),
-}
-
-
-class ParameterError(ValueError):
-    """A parameter value the sim cannot run with."""
-
-
 class AnotherSimulator(RuntimeError):
     """Another node publishes /joint_states on this ROS domain."""
-
-
-PUBLISHED_TOPICS = ("/clock", "/ft_sensor/wrench", "/contact/wrench", "/tip_pose", "/joint_states")
-
-
-def _parse_wait_for(entries):
-    """['force_controller', '/ns/node', ...] -> absolute node names (empty entries dropped)."""
-    out = []
-    for entry in entries:
-        entry = entry.strip()
-        if not entry:
-            continue
-        if "=" in entry or entry.rstrip("/") in PUBLISHED_TOPICS:
-            raise ParameterError(
-                f"lockstep_wait_for entry {entry!r}: it names the nodes to wait for (e.g. "
-                "force_controller, trajectory), which announce themselves on their ~/ready; "
-                "the subscriber counts 'topic=count' are gone")
-        out.append(entry if entry.startswith("/") else "/" + entry)
-    return out
 
 
 class SimNode(Node):
@@ -197,18 +115,16 @@ class SimNode(Node):
 
     def __init__(self):
         super().__init__("puma_sim")
-        integer_overrides_as_doubles(self, {name: spec[0] for name, spec in PARAMETERS.items()})
-        self.config = self._read_parameters()
+        self.config, self.model = self._read_parameters()
         self._refuse_beside_another()
-        self.world = self._make_world(self.config)
-        self.model = PumaModel()
+        self.world = make_world(self.config, self.model)
         self.report = Reporter(self.get_logger())
         self.counts = dict.fromkeys(
             ("steps", "fresh_command_steps", "held_command_steps", "watchdog_steps",
              "rejected_commands", "clamped_steps", "missing_answer_reports", "republished_states",
              "missed_deadlines", "schedule_restarts", "divergences", "resets"), 0)
         self._create_interfaces()
-        self._command = np.zeros(6)
+        self._command = np.zeros(self.model.dof)
         self._fresh = False              # a valid command arrived since the last step
         self._last_fresh_time = -math.inf
         self._holding = None             # the joint angles the watchdog holds, or None
@@ -229,63 +145,18 @@ class SimNode(Node):
 
     # -- set-up ---------------------------------------------------------------------------------
 
-    def _read_parameters(self) -> dict:
-        for name, (default, description, extra) in PARAMETERS.items():
-            try:
-                self.declare_parameter(name, default, ParameterDescriptor(
-                    description=description, read_only=True, **extra))
-            except InvalidParameterTypeException as exc:
-                hint = " (write a decimal point, e.g. 500.0)" if isinstance(default, float) else ""
-                raise ParameterError(f"{name}: {exc}{hint}") from exc
-            except InvalidParameterValueException as exc:
-                raise ParameterError(f"{name}: {exc} ({description})") from exc
-        config = {name: self.get_parameter(name).value for name in PARAMETERS}
-        if config["mode"] not in MODES:
-            raise ParameterError(f"mode {config['mode']!r}: expected one of {', '.join(MODES)}")
-        for name in ("initial_joint_positions", "torque_limits"):
-            values = np.asarray(config[name], float)
-            if values.shape != (6,) or not np.isfinite(values).all():
-                raise ParameterError(f"{name} must be 6 finite numbers, got {config[name]}")
-            config[name] = values
-        if not (config["torque_limits"] > 0.0).all():
-            raise ParameterError(f"torque_limits must be positive, got {config['torque_limits']}")
-        config["lockstep_wait_for"] = _parse_wait_for(config["lockstep_wait_for"])
-        ratio = config["rate_hz"] / config["clock_rate_hz"]
-        if round(ratio) < 1 or abs(ratio - round(ratio)) > 1e-9 * ratio:
-            raise ParameterError(f"clock_rate_hz {config['clock_rate_hz']:g} must divide rate_hz "
-                                 f"{config['rate_hz']:g} (e.g. {config['rate_hz'] / 10:g})")
-        config["clock_every"] = round(ratio)
+    def _read_parameters(self):
+        """(config, robot model): every SIM_PARAMETERS value, checked; ParameterError if bad."""
+        robot = declare_parameters(self, SIM_PARAMETERS[:1])["robot"]
         try:
-            steps = steps_per_control(config["control_period"], config["rate_hz"])
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
-        if config["mode"] == "realtime" and config["command_timeout"] < steps / config["rate_hz"]:
-            raise ParameterError(f"command_timeout {config['command_timeout']:g} s is shorter than "
-                                 f"control_period {steps / config['rate_hz']:g} s")
+            model = load_robot(robot)
+        except (FileNotFoundError, ValueError) as exc:
+            raise ParameterError(f"robot: {exc}") from exc
+        defaults = {spec.name: spec.resolved_default(model) for spec in SIM_PARAMETERS[1:]}
+        config = declare_parameters(self, SIM_PARAMETERS[1:], defaults, dof=model.dof)
         if self.get_parameter("use_sim_time").value:
             raise ParameterError("use_sim_time must not be set on puma_sim: it is the clock")
-        return config
-
-    @staticmethod
-    def _make_world(config) -> SimWorld:
-        try:
-            surfaces = geometry.surfaces_for(config["surface"], geometry.TaskPlacement(
-                wall_x=config["wall_x"], seam_y=config["seam_y"]))
-            contact = ContactParameters(
-                sensor_stiffness=config["sensor_stiffness"],
-                environment_stiffness=config["environment_stiffness"],
-                damping=config["contact_damping"],
-                friction_coefficient=config["friction_coefficient"])
-            sensor = SensorParameters(noise_std=config["ft_noise_std"],
-                                      lowpass_hz=config["ft_lowpass_hz"],
-                                      seed=config["ft_noise_seed"])
-        except ValueError as exc:
-            raise ParameterError(str(exc)) from exc
-        return SimWorld(rate_hz=config["rate_hz"], control_period=config["control_period"] or None,
-                        surfaces=surfaces, contact=contact,
-                        sensor=sensor, torque_limits=config["torque_limits"],
-                        initial_joint_positions=config["initial_joint_positions"],
-                        gui=config["gui"])
+        return check_config({"robot": robot, **config}), model
 
     def _create_interfaces(self):
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
@@ -307,7 +178,7 @@ class SimNode(Node):
         self._contact_msg.header.frame_id = "world"
         self._tip_msg = PoseStamped()
         self._tip_msg.header.frame_id = "world"
-        self._joint_msg = JointState(name=list(JOINT_NAMES))
+        self._joint_msg = JointState(name=list(self.model.joint_names))
 
     # -- the loop -------------------------------------------------------------------------------
 
@@ -488,7 +359,7 @@ class SimNode(Node):
         return received
 
     def _accept(self, data):
-        problem = _command_problem(data)
+        problem = _command_problem(data, self.model.joint_names)
         if problem:
             self.counts["rejected_commands"] += 1
             # throttled per problem, so that a different problem is always named
@@ -534,7 +405,7 @@ class SimNode(Node):
             return self._reset(None)
         if self.world.saturated.any():
             self.counts["clamped_steps"] += 1
-            joints = [JOINT_NAMES[i] for i in np.flatnonzero(self.world.saturated)]
+            joints = [self.model.joint_names[i] for i in np.flatnonzero(self.world.saturated)]
             commanded = ", ".join(f"{v:.4g}" for v in tau)
             self.report.warning("clamped", f"torque clamped to torque_limits on {joints}: "
                                 f"commanded [{commanded}] N m")
@@ -657,17 +528,20 @@ def _full_name(info) -> str:
     return f"{info.node_namespace.rstrip('/')}/{info.node_name}"
 
 
-def _command_problem(data):
+def _command_problem(data, joint_names):
     """Why a torque command is unusable, or None."""
-    if len(data) != 6:
-        return f"{len(data)} values, expected 6 (joint1..joint6)"
-    bad = [JOINT_NAMES[i] for i, v in enumerate(data) if not math.isfinite(v)]
+    if len(data) != len(joint_names):
+        return (f"{len(data)} values, expected {len(joint_names)} ({joint_names[0]}.."
+                f"{joint_names[-1]})")
+    bad = [joint_names[i] for i, v in enumerate(data) if not math.isfinite(v)]
     if bad:
         return f"non-finite torque on {bad}"
     return None
 
 
 def main(args=None) -> int:
+    if main_with_help(args, "puma_sim", SUMMARY, SIM_PARAMETERS):
+        return 0
     rclpy.init(args=args)
     try:
         node = SimNode()

@@ -5,7 +5,9 @@ import pytest
 from puma_force_control.control import ALGORITHMS, ControlCycle, JointSpaceInnerLoop, Reference
 from puma_force_control.control.base import Measurement
 from puma_force_control.force_sensing import ToolCompensation
-from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
+from puma_force_control.robots.puma import PumaModel
+
+DEFAULT_INITIAL_JOINT_POSITIONS = PumaModel().initial_joint_positions  # the thesis start
 
 DT = 0.001
 K_WALL = 5000.0
@@ -190,7 +192,7 @@ def test_a_lowpassed_sensor_reads_no_force_in_free_motion_once_compensated_alike
     difference reads as contact force (hundreds of N in the thesis' start transient)."""
     from puma_force_control.tools.inprocess import load_params, run_scenario
 
-    params = load_params("scenarios/line_admittance.yaml")
+    params = load_params("scenarios/line.yaml")
 
     def peak(period, controller_lowpass):
         run = run_scenario(params, {
@@ -256,8 +258,8 @@ def test_the_back_off_holds_for_every_law(algorithm):
     through the limit each time the back-off released (235 N)."""
     from puma_force_control.tools.inprocess import load_params, run_scenario
 
-    offset = 0.005 if algorithm == "admittance" else 0.05
-    result = run_scenario(load_params(f"scenarios/line_{algorithm}.yaml"),
+    offset = 0.005 if algorithm in ("admittance", "adaptive_admittance") else 0.05
+    result = run_scenario(load_params("scenarios/line.yaml", algorithm),
                           {"trajectory": {"desired_force": 1e6, "surface_offset": offset}},
                           duration=2.0)
     force = np.linalg.norm(result.series.force, axis=1)
@@ -273,20 +275,17 @@ def _set_point_sequence(algorithm, changes, end, overrides=None):
     from its time on: (t, F_x, the cycle)."""
     from dataclasses import replace
 
+    from puma_force_control.controller_config import make_cycle
     from puma_force_control.reference_buffer import ReferenceBuffer
-    from puma_force_control.robots import load_robot
-    from puma_force_control.tools.inprocess import (feed, load_params, make_cycle, make_world,
-                                                    robot_of, stream_settings, task_parameters,
-                                                    with_overrides)
-    from puma_force_control.trajectory import ReferenceStream, task_from_parameters
+    from puma_force_control.tools.inprocess import feed, load_params, node_configs, with_overrides
+    from puma_force_control.trajectory_config import make_stream
+    from puma_sim.config import make_world
 
-    params = with_overrides(load_params(f"scenarios/line_{algorithm}.yaml"), overrides)
-    trajectory = dict(params["trajectory"], duration=end)
-    model = load_robot(robot_of(params))
-    stream = ReferenceStream(task_from_parameters(task_parameters(trajectory, model), model),
-                             stream_settings(trajectory))
-    buffer, cycle = ReferenceBuffer(), make_cycle(params["force_controller"], model)
-    world = make_world(params["puma_sim"], model)
+    params = with_overrides(load_params("scenarios/line.yaml", algorithm), overrides)
+    model, configs = node_configs(with_overrides(params, {"trajectory": {"duration": end}}))
+    stream = make_stream(configs["trajectory"], model)
+    buffer, cycle = ReferenceBuffer(), make_cycle(configs["force_controller"], model)
+    world = make_world(configs["puma_sim"], model)
     rows = []
     try:
         state = world.state

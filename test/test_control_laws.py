@@ -359,9 +359,10 @@ def test_unreachable_reference_keeps_the_last_joint_target():
 
 @pytest.fixture(scope="module")
 def puma():
-    from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
+    from puma_force_control.robots.puma import PumaModel
 
-    return PumaModel(), DEFAULT_INITIAL_JOINT_POSITIONS
+    model = PumaModel()
+    return model, model.initial_joint_positions
 
 
 @pytest.mark.parametrize("mapping", ["ik", "jacobian_inverse"])
@@ -569,3 +570,73 @@ def test_hybrid_impedance_force_filter_holds_while_the_target_is_out_of_reach():
     _held_steps_more(law, far, 0.0, 100)
     np.testing.assert_array_equal(law.filter.e, held)
     assert law.filter.ed[0] == 0.0
+
+
+# -- adaptive admittance ---------------------------------------------------------------------------
+
+def _spring_samples(k, x_rest, travel, n, noise, seed=0):
+    rng = np.random.default_rng(seed)
+    x = x_rest + np.linspace(0.0, travel, n)
+    return x, k * (x - x_rest) + rng.normal(0.0, noise, n)
+
+
+def test_stiffness_estimator_recovers_a_spring_whose_rest_position_it_is_not_told():
+    from puma_force_control.control.stiffness_estimation import ContactStiffnessEstimator
+    estimator = ContactStiffnessEstimator(initial_stiffness=5000.0)
+    x, f = _spring_samples(1200.0, 0.6, 0.02, 400, noise=0.05)
+    for xi, fi in zip(x, f):
+        estimator.update(np.array([xi, 0.0, 0.0]), np.array([fi, 0.0, 0.0]), [1.0, 0.0, 0.0])
+    assert estimator.stiffness == pytest.approx(1200.0, rel=0.01)
+
+
+def test_stiffness_estimator_learns_only_in_contact_and_holds_through_a_long_rest():
+    from puma_force_control.control.stiffness_estimation import ContactStiffnessEstimator
+    estimator = ContactStiffnessEstimator(initial_stiffness=5000.0, contact_force=1.0)
+    n = [1.0, 0.0, 0.0]
+    for x in np.linspace(0.5, 0.6, 50):   # free space: no force, nothing learnt
+        estimator.update(np.array([x, 0, 0]), np.zeros(3), n)
+    assert estimator.updates == 0 and estimator.stiffness == 5000.0
+    x, f = _spring_samples(2000.0, 0.6, 0.01, 200, noise=0.05)
+    for xi, fi in zip(x, f):
+        estimator.update(np.array([xi, 0, 0]), np.array([fi, 0, 0]), n)
+    learnt = estimator.stiffness
+    rng = np.random.default_rng(1)
+    for _ in range(20000):  # pressing at rest: noise only, far below min_motion
+        estimator.update(np.array([x[-1] + rng.normal(0, 1e-6), 0, 0]),
+                         np.array([f[-1] + rng.normal(0, 0.05), 0, 0]), n)
+    assert learnt == pytest.approx(2000.0, rel=0.02)
+    assert estimator.stiffness == pytest.approx(learnt, rel=0.02)  # no estimator windup
+
+
+def test_stiffness_estimator_is_clamped_and_restarts_its_covariance_on_a_new_surface():
+    from puma_force_control.control.stiffness_estimation import ContactStiffnessEstimator
+    estimator = ContactStiffnessEstimator(initial_stiffness=5000.0, max_stiffness=8000.0)
+    x, f = _spring_samples(50000.0, 0.6, 0.005, 200, noise=0.01)
+    for xi, fi in zip(x, f):
+        estimator.update(np.array([xi, 0, 0]), np.array([fi, 0, 0]), [1.0, 0.0, 0.0])
+    assert estimator.stiffness == 8000.0
+    # a wall facing y: the first update there starts from the kept estimate, then learns it
+    y, g = _spring_samples(3000.0, 0.1, 0.01, 300, noise=0.01)
+    for yi, gi in zip(y, g):
+        estimator.update(np.array([0.6, yi, 0]), np.array([0, gi, 0]), [0.0, 1.0, 0.0])
+    assert estimator.stiffness == pytest.approx(3000.0, rel=0.01)
+
+
+def test_adaptive_admittance_on_the_thesis_wall_starts_with_the_thesis_admittance_gains():
+    from puma_force_control import geometry
+    law = Loop("adaptive_admittance").law
+    assert law.estimated_stiffness == geometry.CONTACT_STIFFNESS
+    np.testing.assert_allclose(law._kp, 0.0008, rtol=1e-12)
+    np.testing.assert_allclose(law._ki, 0.01, rtol=1e-12)
+
+
+@pytest.mark.parametrize("k_e", [1.0e3, 1.0e4, 1.0e5])
+def test_adaptive_admittance_learns_the_wall_and_holds_the_force(k_e, monkeypatch):
+    monkeypatch.setitem(globals(), "K_E", k_e)   # wall_force reads it
+    loop = started("adaptive_admittance").run(3.0)
+    assert loop.force == pytest.approx(F_D, abs=0.02)
+    assert loop.law.estimated_stiffness == pytest.approx(k_e, rel=0.01)
+    k = loop.law.estimated_stiffness  # the gains follow the estimate (fixed G and w_c)
+    assert loop.law._kp[0] * k == pytest.approx(loop.law.gains["loop_gain"])
+    assert loop.law._ki[0] * k / (1.0 + loop.law.gains["loop_gain"]) == \
+        pytest.approx(loop.law.gains["bandwidth"])

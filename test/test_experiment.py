@@ -16,10 +16,11 @@ def test_sweep_values_parse_as_doubles_when_any_is_a_double():
 
 
 def test_overrides_do_not_touch_the_scenario():
-    base = load_scenario("scenarios/line_admittance.yaml")
+    base = load_scenario("scenarios/line.yaml")
     changed = with_overrides(base, {"force_controller": {"admittance.kp": 0.002}})
     assert changed["force_controller"]["ros__parameters"]["admittance.kp"] == 0.002
-    assert "admittance.kp" not in base["force_controller"]["ros__parameters"]
+    # the composed scenario holds the law's default, untouched by the override
+    assert base["force_controller"]["ros__parameters"]["admittance.kp"] == 0.0008
 
 
 def test_reproduce_campaign_has_every_group_and_run_the_claims_read():
@@ -78,7 +79,7 @@ def test_setup_values_are_the_scenarios_and_the_nodes_defaults():
 
 def test_task_timeline_of_the_discontinuous_circle():
     start, end, switch, stop = task_timeline(
-        load_scenario("scenarios/discontinuous_circle_admittance.yaml"))
+        load_scenario("scenarios/discontinuous_circle.yaml"))
     assert start == 0.0 and switch == pytest.approx(3.0) and end == pytest.approx(6.0)
     assert stop == pytest.approx(6.5)
-    assert task_timeline(load_scenario("scenarios/line_admittance.yaml"))[2] is None
+    assert task_timeline(load_scenario("scenarios/line.yaml"))[2] is None

@@ -26,10 +26,15 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 
 from puma_force_control.control import ALGORITHMS
 from puma_force_control.geometry import DESIRED_FORCE, WALL_X
-from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
-from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
+from puma_force_control.robots.puma import PumaModel
+from puma_force_control.ros_common import (CONTROL_QOS, LATCHED_QOS, REFERENCE_QOS,
                                            announce_ready, make_wrench_stamped, seconds_to_stamp)
+from puma_force_control.robots import load_robot
 from puma_force_control.rotations import matrix_to_quaternion
+
+DEFAULT_INITIAL_JOINT_POSITIONS = PumaModel().initial_joint_positions  # the thesis start
+
+JOINT_NAMES = list(load_robot().joint_names)  # the thesis PUMA's
 
 REPO = Path(__file__).resolve().parent.parent
 DT = 0.001
@@ -285,7 +290,7 @@ def test_parameters_are_validated_and_the_law_switches(controller, probe, ros_en
     bad = subprocess.run(node_command("puma_ros") + ["param", "set", "/force_controller",
                                                      "algorithm", "nope"],
                          env=ros_env, capture_output=True, text=True, timeout=30)
-    assert bad.returncode != 0 and "unknown algorithm" in bad.stderr
+    assert bad.returncode != 0 and "algorithm: 'nope' is not one of" in bad.stderr
     good = subprocess.run(node_command("puma_ros") + ["param", "set", "/force_controller",
                                                       "algorithm", "implicit_force"],
                           env=ros_env, capture_output=True, text=True, timeout=30)
@@ -439,7 +444,9 @@ def test_lockstep_runs_are_reproducible(ros_env, ros_domain):
         probe = LockstepProbe(ros_domain)
         procs = []
         try:
-            for exe, args in (("trajectory", ("-p", "task:=line")), ("hybrid_controller", ())):
+            # a long input wait: on a loaded machine a 0.5 s wait could end in a hold (timing)
+            for exe, args in (("trajectory", ("-p", "task:=line")),
+                              ("hybrid_controller", ("-p", "input_wait_timeout:=30.0"))):
                 procs.append(start_process(node_command(exe, *args), ros_env, exe))
             probe.wait_connected(trajectory_node=True)
             for _ in range(1200):
@@ -538,6 +545,7 @@ STEADY = {  # algorithm: (expected F_x, tolerance, task duration, controller arg
     "hybrid": (15.0, 0.4, 6.0, ("-p", "hybrid.approach_depth:=0.005")),
     "hybrid_impedance": (15.0, 0.3, 3.8, ()), "explicit_force": (15.0, 0.5, 3.8, ()),
     "implicit_force": (15.0, 0.5, 3.8, ()), "first_order_impedance": (0.0, 0.5, 3.8, ()),
+    "adaptive_admittance": (15.0, 0.3, 3.8, ()),
 }
 
 

@@ -7,7 +7,7 @@ from puma_force_control.tools.inprocess import load_params, run_scenario
 
 @pytest.fixture(scope="module")
 def line_admittance():
-    return load_params("scenarios/line_admittance.yaml")
+    return load_params("scenarios/line.yaml")
 
 
 def test_a_scenario_merges_the_laws_config_under_its_own_values(line_admittance):

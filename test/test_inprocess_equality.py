@@ -10,7 +10,7 @@ import pytest
 from puma_force_control.tools import inprocess
 from puma_force_control.tools.experiment import RunSpec, execute, load_scenario, with_overrides
 
-SHORT = {"trajectory": {"line_length": 0.1, "hold_time": 0.2}}  # a 0.87 s task
+SHORT = {"trajectory": {"line_length": 0.1, "duration": 0.0, "hold_time": 0.2}}  # a 0.87 s task
 
 
 # three laws cover the cycle's paths (a modified reference with an integrator, joint torques
@@ -18,7 +18,7 @@ SHORT = {"trajectory": {"line_length": 0.1, "hold_time": 0.2}}  # a 0.87 s task
 # costs ~15 s of the suite's budget
 @pytest.mark.parametrize("algorithm", ["admittance", "hybrid_impedance", "implicit_force"])
 def test_lockstep_nodes_and_inprocess_give_the_same_run(algorithm, ros_domain, tmp_path):
-    params = with_overrides(load_scenario(f"scenarios/line_{algorithm}.yaml"), SHORT)
+    params = with_overrides(load_scenario("scenarios/line.yaml", algorithm), SHORT)
     spec = RunSpec("equality", algorithm, params, tmp_path / algorithm)
     nodes = execute(spec, ros_domain)
     assert not nodes.error, (tmp_path / algorithm / "launch.log").read_text()[-3000:]

@@ -10,14 +10,13 @@ from pathlib import Path
 import pytest
 import yaml
 
+from puma_force_control.control import ALGORITHMS
 from puma_force_control.paths import config_dir
 from puma_force_control.tools import launch
-from puma_force_control.trajectory import TASKS, TaskParameters, build_task
+from puma_force_control.trajectory import TASKS
 from ros_helpers import node_command, start_process, stop_process
 
 REPO = Path(__file__).resolve().parent.parent
-ALGORITHMS = ("stiffness", "impedance", "admittance", "hybrid", "hybrid_impedance",
-              "explicit_force", "implicit_force")
 REAL_NODES = (REPO / "puma_sim" / "node.py", REPO / "puma_force_control" / "nodes" /
               "force_controller.py")
 
@@ -112,39 +111,60 @@ def assert_nothing_left(output):
 
 @pytest.mark.parametrize("task", TASKS)
 @pytest.mark.parametrize("algorithm", ALGORITHMS)
-def test_scenario_file_is_a_params_file_for_its_task_and_algorithm(task, algorithm):
-    path = config_dir() / "scenarios" / f"{task}_{algorithm}.yaml"
-    sections = yaml.safe_load(path.read_text())
-    params = {name: section["ros__parameters"] for name, section in sections.items()}
+def test_a_task_scenario_composes_for_every_law(task, algorithm):
+    from puma_force_control.scenario import compose, load
+    from puma_force_control.tools.inprocess import merged, task_of
+    raw = load(f"scenarios/{task}.yaml")
+    composed = compose(raw, algorithm)
+    params = {name: section["ros__parameters"] for name, section in composed.items()}
     assert set(params) == set(launch.NODES)
     assert params["force_controller"]["algorithm"] == algorithm
     assert params["puma_sim"]["surface"] == ("discontinuous" if task == "discontinuous_circle"
                                              else "planar")
-    trajectory = TaskParameters(**params["trajectory"])
+    # the law's trajectory settings: the path 5 mm behind the wall, on it for implicit force
+    assert params["trajectory"]["surface_offset"] == (0.0 if algorithm == "implicit_force"
+                                                      else 0.005)
+    _, trajectory, task_ = task_of(merged(composed))
     assert trajectory.task == task
-    end = build_task(trajectory, [0.45, 0.0, 0.0], [[0, 0, 1], [0, 1, 0], [-1, 0, 0]]).end_time
-    assert params["puma_sim"]["duration"] > end
+    assert params["puma_sim"]["duration"] > task_.end_time
+    if algorithm == "admittance":   # the default law
+        assert compose(raw) == composed
 
 
-def test_commands_pass_the_scenario_as_params_file(tmp_path):
-    scenario = config_dir() / "scenarios" / "line_admittance.yaml"
-    commands = launch.scenario_commands(scenario, record_dir=tmp_path / "bag")
+def test_compose_puts_the_robot_in_the_wildcard_and_refuses_unknown_parameters():
+    from puma_force_control.scenario import compose, load
+    raw = load("scenarios/circle.yaml")
+    raw["trajectory"]["ros__parameters"]["robot"] = "panda"
+    composed = compose(raw, "hybrid", "xarm6")
+    assert composed["/**"]["ros__parameters"]["robot"] == "xarm6"
+    assert "robot" not in composed["trajectory"]["ros__parameters"]   # it would beat /**
+    raw["puma_sim"]["ros__parameters"]["enviroment_stiffness"] = 1e4
+    with pytest.raises(ValueError, match="puma_sim has no parameter 'enviroment_stiffness' "
+                                         r"\(did you mean environment_stiffness\?\)"):
+        compose(raw)
+
+
+def test_commands_pass_the_composed_file_to_every_node(tmp_path):
+    scenario = config_dir() / "scenarios" / "line.yaml"
+    params_file = launch.compose_file(scenario, tmp_path, "hybrid", "xarm6")
+    commands = launch.scenario_commands(params_file, record_dir=tmp_path / "bag")
     assert [c.name for c in commands] == ["recorder", "puma_sim", "force_controller", "trajectory"]
     assert commands[0].argv[1:] == ["bag", "record", "-o", str(tmp_path / "bag"), "--all",
                                     "--node-name", "recorder", "--ready-for", "puma_sim"]
     for command in commands[1:]:
         assert Path(command.argv[0]).name == command.name
-        assert command.argv[1] == "--ros-args"
-        assert command.argv[-2:] == ["--params-file", str(scenario)]
-    controller = commands[2].argv   # the law's gains first, so that the scenario overrides them
-    assert controller[2:4] == ["--params-file", str(config_dir() / "controller_admittance.yaml")]
+        assert command.argv[1:] == ["--ros-args", "--params-file", str(params_file)]
+    composed = yaml.safe_load(params_file.read_text())
+    assert composed["force_controller"]["ros__parameters"]["algorithm"] == "hybrid"
+    assert composed["force_controller"]["ros__parameters"]["hybrid.kp"] == 10.0  # the law's
+    assert composed["/**"]["ros__parameters"]["robot"] == "xarm6"
 
 
 def test_rejects_a_scenario_without_a_node_section(tmp_path):
     scenario = tmp_path / "broken.yaml"
     scenario.write_text("puma_sim:\n  ros__parameters: {mode: lockstep}\n")
     with pytest.raises(ValueError, match="force_controller, trajectory"):
-        launch.scenario_commands(scenario)
+        launch.compose_file(scenario, tmp_path)
 
 
 GOOD_SECTIONS = {name: {"ros__parameters": {}} for name in launch.NODES}
@@ -238,7 +258,7 @@ needs_real_nodes = pytest.mark.skipif(
 
 
 def short_line_scenario(tmp_path):
-    sections = yaml.safe_load((config_dir() / "scenarios" / "line_admittance.yaml").read_text())
+    sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
     sections["trajectory"]["ros__parameters"].update(
         approach_time=0.3, line_length=0.03, speed=0.1, duration=1.0)
     sections["puma_sim"]["ros__parameters"]["duration"] = 2.0

@@ -4,7 +4,9 @@ import pybullet
 import pytest
 
 from puma_force_control.model import generate_urdf, link_inertials, load_robot_parameters, urdf_path
-from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
+from puma_force_control.robots.puma import PumaModel
+
+DEFAULT_INITIAL_JOINT_POSITIONS = PumaModel().initial_joint_positions  # the thesis start
 
 PUMA = PumaModel()
 RNG = np.random.default_rng(14263)

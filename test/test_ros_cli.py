@@ -13,12 +13,14 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import Imu, JointState
 from std_msgs.msg import ByteMultiArray
 
-from puma_force_control.ros_common import JOINT_NAMES
+from puma_force_control.robots import load_robot
 from puma_force_control.tools.introspection import (
     import_message_type, message_to_dict, message_to_yaml)
 from puma_force_control.tools.ros_cli import rate_report
 from ros_helpers import start_process, stop_process
 from tool_nodes import run_cli, tool_command, tool_env, wait_for_line
+
+JOINT_NAMES = list(load_robot().joint_names)  # the thesis PUMA's
 
 
 @pytest.fixture
@@ -154,7 +156,7 @@ def test_param_set_on_the_real_force_controller(env, start):
     assert run_cli(["param", "get", "force_controller", "algorithm"], env).stdout == \
         "String value is: stiffness\n"
     assert_fails(run_cli(["param", "set", "force_controller", "algorithm", "magic"], env),
-                 "Set parameter failed: unknown algorithm 'magic'")
+                 "Set parameter failed: algorithm: 'magic' is not one of")
 
 
 def test_missing_targets_fail_with_a_message(env):

@@ -19,14 +19,18 @@ from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from puma_force_control.geometry import WALL_X
-from puma_force_control.robot import (DEFAULT_INITIAL_JOINT_POSITIONS, INITIAL_TOOL_ORIENTATION,
-                                      PumaModel)
-from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, pose_to_arrays,
+from puma_force_control.robots.puma import PumaModel
+from puma_force_control.ros_common import (CONTROL_QOS, LATCHED_QOS, pose_to_arrays,
                                            stamp_to_seconds, wrench_to_arrays)
+from puma_force_control.robots import load_robot
 from puma_force_control.rotations import rotation_error
 from puma_sim.world import SimWorld
 
+JOINT_NAMES = list(load_robot().joint_names)  # the thesis PUMA's
+
 MODEL = PumaModel()
+DEFAULT_INITIAL_JOINT_POSITIONS = MODEL.initial_joint_positions  # the thesis start
+INITIAL_TOOL_ORIENTATION = MODEL.spec.start_rotation
 G0 = MODEL.gravity_torque(DEFAULT_INITIAL_JOINT_POSITIONS)
 K_SE = 1.0 / (1.0 / 5000.0 + 1.0 / 1e6)
 STATE_TOPICS = {"/joint_states": JointState, "/ft_sensor/wrench": WrenchStamped,
@@ -363,8 +367,8 @@ def test_divergence_is_reported_and_the_sim_resets(ros_env, controller):
         assert np.isfinite(m.position).all() and np.abs(m.velocity).max() < 1e3
 
 
-@pytest.mark.parametrize("param, reason", [("surface:=curved", "surface 'curved'"),
-                                           ("mode:=fast", "mode 'fast'"),
+@pytest.mark.parametrize("param, reason", [("surface:=curved", "surface: 'curved' is not one of"),
+                                           ("mode:=fast", "mode: 'fast' is not one of"),
                                            ("sensor_stiffness:=-5.0", "sensor_stiffness"),
                                            ("clock_rate_hz:=300.0", "must divide rate_hz")])
 def test_bad_parameters_are_refused_at_start(ros_env, param, reason):

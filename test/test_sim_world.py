@@ -5,11 +5,13 @@ import pybullet as p
 import pytest
 
 from puma_force_control.geometry import SEAM_Y, WALL_X, surfaces_for
-from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
+from puma_force_control.robots.puma import PumaModel
 from puma_force_control.rotations import rotation_error
 from puma_force_control.trajectory import WALL_ORIENTATION
 from puma_sim.world import (ContactParameters, ContactTrace, PhysicsDivergence, SensorParameters,
                             SimWorld, contact_force)
+
+DEFAULT_INITIAL_JOINT_POSITIONS = PumaModel().initial_joint_positions  # the thesis start
 
 U1, U2 = np.eye(3)[0], np.eye(3)[1]
 

@@ -3,5 +3,5 @@ groups:
   - name: demo_circle_admittance
     title: "Admittance control on the circle (thesis figs. 5.38-5.43)"
     drawn_path: true
-    runs_from_scenarios:
-      admittance: scenarios/circle_admittance.yaml
+    scenario: scenarios/circle.yaml
+    algorithms: [admittance]

@@ -1,13 +1,14 @@
 # The campaign of Dede (2003), chapters 5 and 6: `puma_experiment reproduce`.
-# Each group runs a scenario (config/scenarios/...) once per value of one swept parameter (`sweep`:
-# node, parameter, values, label format), once per named set of overrides (`runs`, which may name
-# their own `scenario`), or once per scenario (`runs_from_scenarios`); `overrides` apply to all its
+# Each group runs a scenario (config/scenarios/<task>.yaml) with its law (`algorithm`) once per
+# value of one swept parameter (`sweep`: node, parameter, values, label format), once per named set
+# of overrides (`runs`, which may name their own `scenario` and `algorithm`), or once per law
+# (`algorithms`: a list, or `thesis` for every registered law of the thesis); `overrides` apply to all its
 # runs, and `variant` adds a named variant's overrides. Runs with identical parameters run once.
 # The claims (puma_force_control/tools/claims.py) refer to the group names and run labels.
 
 # The thesis setup is the scenarios' own (their comments say why each setting is there); the
 # report labels each setting below, with the value the scenarios use.
-setup_scenario: scenarios/line_admittance.yaml
+setup_scenario: scenarios/line.yaml   # composed with admittance (the default law)
 setup:
   - {parameter: "trajectory:profile", origin: thesis, value: thesis,
      note: "a clock-driven reference from t = 0 with the robot off the path: 'when the end-effector is near the surface the slope of the motion to the surface decreases' (5.4), the start 'not set along the surface normal' (fig. 5.12), the surface change gives a transient 'like the transient state at the start of the motion' (5.1); half a circle in 3 s"}
@@ -55,44 +56,51 @@ groups:
   # -- 5.1 stiffness control ---------------------------------------------------------------------
   - name: stiffness_line_kf
     title: "Stiffness control, straight line, K_F sweep (figs. 5.4-5.7)"
-    scenario: scenarios/line_stiffness.yaml
+    scenario: scenarios/line.yaml
+    algorithm: stiffness
     note: "K_F = 0.0001 is the thesis' (fig. 5.12), 0.01 its largest stable; 0.001 and 0.02 (above the limit) are added."
     sweep: {node: force_controller, parameter: stiffness.k_f, values: [0.0001, 0.001, 0.01, 0.02], label: "k_f={}"}
 
   - name: stiffness_circle_kf
     title: "Stiffness control, circle, K_F sweep (figs. 5.8-5.13)"
-    scenario: scenarios/circle_stiffness.yaml
+    scenario: scenarios/circle.yaml
+    algorithm: stiffness
     drawn_path: true
     sweep: {node: force_controller, parameter: stiffness.k_f, values: [0.0001, 0.001, 0.01], label: "k_f={}"}
 
   - name: stiffness_discontinuous_kf
     title: "Stiffness control, circle across two planes, K_F sweep (figs. 5.14-5.18)"
-    scenario: scenarios/discontinuous_circle_stiffness.yaml
+    scenario: scenarios/discontinuous_circle.yaml
+    algorithm: stiffness
     force_axes: [0, 1]
     sweep: {node: force_controller, parameter: stiffness.k_f, values: [0.0001, 0.001, 0.01], label: "k_f={}"}
 
   # -- 5.2 impedance control ---------------------------------------------------------------------
   - name: impedance_line_wn
     title: "Impedance control, straight line, wn = 15 and 6 rad/s (figs. 5.19-5.22)"
-    scenario: scenarios/line_impedance.yaml
+    scenario: scenarios/line.yaml
+    algorithm: impedance
     sweep: {node: force_controller, parameter: impedance.wn, values: [15.0, 6.0], label: "wn={:g}"}
 
   - name: impedance_circle_wn
     title: "Impedance control, circle, wn = 15 and 6 rad/s (figs. 5.23-5.28)"
-    scenario: scenarios/circle_impedance.yaml
+    scenario: scenarios/circle.yaml
+    algorithm: impedance
     drawn_path: true
     sweep: {node: force_controller, parameter: impedance.wn, values: [15.0, 6.0], label: "wn={:g}"}
 
   - name: impedance_discontinuous_wn
     title: "Impedance control, circle across two planes, wn = 15 and 6 rad/s (figs. 5.29-5.33)"
-    scenario: scenarios/discontinuous_circle_impedance.yaml
+    scenario: scenarios/discontinuous_circle.yaml
+    algorithm: impedance
     force_axes: [0, 1]
     sweep: {node: force_controller, parameter: impedance.wn, values: [15.0, 6.0], label: "wn={:g}"}
 
   # -- 5.3 admittance control --------------------------------------------------------------------
   - name: admittance_line_pid
     title: "Admittance control, straight line, PID sets (figs. 5.34-5.37)"
-    scenario: scenarios/line_admittance.yaml
+    scenario: scenarios/line.yaml
+    algorithm: admittance
     note: "kp = 0.0008, ki = 0.01 is the thesis' (fig. 5.42), kp = 0.002 its discontinuous-surface u1 gain (5.3); ki = 0.03 is added."
     runs:
       "kp=0.0008 ki=0.01": {force_controller: {admittance.kp: 0.0008, admittance.ki: 0.01}}
@@ -101,7 +109,8 @@ groups:
 
   - name: admittance_circle_pid
     title: "Admittance control, circle, PID sets (figs. 5.38-5.43)"
-    scenario: scenarios/circle_admittance.yaml
+    scenario: scenarios/circle.yaml
+    algorithm: admittance
     drawn_path: true
     runs:
       "kp=0.0008 ki=0.01": {force_controller: {admittance.kp: 0.0008, admittance.ki: 0.01}}
@@ -110,7 +119,8 @@ groups:
 
   - name: admittance_discontinuous_u2
     title: "Admittance control, circle across two planes, u2 gains (figs. 5.44-5.48)"
-    scenario: scenarios/discontinuous_circle_admittance.yaml
+    scenario: scenarios/discontinuous_circle.yaml
+    algorithm: admittance
     force_axes: [0, 1]
     note: "u1: kp = 0.002, ki = 0.01, kd = 1e-7 (the thesis', 5.3); the thesis' u2 gains are on its lost diagrams: 'u2 as u1' repeats u1's, the softer ones are added."
     runs:
@@ -121,7 +131,8 @@ groups:
   # -- 5.4 hybrid position/force control ---------------------------------------------------------
   - name: hybrid_line_gains
     title: "Hybrid position/force control, straight line, PI sets (figs. 5.50-5.53)"
-    scenario: scenarios/line_hybrid.yaml
+    scenario: scenarios/line.yaml
+    algorithm: hybrid
     note: "kp = 10, ki = 7 is the thesis' (fig. 5.58); its other sets are on the lost diagrams: these are added around it."
     runs:
       "kp=10 ki=7": {force_controller: {hybrid.kp: 10.0, hybrid.ki: 7.0}}
@@ -131,7 +142,8 @@ groups:
 
   - name: hybrid_circle_gains
     title: "Hybrid position/force control, circle, PI sets (figs. 5.54-5.59)"
-    scenario: scenarios/circle_hybrid.yaml
+    scenario: scenarios/circle.yaml
+    algorithm: hybrid
     drawn_path: true
     runs:
       "kp=10 ki=7": {force_controller: {hybrid.kp: 10.0, hybrid.ki: 7.0}}
@@ -143,54 +155,32 @@ groups:
   - name: line_all
     title: "All laws on the straight line, thesis gains"
     compare: true
-    runs_from_scenarios: &line_all
-      stiffness: scenarios/line_stiffness.yaml
-      impedance: scenarios/line_impedance.yaml
-      admittance: scenarios/line_admittance.yaml
-      hybrid: scenarios/line_hybrid.yaml
-      hybrid_impedance: scenarios/line_hybrid_impedance.yaml
-      explicit_force: scenarios/line_explicit_force.yaml
-      implicit_force: scenarios/line_implicit_force.yaml
-      first_order_impedance: scenarios/line_first_order_impedance.yaml
+    algorithms: &line_all thesis
 
   - name: circle_all
     title: "All laws on the circle, thesis gains (figs. 5.8-5.13, 5.23-5.28, 5.38-5.43, 5.54-5.59)"
     compare: true
     drawn_path: true
-    runs_from_scenarios: &circle_all
-      stiffness: scenarios/circle_stiffness.yaml
-      impedance: scenarios/circle_impedance.yaml
-      admittance: scenarios/circle_admittance.yaml
-      hybrid: scenarios/circle_hybrid.yaml
-      hybrid_impedance: scenarios/circle_hybrid_impedance.yaml
-      explicit_force: scenarios/circle_explicit_force.yaml
-      implicit_force: scenarios/circle_implicit_force.yaml
-      first_order_impedance: scenarios/circle_first_order_impedance.yaml
+    algorithms: &circle_all thesis
 
   - name: discontinuous_all
     title: "All laws on the circle across two planes, surface switch at 3 s (figs. 5.14-5.18, 5.29-5.33, 5.44-5.48)"
     compare: true
     drawn_path: true
     force_axes: [0, 1]
-    runs_from_scenarios: &discontinuous_all
-      stiffness: scenarios/discontinuous_circle_stiffness.yaml
-      impedance: scenarios/discontinuous_circle_impedance.yaml
-      admittance: scenarios/discontinuous_circle_admittance.yaml
-      hybrid: scenarios/discontinuous_circle_hybrid.yaml
-      hybrid_impedance: scenarios/discontinuous_circle_hybrid_impedance.yaml
-      explicit_force: scenarios/discontinuous_circle_explicit_force.yaml
-      implicit_force: scenarios/discontinuous_circle_implicit_force.yaml
-      first_order_impedance: scenarios/discontinuous_circle_first_order_impedance.yaml
+    algorithms: &discontinuous_all thesis
 
   - name: implicit_line_stiffness
     title: "Implicit force control, straight line: assumed stiffness right and 50 % off"
-    scenario: scenarios/line_implicit_force.yaml
+    scenario: scenarios/line.yaml
+    algorithm: implicit_force
     sweep: {node: force_controller, parameter: implicit_force.stiffness, values: [4975.124378109453, 2487.5621890547263], label: "stiffness={:.0f}"}
 
   # -- joint space through IK against the inverse Jacobian (chapter 6) ---------------------------
   - name: error_mapping_singular
     title: "Joint-space comparison through IK vs the inverse Jacobian, start 3 deg short of the elbow singularity"
-    scenario: scenarios/line_admittance.yaml
+    scenario: scenarios/line.yaml
+    algorithm: admittance
     note: "The arm starts raised, its links 2-6 nearly in line (the thesis' reference configuration of appendix A, joint 3 at 87 deg instead of 90: det J ~ 0)."
     overrides:
       puma_sim: {initial_joint_positions: [-0.25, -1.0252, 1.52, 0.0, -1.0, 0.0]}
@@ -201,7 +191,8 @@ groups:
 
   - name: error_mapping_large_error
     title: "Joint-space comparison through IK vs the inverse Jacobian, start 0.43 m and 110 deg off, away from singularities"
-    scenario: scenarios/line_admittance.yaml
+    scenario: scenarios/line.yaml
+    algorithm: admittance
     overrides:
       puma_sim: {initial_joint_positions: [0.9, -1.4, -2.0, 1.5, -0.2, 2.0]}
       trajectory: {initial_joint_positions: [0.9, -1.4, -2.0, 1.5, -0.2, 2.0]}
@@ -216,14 +207,15 @@ groups:
       puma_sim: {duration: 7.5}
       trajectory: {force_profile: step, force_step_time: 4.0, force_step_value: 10.0, duration: 7.0}
     runs:
-      admittance: {scenario: scenarios/line_admittance.yaml}
-      hybrid: {scenario: scenarios/line_hybrid.yaml}
-      stiffness: {scenario: scenarios/line_stiffness.yaml}
-      impedance: {scenario: scenarios/line_impedance.yaml}
+      admittance: {scenario: scenarios/line.yaml, algorithm: admittance}
+      hybrid: {scenario: scenarios/line.yaml, algorithm: hybrid}
+      stiffness: {scenario: scenarios/line.yaml, algorithm: stiffness}
+      impedance: {scenario: scenarios/line.yaml, algorithm: impedance}
 
   - name: impedance_bounce
     title: "Impedance control, straight line: bouncing off against wn and M (chapter 6)"
-    scenario: scenarios/line_impedance.yaml
+    scenario: scenarios/line.yaml
+    algorithm: impedance
     runs:
       "M=1 wn=15": {force_controller: {impedance.mass: 1.0, impedance.wn: 15.0}}
       "M=1 wn=6": {force_controller: {impedance.mass: 1.0, impedance.wn: 6.0}}
@@ -234,10 +226,10 @@ groups:
     title: "Two-sided stiffness and impedance control, straight line (chapter 6, proposed)"
     note: "Two-sided: out of contact the contact spring (k_SE = 4975 N/m) extends beyond the surface estimated in contact."
     runs:
-      "stiffness, one-sided": {scenario: scenarios/line_stiffness.yaml, force_controller: {stiffness.k_f: 0.01}}
-      "stiffness, two-sided": {scenario: scenarios/line_stiffness.yaml, force_controller: {stiffness.k_f: 0.01, stiffness.two_sided_stiffness: 4975.124378109453}}
-      "impedance, one-sided": {scenario: scenarios/line_impedance.yaml}
-      "impedance, two-sided": {scenario: scenarios/line_impedance.yaml, force_controller: {impedance.two_sided_stiffness: 4975.124378109453}}
+      "stiffness, one-sided": {scenario: scenarios/line.yaml, algorithm: stiffness, force_controller: {stiffness.k_f: 0.01}}
+      "stiffness, two-sided": {scenario: scenarios/line.yaml, algorithm: stiffness, force_controller: {stiffness.k_f: 0.01, stiffness.two_sided_stiffness: 4975.124378109453}}
+      "impedance, one-sided": {scenario: scenarios/line.yaml, algorithm: impedance}
+      "impedance, two-sided": {scenario: scenarios/line.yaml, algorithm: impedance, force_controller: {impedance.two_sided_stiffness: 4975.124378109453}}
 
   - name: hybrid_contact_loss
     title: "Losing contact on purpose: the line across a 3 cm slot in the wall (chapter 6)"
@@ -245,36 +237,37 @@ groups:
     overrides:
       puma_sim: {surface: planar_slot}
     runs:
-      "hybrid, switch at contact": {scenario: scenarios/line_hybrid.yaml, force_controller: {hybrid.contact_threshold_on: 0.1, hybrid.contact_threshold_off: 0.1, hybrid.contact_dwell: 0.0}}
-      "hybrid, hysteresis and dwell": {scenario: scenarios/line_hybrid.yaml}
-      admittance: {scenario: scenarios/line_admittance.yaml}
+      "hybrid, switch at contact": {scenario: scenarios/line.yaml, algorithm: hybrid, force_controller: {hybrid.contact_threshold_on: 0.1, hybrid.contact_threshold_off: 0.1, hybrid.contact_dwell: 0.0}}
+      "hybrid, hysteresis and dwell": {scenario: scenarios/line.yaml, algorithm: hybrid}
+      admittance: {scenario: scenarios/line.yaml, algorithm: admittance}
 
   - name: admittance_environment
     title: "Admittance control with preset PID, straight line, environment stiffness down to the sensor's (chapter 6)"
-    scenario: scenarios/line_admittance.yaml
+    scenario: scenarios/line.yaml
+    algorithm: admittance
     sweep: {node: puma_sim, parameter: environment_stiffness, values: [1000000.0, 20000.0, 10000.0, 5000.0], label: "k_E={:g}"}
 
   - name: variable_force
     title: "A varying desired force, straight line: a ramp over 2 s and a 5 N sine at 0.5 Hz (chapter 6)"
     runs:
-      "admittance, ramp": {scenario: scenarios/line_admittance.yaml, trajectory: {force_profile: ramp, force_ramp_time: 2.0}}
-      "admittance, sine": {scenario: scenarios/line_admittance.yaml, trajectory: {force_profile: sine, force_amplitude: 5.0, force_frequency: 0.5}}
-      "hybrid, ramp": {scenario: scenarios/line_hybrid.yaml, trajectory: {force_profile: ramp, force_ramp_time: 2.0}}
-      "hybrid, sine": {scenario: scenarios/line_hybrid.yaml, trajectory: {force_profile: sine, force_amplitude: 5.0, force_frequency: 0.5}}
+      "admittance, ramp": {scenario: scenarios/line.yaml, algorithm: admittance, trajectory: {force_profile: ramp, force_ramp_time: 2.0}}
+      "admittance, sine": {scenario: scenarios/line.yaml, algorithm: admittance, trajectory: {force_profile: sine, force_amplitude: 5.0, force_frequency: 0.5}}
+      "hybrid, ramp": {scenario: scenarios/line.yaml, algorithm: hybrid, trajectory: {force_profile: ramp, force_ramp_time: 2.0}}
+      "hybrid, sine": {scenario: scenarios/line.yaml, algorithm: hybrid, trajectory: {force_profile: sine, force_amplitude: 5.0, force_frequency: 0.5}}
 
   # -- our setup beside the thesis' --------------------------------------------------------------
   - name: circle_all_ours
     title: "All laws on the circle, our setup"
     variant: ours
     compare: true
-    runs_from_scenarios: *circle_all
+    algorithms: *circle_all
 
   - name: discontinuous_all_ours
     title: "All laws on the circle across two planes, our setup"
     variant: ours
     compare: true
     force_axes: [0, 1]
-    runs_from_scenarios: *discontinuous_all
+    algorithms: *discontinuous_all
 
 # Critical gains, bisected in-process on the line task at each control period (2.5 s runs, the arm
 # starting at rest on the wall, pressing it with start_force); the report sets them beside the
@@ -283,9 +276,9 @@ stability:
   periods: [0.001, 0.002, 0.003]
   duration: 2.5
   entries:
-    - {law: stiffness, scenario: scenarios/line_stiffness.yaml, gain: stiffness.k_f, low: 0.001, high: 0.1}
-    - {law: admittance, scenario: scenarios/line_admittance.yaml, gain: admittance.kp, low: 0.0008, high: 0.1, start_force: 15.0}
-    - {law: admittance, scenario: scenarios/line_admittance.yaml, gain: admittance.ki, low: 0.01, high: 10.0, start_force: 15.0}
-    - {law: hybrid, scenario: scenarios/line_hybrid.yaml, gain: hybrid.ki, low: 7.0, high: 1000.0, start_force: 15.0}
-    - {law: impedance, scenario: scenarios/line_impedance.yaml, gain: impedance.mass, low: 0.05, high: 20.0, increasing: false,
+    - {law: stiffness, scenario: scenarios/line.yaml, gain: stiffness.k_f, low: 0.001, high: 0.1}
+    - {law: admittance, scenario: scenarios/line.yaml, gain: admittance.kp, low: 0.0008, high: 0.1, start_force: 15.0}
+    - {law: admittance, scenario: scenarios/line.yaml, gain: admittance.ki, low: 0.01, high: 10.0, start_force: 15.0}
+    - {law: hybrid, scenario: scenarios/line.yaml, gain: hybrid.ki, low: 7.0, high: 1000.0, start_force: 15.0}
+    - {law: impedance, scenario: scenarios/line.yaml, gain: impedance.mass, low: 0.05, high: 20.0, increasing: false,
        no_closed_form: "none (the target impedance in series with the servo and the wall is a 4th-order sampled loop, and its bounce a contact loss)"}

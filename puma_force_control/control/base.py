@@ -293,6 +293,18 @@ class ControlLaw:
     name: ClassVar[str] = ""
     GAINS: ClassVar[dict] = {}
     INTEGRATING: ClassVar[bool] = False
+    # The trajectory node's settings the law's reference needs (the thesis setup of its task),
+    # which config/controller_<law>.yaml gives the trajectory node with the law's gains.
+    TASK_SETTINGS: ClassVar[dict] = {
+        "surface_offset": Gain(0.005, "the path lies this far behind the surface (m)", -0.1, 0.1,
+                               note="one path for every law, 5 mm behind the wall: the thesis' "
+                               "stiffness and impedance results need such an overrun ('the "
+                               "overrun into the surface is limited as K_F rises'); it gives no "
+                               "value"),
+    }
+    # THESIS: a law of the thesis' comparison; ADDED: one built here (the reproduction campaign
+    # compares the thesis' laws)
+    ORIGIN: ClassVar[str] = THESIS
 
     def __init__(self, inner: JointSpaceInnerLoop, **gains):
         self.inner = inner

@@ -1,8 +1,9 @@
 """config/controller_<law>.yaml, generated from the laws' gain specs (one source of truth).
 
-Each file is a ros2 params file that starts force_controller with that law and its defaults, every
-value labelled ``thesis`` (with the thesis' words) or ``added here`` (with the reason). The
-launcher passes it before a scenario, so the scenario's values override it. A test holds the
+Each file is a ros2 params file that starts force_controller with that law and its defaults, and
+gives the trajectory node the settings the law's reference needs (ControlLaw.TASK_SETTINGS), every
+value labelled ``thesis`` (with the thesis' words) or ``added here`` (with the reason). A scenario
+is composed over it (puma_force_control.scenario), so the scenario's values override it. A test holds the
 committed files equal to what this module writes:
 
     python -m puma_force_control.control.config --write   # regenerate config/controller_*.yaml
@@ -42,6 +43,9 @@ def law_config(name: str) -> str:
         if spec.per_axis:
             continue  # empty by default: the scalar gain on every axis
         lines.append(f"      {key}: {_value(spec.default)}  # {spec.description}; {_label(spec)}")
+    lines += ["trajectory:", "  ros__parameters:"]
+    for key, spec in law.TASK_SETTINGS.items():
+        lines.append(f"    {key}: {_value(spec.default)}  # {spec.description}; {_label(spec)}")
     return "\n".join(lines) + "\n"
 
 

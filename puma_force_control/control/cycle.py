@@ -60,7 +60,7 @@ class ControlCycle:
 
     ``algorithm``: a name of ``control.ALGORITHMS``; ``gains``: that law's gains; ``law_gains``:
     {law name: gains} for the others (all seven laws exist, so a switch keeps their tuning).
-    ``tip_offset``: the tip in the sensor frame (default: the robot parameters' tool).
+    ``tip_offset``: the tip in the sensor frame (default: the robot model's).
     ``ft_lowpass_hz``: the cut-off of the F/T sensor's own low-pass (0: none), which the tool
     compensation then applies to its model term too (force_sensing).
     ``logger``: anything with info/warning/error (an rclpy logger, a logging.Logger).
@@ -83,9 +83,7 @@ class ControlCycle:
         self.law = self.laws[algorithm]
         self._requested = self.law
         if tip_offset is None:
-            from puma_force_control.model import load_robot_parameters
-            params = load_robot_parameters()
-            tip_offset = (0.0, 0.0, params.tool_length - params.ft_sensor_offset)
+            tip_offset = model.tip_offset
         self.sensing = ToolCompensation(model, tip_offset, ft_lowpass_hz)
         self.tool_inertia_compensation = bool(tool_inertia_compensation)
         self.max_contact_force = max_contact_force

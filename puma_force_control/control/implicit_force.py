@@ -25,6 +25,12 @@ class ImplicitForceControl(ControlLaw):
                           "assumed contact stiffness k_E, sensor and environment in series (N/m)",
                           1.0, 1e9, note="the simulator's k_SE (eq. 4.16); fig. 3.7 gives none"),
     }
+    TASK_SETTINGS = {
+        "surface_offset": Gain(0.0, "the path lies this far behind the surface (m)", -0.1, 0.1,
+                               note="X_D on the undeformed surface: the law pushes the reference "
+                               "in by the deflection F_D causes (fig. 3.7), an overrun would add "
+                               "to it"),
+    }
 
     def _step(self, state, measurement, reference, dt):
         s = reference.force_axes()

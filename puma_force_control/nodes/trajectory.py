@@ -10,15 +10,14 @@ without a reference. The node keeps running after done; the launcher stops it. I
 ~/ready names its subscriptions (/clock twice: its own and its time source's), for a lockstep
 puma_sim that waits for it (lockstep_wait_for).
 
-Parameters: the fields of trajectory.TaskParameters and trajectory.StreamSettings (publish_period,
-point_spacing, horizon). use_sim_time is true: the node lives in sim time.
+Parameters: trajectory_config.TRAJECTORY_PARAMETERS (``trajectory --help``): the robot, the
+fields of trajectory.TaskParameters and trajectory.StreamSettings (publish_period, point_spacing,
+horizon); the task placement and the start pose default to the robot's model file. use_sim_time is
+true: the node lives in sim time.
 """
-from dataclasses import fields
-
 import rclpy
 from builtin_interfaces.msg import Duration
 from geometry_msgs.msg import Transform, Twist, WrenchStamped
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -27,12 +26,14 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
+from puma_force_control.parameters import ParameterError
+from puma_force_control.robots import load_robot
 from puma_force_control.ros_common import (LATCHED_QOS, REFERENCE_QOS, announce_ready,
+                                           declare_parameters, main_with_help,
                                            make_wrench_stamped, seconds_to_stamp,
                                            spin_until_shutdown)
 from puma_force_control.rotations import matrix_to_quaternion
-from puma_force_control.trajectory import (ReferenceStream, StreamSettings, TaskParameters,
-                                           task_from_parameters)
+from puma_force_control.trajectory_config import SUMMARY, TRAJECTORY_PARAMETERS, make_stream
 
 WORLD = "world"
 TIP_JOINT = "tool_tip"
@@ -43,9 +44,14 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 class TrajectoryNode(Node):
     def __init__(self):
         super().__init__("trajectory", parameter_overrides=[Parameter("use_sim_time", value=True)])
-        params = self._declare_dataclass(TaskParameters)
-        self.stream = ReferenceStream(task_from_parameters(params),
-                                      self._declare_dataclass(StreamSettings))
+        robot = declare_parameters(self, TRAJECTORY_PARAMETERS[:1])["robot"]
+        try:
+            model = load_robot(robot)
+        except (FileNotFoundError, ValueError) as exc:
+            raise ParameterError(f"robot: {exc}") from exc
+        defaults = {spec.name: spec.resolved_default(model) for spec in TRAJECTORY_PARAMETERS[1:]}
+        config = declare_parameters(self, TRAJECTORY_PARAMETERS[1:], defaults, dof=model.dof)
+        self.stream = make_stream(config, model)
         replay_on_match = PublisherEventCallbacks(matched=self._on_subscriber_matched)
         self.wrench_pub = self.create_publisher(
             WrenchStamped, "/reference/wrench", REFERENCE_QOS, event_callbacks=replay_on_match)
@@ -57,20 +63,9 @@ class TrajectoryNode(Node):
         self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
         self._ready_pub = announce_ready(self)  # a lockstep puma_sim may wait for it
         self.get_logger().info(
-            f"task {params.task}: path until {self.stream.task.path_end_time:.3f} s, "
+            f"task {config['task']} for {model.name}: path until {self.stream.task.path_end_time:.3f} s, "
             f"end at {self.stream.task.end_time:.3f} s")
         self._publish(self.stream.tick(0))
-
-    def _declare_dataclass(self, cls):
-        """One parameter per field of cls, defaulting to the field's default."""
-        # dynamic typing, then conversion: a params file may write 6 for 6.0
-        descriptor = ParameterDescriptor(dynamic_typing=True)
-        values = {}
-        for field in fields(cls):
-            default = list(field.default) if isinstance(field.default, tuple) else field.default
-            value = self.declare_parameter(field.name, default, descriptor).value
-            values[field.name] = _like(field.default, value)
-        return cls(**values)
 
     def _on_clock(self, msg: Clock):
         now_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
@@ -91,15 +86,6 @@ class TrajectoryNode(Node):
         self.trajectory_pub.publish(_trajectory_message(batch.points))
         if batch.done:
             self.done_pub.publish(Bool(data=True))
-
-
-def _like(default, value):
-    """value converted to the type of the dataclass default."""
-    if isinstance(default, bool):
-        return bool(value)
-    if isinstance(default, tuple):
-        return tuple(float(v) for v in value)
-    return type(default)(value)
 
 
 def _trajectory_message(points) -> MultiDOFJointTrajectory:
@@ -136,6 +122,8 @@ def _fill_xyz(msg, values):
 
 
 def main(args=None):
+    if main_with_help(args, "trajectory", SUMMARY, TRAJECTORY_PARAMETERS):
+        return 0
     rclpy.init(args=args)
     try:
         node = TrajectoryNode()

@@ -1,7 +1,9 @@
 """puma_experiment: run scenarios through the real nodes (or in-process), and report.
 
-    puma_experiment SCENARIO.yaml [--sweep NODE:PARAM=V1,V2,...] [-o OUT] [--jobs N]
-    puma_experiment reproduce [-o OUT] [--jobs N] [--only GROUP ...] [--backend nodes|inprocess]
+    puma_experiment SCENARIO.yaml [--algorithm LAW] [--robot ROBOT] [--sweep NODE:PARAM=V1,V2,...]
+                    [-o OUT] [--jobs N]
+    puma_experiment reproduce [--robot ROBOT] [-o OUT] [--jobs N] [--only GROUP ...]
+                    [--backend nodes|inprocess]
     puma_experiment demo [-o OUT]
 
 Backends: ``nodes`` (default): each run is ``puma_launch SCENARIO --record BAG`` in lockstep mode
@@ -10,8 +12,10 @@ on its own ROS_DOMAIN_ID, and the metrics and figures come from the recorded bag
 nodes' trajectories exactly (test/test_inprocess_equality.py). OUT gets ``report.md``,
 ``metrics.csv``, ``figures/`` and ``runs/<group>/<run>/`` (params, log, bag).
 
-A campaign file (config/experiments/*.yaml) has ``groups`` (a scenario run once per value of a
-swept parameter, once per named set of overrides, or once per scenario), optional ``variants``
+A campaign file (config/experiments/*.yaml) has ``groups`` (a scenario, with the group's
+``algorithm``, run once per value of a swept parameter, once per named set of overrides (which may
+name their own ``scenario`` and ``algorithm``), or once per law of ``algorithms``: a list, or
+``thesis`` for every registered law of the thesis' comparison), optional ``variants``
 (named overrides a group applies to all its runs, e.g. our setup next to the thesis'), a
 ``setup`` list (the settings the report labels thesis / added here) and ``stability`` (the gains
 whose critical value is measured by bisection, in-process, next to the closed form). Runs with
@@ -34,10 +38,12 @@ from pathlib import Path
 import yaml
 
 from puma_force_control.analysis import compute_metrics
+from puma_force_control.control import ALGORITHMS
+from puma_force_control.control.base import THESIS
+from puma_force_control import scenario as scenario_file
 from puma_force_control.paths import config_file
 from puma_force_control.tools import inprocess
 from puma_force_control.tools.run_data import load_run
-from puma_force_control.trajectory import task_from_parameters
 
 DOMAIN_BASE = 102          # experiment domains start above the test suite's (1..90)
 # lockstep state 0 waits for the controller, the trajectory node and the recorder (puma_launch
@@ -92,11 +98,12 @@ class Campaign:
     setup: list = field(default_factory=list)       # {parameter, origin, note}
     setup_scenario: str = ""                        # where the setup's values are read
     stability: dict = field(default_factory=dict)
+    robot: str = None                               # None: the scenarios' (the thesis PUMA)
 
 
-def load_scenario(name) -> dict:
-    with open(config_file(name), encoding="utf-8") as f:
-        return yaml.safe_load(f)
+def load_scenario(name, algorithm=None, robot=None) -> dict:
+    """A scenario file composed for ``algorithm`` and ``robot`` (puma_force_control.scenario)."""
+    return scenario_file.compose(scenario_file.load(name), algorithm, robot, source=name)
 
 
 def with_overrides(params: dict, overrides: dict) -> dict:
@@ -133,24 +140,33 @@ def campaign_groups(path) -> list:
     return load_campaign(path).groups
 
 
-def load_campaign(path) -> Campaign:
-    """A campaign file (config/experiments/*.yaml)."""
+def load_campaign(path, robot=None) -> Campaign:
+    """A campaign file (config/experiments/*.yaml), its runs on ``robot`` (default: the
+    scenarios', the thesis PUMA)."""
     with open(config_file(path), encoding="utf-8") as f:
         raw = yaml.safe_load(f)
     variants = raw.get("variants") or {}
     groups = []
     for g in raw["groups"]:
         runs = []
+
+        def scenario(overrides=None, g=g):
+            overrides = dict(overrides or {})
+            name = overrides.pop("scenario", None) or g["scenario"]
+            law = overrides.pop("algorithm", None) or g.get("algorithm")
+            return with_overrides(load_scenario(name, law, robot), overrides)
+
         if "sweep" in g:
             s = g["sweep"]
-            runs = sweep_runs(g["name"], load_scenario(g["scenario"]), s["node"], s["parameter"],
-                              s["values"], s.get("label"))
+            runs = sweep_runs(g["name"], scenario(), s["node"], s["parameter"], s["values"],
+                              s.get("label"))
         for label, overrides in (g.get("runs") or {}).items():
-            scenario = (overrides or {}).pop("scenario", None) or g["scenario"]
-            runs.append(RunSpec(g["name"], label, with_overrides(load_scenario(scenario),
-                                                                 overrides)))
-        for label, scenario in (g.get("runs_from_scenarios") or {}).items():
-            runs.append(RunSpec(g["name"], label, load_scenario(scenario)))
+            runs.append(RunSpec(g["name"], label, scenario(overrides)))
+        laws = g.get("algorithms") or []
+        if laws == "thesis":  # every registered law of the thesis' comparison
+            laws = [name for name, law in ALGORITHMS.items() if law.ORIGIN == THESIS]
+        for law in laws:
+            runs.append(RunSpec(g["name"], law, scenario({"algorithm": law})))
         shared = g.get("overrides") or {}
         variant = g.get("variant", "")
         if variant:
@@ -167,7 +183,7 @@ def load_campaign(path) -> Campaign:
     if duplicates:
         raise ValueError(f"{path}: groups named twice: {', '.join(sorted(duplicates))}")
     return Campaign(groups, variants, raw.get("setup") or [], raw.get("setup_scenario", ""),
-                    raw.get("stability") or {})
+                    raw.get("stability") or {}, robot)
 
 
 def _merge(a: dict, b: dict) -> dict:
@@ -180,11 +196,7 @@ def _merge(a: dict, b: dict) -> dict:
 
 def task_timeline(params: dict):
     """(path_start, path_end, switch_time or None, end) of a scenario's trajectory section."""
-    from puma_force_control.robots import load_robot
-    merged = inprocess.merged(params)
-    model = load_robot(inprocess.robot_of(merged))
-    task_params = inprocess.task_parameters(merged["trajectory"], model)
-    task = task_from_parameters(task_params, model)
+    _, task_params, task = inprocess.task_of(inprocess.merged(params))
     switch = task_params.switch_time if task_params.task == "discontinuous_circle" else None
     return task.path_start_time, task.path_end_time, switch, task.end_time
 
@@ -252,9 +264,7 @@ def execute_inprocess(spec: RunSpec) -> RunResult:
 
 def _sim_duration(params):
     """What a lockstep launch simulates: to the trajectory's end (the launcher stops on done)."""
-    from puma_force_control.robots import load_robot
-    model = load_robot(inprocess.robot_of(params))
-    task = task_from_parameters(inprocess.task_parameters(params["trajectory"], model), model)
+    _, _, task = inprocess.task_of(params)
     sim = float(params["puma_sim"].get("duration", 0.0))
     return min(task.end_time, sim) if sim > 0.0 else task.end_time
 
@@ -342,7 +352,7 @@ def measure_limit(cell, duration=2.5):
     from puma_force_control.analysis import holds_contact, instability
     from puma_force_control.stability import bisect
     entry, period = cell
-    params = inprocess.load_params(entry["scenario"])
+    params = inprocess.load_params(entry["scenario"], entry.get("law"), entry.get("robot"))
     node, parameter = entry["gain"].split(":", 1) if ":" in entry["gain"] else (
         "force_controller", entry["gain"])
     # the contact loop's stability, not the approach: the arm starts at rest on the wall where
@@ -382,9 +392,7 @@ def on_surface_start(params, force=0.0) -> list:
     """Joint angles with the tip pressed into the wall by ``force`` / k_SE where the task's path
     begins, in the task's orientation (the IK branch of the default start)."""
     from puma_force_control.geometry import CONTACT_STIFFNESS
-    from puma_force_control.robots import load_robot
-    model = load_robot(inprocess.robot_of(params))
-    task = task_from_parameters(inprocess.task_parameters(params["trajectory"], model), model)
+    model, _, task = inprocess.task_of(params)
     start = task.sample(0.0)
     offset = float(params["trajectory"].get("surface_offset", 0.0))
     normal = task.force(0.0) / max(float((task.force(0.0) ** 2).sum()) ** 0.5, 1e-9)
@@ -414,7 +422,9 @@ def closed_form(entry, period, params) -> tuple:
     return (float("nan"), entry.get("no_closed_form", "no closed form"))
 
 
-def run_stability(config: dict, jobs: int) -> list:
+def run_stability(config: dict, jobs: int, robot=None) -> list:
+    if robot:
+        config = {**config, "entries": [{**e, "robot": robot} for e in config.get("entries", [])]}
     cells = stability_cells(config)
     if not cells:
         return []
@@ -446,6 +456,9 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(
         prog="puma_experiment", description="Run scenarios through the real nodes and report.")
     parser.add_argument("target", help="a scenario file, 'reproduce' (thesis chapters 5-6) or 'demo'")
+    parser.add_argument("--algorithm", help="a scenario's law (default: the scenario's)")
+    parser.add_argument("--robot", help="the robot (puma560_thesis, xarm6, panda or a model "
+                        "file; default: the scenarios')")
     parser.add_argument("--sweep", action="append", default=[], metavar="NODE:PARAM=V1,V2",
                         help="run the scenario once per value (one sweep)")
     parser.add_argument("-o", "--output", help="output folder (default output/<target>)")
@@ -474,7 +487,7 @@ def main(argv=None) -> int:
     started = time.monotonic()
     if args.target in ("reproduce", "demo"):
         name = "experiments/reproduce.yaml" if args.target == "reproduce" else "experiments/demo.yaml"
-        campaign = load_campaign(name)
+        campaign = load_campaign(name, args.robot)
         if args.only:
             unknown = set(args.only) - {g.name for g in campaign.groups}
             if unknown:
@@ -484,8 +497,8 @@ def main(argv=None) -> int:
         title = ("Reproducing Dede (2003), chapters 5 and 6" if args.target == "reproduce"
                  else "Demo: admittance control on the circle")
     else:
-        params = load_scenario(args.target)
-        name = Path(args.target).stem
+        params = load_scenario(args.target, args.algorithm, args.robot)
+        name = Path(args.target).stem + (f"_{args.algorithm}" if args.algorithm else "")
         if len(args.sweep) > 1:
             print("puma_experiment: one --sweep at a time", file=sys.stderr)
             return 2
@@ -504,7 +517,7 @@ def main(argv=None) -> int:
     results, runs_time = run_all(campaign.groups, out_dir, jobs, base, args.from_bags,
                                  args.backend)
     stability_rows = [] if args.no_stability or args.only else run_stability(
-        campaign.stability, jobs)
+        campaign.stability, jobs, campaign.robot)
     command = "puma_experiment " + " ".join(argv if argv is not None else sys.argv[1:])
     claims = write_report(campaign, out_dir, title, command, stability_rows,
                           {"runs": runs_time, "total": time.monotonic() - started,

@@ -11,63 +11,43 @@ What puma_sim, force_controller and trajectory run for a lockstep scenario, minu
                           state = world.step_control(tau)   # zero-order hold
 
 The reference goes through the same quaternion conversion as the messages, so a sample at t is
-the one the node computes. Used where only the numbers matter (the stability bisections of the
-reproduction campaign); the campaign's runs go through the real nodes.
+the one the node computes; every object is built from the nodes' own parameter specs and
+builders (puma_sim.config, controller_config, trajectory_config), so a default is the node's.
+Lockstep runs through the nodes give the same trajectories (test/test_inprocess_equality.py).
 
-    series = run_scenario(load_params("scenarios/line_stiffness.yaml"),
-                          {"force_controller": {"stiffness.k_f": 0.005}})
+    series = run_scenario(load_params("scenarios/line.yaml", algorithm="stiffness"),
+                          {"force_controller": {"stiffness.k_f": 0.005}}).series
 """
 import copy
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
-import yaml
 
-from puma_force_control import geometry
 from puma_force_control.analysis import RunSeries
-from puma_force_control.control import ControlCycle
-from puma_force_control.paths import config_dir, config_file
+from puma_force_control.controller_config import (controller_parameters, make_cycle,
+                                                   parse_axes, robot_defaults)
+from puma_force_control.parameters import resolve
+from puma_force_control import scenario as scenario_file
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robots import DEFAULT_ROBOT, load_robot
 from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_matrix
-from puma_force_control.trajectory import (ReferenceStream, StreamSettings, TaskParameters,
-                                           task_from_parameters)
-from puma_sim.world import ContactParameters, PhysicsDivergence, SensorParameters, SimWorld
+from puma_force_control.trajectory_config import TRAJECTORY_PARAMETERS, make_stream, task_parameters
+from puma_sim.config import SIM_PARAMETERS, make_world
+from puma_sim.world import PhysicsDivergence
 
-NODES = ("puma_sim", "force_controller", "trajectory")
-AXES = "xyz"
-
-
-def flatten(section, prefix="") -> dict:
-    """A ros2 params section with nested dicts -> {'inner_loop.wn': 50.0, ...}."""
-    out = {}
-    for key, value in (section or {}).items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
+NODES = scenario_file.NODES
 
 
-def load_params(scenario) -> dict:
-    """A scenario file merged as puma_launch merges it (``merged``)."""
-    with open(config_file(scenario), encoding="utf-8") as f:
-        return merged(yaml.safe_load(f) or {})
+def load_params(scenario, algorithm=None, robot=None) -> dict:
+    """A scenario file composed as puma_launch composes it (scenario.compose), per node the flat
+    parameters it reads."""
+    return merged(scenario_file.load(scenario), algorithm, robot)
 
 
-def merged(raw: dict) -> dict:
-    """A ros2 params file's content as the nodes see it: per node, the flat parameters; the
-    controller's config/controller_<algorithm>.yaml first, the file's values over it."""
-    params = {node: flatten((raw.get(node) or {}).get("ros__parameters")) for node in NODES}
-    algorithm = params["force_controller"].get("algorithm")
-    gains = config_dir() / f"controller_{algorithm}.yaml"
-    if algorithm and gains.is_file():
-        with open(gains, encoding="utf-8") as f:
-            defaults = flatten(((yaml.safe_load(f) or {}).get("force_controller") or {})
-                               .get("ros__parameters"))
-        params["force_controller"] = {**defaults, **params["force_controller"]}
-    return params
+def merged(raw: dict, algorithm=None, robot=None) -> dict:
+    """A ros2 params file's content as the nodes see it: per node, the flat parameters (the
+    law's defaults, the ``/**`` values the node declares, its own section)."""
+    return scenario_file.node_parameters(scenario_file.compose(raw, algorithm, robot))
 
 
 def with_overrides(params: dict, overrides: dict) -> dict:
@@ -86,70 +66,39 @@ def robot_of(params: dict) -> str:
     return names.pop() if names else DEFAULT_ROBOT
 
 
-def placement(model, section: dict) -> geometry.TaskPlacement:
-    """The robot's task placement, with the section's own values over it."""
-    fields_ = {f.name for f in fields(geometry.TaskPlacement)}
-    return geometry.TaskPlacement(**{**{f: getattr(model.task, f) for f in fields_},
-                                     **{k: float(v) for k, v in section.items() if k in fields_}})
+SPECS = {"puma_sim": SIM_PARAMETERS, "force_controller": controller_parameters(),
+         "trajectory": TRAJECTORY_PARAMETERS}
+STANDARD_PARAMETERS = scenario_file.STANDARD_PARAMETERS
 
 
-def task_parameters(trajectory: dict, model=None) -> TaskParameters:
-    """The trajectory node's TaskParameters: its section over the robot's task placement."""
-    names = {f.name for f in fields(TaskParameters)}
-    values = {k: (tuple(v) if isinstance(v, list) else v) for k, v in trajectory.items()
-              if k in names}
-    if model is not None:
-        place = placement(model, trajectory)
-        values.update({f.name: getattr(place, f.name) for f in fields(geometry.TaskPlacement)})
-    return TaskParameters(**values)
+def node_config(node: str, section: dict, model) -> dict:
+    """Every parameter of ``node`` as it declares them: the section's values over the robot's
+    defaults over the specs' (parameters.resolve: checked, unknown names refused)."""
+    specs = SPECS[node]
+    defaults = {spec.name: spec.resolved_default(model) for spec in specs
+                if spec.name != "robot"}
+    if node == "force_controller":
+        defaults.update(robot_defaults(model))
+    values = {**defaults, "robot": model.name,
+              **{k: v for k, v in section.items() if k not in STANDARD_PARAMETERS}}
+    return resolve(specs, values, model, dof=model.dof)
 
 
-def stream_settings(trajectory: dict) -> StreamSettings:
-    names = {f.name for f in fields(StreamSettings)}
-    return StreamSettings(**{k: float(v) for k, v in trajectory.items() if k in names})
+def node_configs(params: dict, model=None):
+    """(model, {node: full config}) of flat ``params`` (``load_params``)."""
+    model = model or load_robot(robot_of(params))
+    return model, {node: node_config(node, params.get(node, {}), model) for node in NODES}
 
 
-def make_world(sim: dict, model) -> SimWorld:
-    """The SimWorld puma_sim builds from these parameters (defaults: the node's)."""
-    surfaces = geometry.surfaces_for(sim.get("surface", "planar"), placement(model, sim))
-    contact = ContactParameters(
-        sensor_stiffness=float(sim.get("sensor_stiffness", geometry.SENSOR_STIFFNESS)),
-        environment_stiffness=float(sim.get("environment_stiffness",
-                                            geometry.ENVIRONMENT_STIFFNESS)),
-        damping=float(sim.get("contact_damping", 0.0)),
-        friction_coefficient=float(sim.get("friction_coefficient", 0.0)))
-    sensor = SensorParameters(noise_std=float(sim.get("ft_noise_std", 0.0)),
-                              lowpass_hz=float(sim.get("ft_lowpass_hz", 0.0)),
-                              seed=int(sim.get("ft_noise_seed", 0)))
-    return SimWorld(model, rate_hz=float(sim.get("rate_hz", 1000.0)),
-                    control_period=float(sim.get("control_period", 0.0)) or None,
-                    surfaces=surfaces, contact=contact, sensor=sensor,
-                    torque_limits=sim.get("torque_limits"),
-                    initial_joint_positions=sim.get("initial_joint_positions"))
-
-
-def make_cycle(controller: dict, model) -> ControlCycle:
-    """The ControlCycle force_controller builds from these parameters."""
-    from puma_force_control.control import ALGORITHMS
-    law_gains = {law: dict(gains) for law, gains in (getattr(model, "gains", None) or {}).items()}
-    for name, value in controller.items():
-        law, _, key = name.partition(".")
-        if law in ALGORITHMS and key:
-            law_gains.setdefault(law, {})[key] = value
-    return ControlCycle(
-        model, controller.get("algorithm", "admittance"), law_gains=law_gains,
-        wn=float(controller.get("inner_loop.wn", 50.0)),
-        zeta=float(controller.get("inner_loop.zeta", 0.8)),
-        error_mapping=controller.get("error_mapping", "ik"),
-        tool_inertia_compensation=bool(controller.get("tool_inertia_compensation", True)),
-        max_contact_force=float(controller.get("max_contact_force", 100.0)),
-        stale_timeout=float(controller.get("stale_timeout", 0.1)), tip_offset=model.tip_offset,
-        ft_lowpass_hz=float(controller.get("ft_lowpass_hz", 0.0)))
+def task_of(params: dict, model=None):
+    """(model, TaskParameters, Task) of flat ``params``: what the trajectory node streams."""
+    model, configs = node_configs(params, model)
+    stream = make_stream(configs["trajectory"], model)
+    return model, task_parameters(configs["trajectory"]), stream.task
 
 
 def selection(controller: dict):
-    text = str(controller.get("selected_axes", "")).strip().lower()
-    return np.array([1.0 if a in text else 0.0 for a in AXES]) if text else None
+    return parse_axes(str(controller.get("selected_axes", "")))
 
 
 def waypoints(points) -> list:
@@ -181,17 +130,15 @@ def run_scenario(params: dict, overrides: dict = None, duration=None, model=None
     """Run the flat ``params`` (``load_params``) with ``overrides`` for ``duration`` s of sim time
     (default: the trajectory's end); ``model``: the robot model (default: the params' robot)."""
     params = with_overrides(params, overrides)
-    sim, controller, trajectory = (params.get(n, {}) for n in NODES)
-    model = model or load_robot(robot_of(params))
-    task_params = task_parameters(trajectory, model)
-    task = task_from_parameters(task_params, model)
-    stream = ReferenceStream(task, stream_settings(trajectory))
+    model, configs = node_configs(params, model)
+    sim, controller, trajectory = (configs[n] for n in NODES)
+    stream = make_stream(trajectory, model)
+    task, task_params = stream.task, task_parameters(trajectory)
     buffer = ReferenceBuffer()
     cycle = make_cycle(controller, model)
     axes = selection(controller)
     end = task.end_time if duration is None else float(duration)
-    clock_every = max(1, round(float(sim.get("rate_hz", 1000.0))
-                               / float(sim.get("clock_rate_hz", 100.0))))
+    clock_every = max(1, round(sim["rate_hz"] / sim["clock_rate_hz"]))
     rows = {k: [] for k in ("t", "tip", "force", "reference", "desired", "torque", "measured",
                             "force_error")}
     world = make_world(sim, model)

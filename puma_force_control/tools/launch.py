@@ -1,13 +1,16 @@
 """puma_launch: run one scenario as plain processes (ROS launch is not available).
 
-    puma_launch SCENARIO.yaml [--domain-id N] [--record DIR] [--timeout S] [--grace S]
+    puma_launch SCENARIO.yaml [--algorithm LAW] [--robot ROBOT] [--domain-id N] [--record DIR]
+                              [--timeout S] [--grace S]
 
 SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
-``scenarios/line_admittance.yaml``) with one section per node: ``puma_sim``, ``force_controller``
-and ``trajectory`` (and optionally ``recorder``). Each node runs as
-``<console script> --ros-args --params-file SCENARIO``; the controller gets
-``config/controller_<algorithm>.yaml`` (the law's thesis gains) first, if it exists, so that the
-scenario's values override it. With ``--record DIR`` the recorder
+``scenarios/circle.yaml``) with one section per node: ``puma_sim``, ``force_controller`` and
+``trajectory`` (optionally ``recorder``, and ``/**`` for every node). ``--algorithm`` picks the
+law (default: the file's), ``--robot`` the robot (default: the file's, else the thesis PUMA);
+puma_force_control.scenario composes the run's params file from them: the law's
+config/controller_<law>.yaml beneath the scenario, the robot in ``/**``, every parameter name
+checked against the nodes' specs. Each node runs as ``<console script> --ros-args --params-file
+RUN.yaml`` with that one file (printed at start, removed at exit). With ``--record DIR`` the recorder
 ``puma_ros bag record -o DIR --all --node-name recorder --ready-for puma_sim`` runs as a fourth
 process (a lockstep sim with ``lockstep_wait_for: [..., recorder]`` waits until it records). Every
 section is checked before anything starts: a section that names no node of the scenario (a typo),
@@ -29,7 +32,6 @@ Exit status: 0 when the task is done (also when a node exits 0 and done comes wi
 s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on timeout, 128 + signal number when interrupted.
 """
 import argparse
-import difflib
 import os
 import shutil
 import signal
@@ -40,16 +42,16 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import tempfile
+
 import rclpy
 import yaml
 from std_msgs.msg import Bool
 
-from puma_force_control.paths import config_dir, config_file
+from puma_force_control.paths import config_file
 from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
+from puma_force_control.scenario import NODES, RECORDER, check_sections, compose
 
-NODES = ("puma_sim", "force_controller", "trajectory")   # node name == console script name
-RECORDER = "recorder"
-WILDCARD = "/**"  # a ros2 params file's section for every node
 DONE_TOPIC = "/trajectory/done"
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
@@ -74,54 +76,30 @@ def find_executable(name: str) -> str:
     return found
 
 
-def check_sections(sections, source) -> dict:
-    """The sections of a scenario, {node: section}, or ValueError naming a bad one."""
-    if not isinstance(sections, dict):
-        raise ValueError(f"{source}: expected node sections (puma_sim: ..., force_controller: "
-                         f"...), got {type(sections).__name__}")
-    known = (*NODES, RECORDER)
-    for name, section in sections.items():
-        node = str(name).lstrip("/") if name != WILDCARD else name
-        if node not in known and name != WILDCARD:
-            close = difflib.get_close_matches(str(node), known, n=1)
-            hint = f" (did you mean {close[0]}?)" if close else ""
-            raise ValueError(f"{source}: section {name!r} names no node of a scenario{hint}: "
-                             f"expected {', '.join(known)} or {WILDCARD}")
-        parameters = section.get("ros__parameters") if isinstance(section, dict) else None
-        if not isinstance(parameters, dict):
-            got = "null" if section is None else repr(section)[:60]
-            raise ValueError(f"{source}: section {name!r} must be a mapping with "
-                             f"ros__parameters (a mapping of parameters), got {got}")
-    missing = [name for name in NODES if not any(str(k).lstrip("/") == name for k in sections)]
-    if missing:
-        raise ValueError(f"{source}: no section for {', '.join(missing)}")
-    return {str(k).lstrip("/") if k != WILDCARD else k: v for k, v in sections.items()}
-
-
-def scenario_commands(scenario: Path, record_dir=None) -> list:
-    """The processes of a scenario file, recorder first so it sees every topic appear."""
+def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None) -> Path:
+    """The run's params file (scenario.compose) written into ``directory``."""
     with open(scenario, encoding="utf-8") as f:
-        sections = check_sections(yaml.safe_load(f) or {}, scenario)
+        raw = yaml.safe_load(f) or {}
+    composed = compose(raw, algorithm, robot, source=scenario)
+    path = Path(directory) / f"{scenario.stem}.run.yaml"
+    path.write_text(f"# composed by puma_launch from {scenario}\n"
+                    + yaml.safe_dump(composed, sort_keys=False))
+    return path
+
+
+def scenario_commands(params_file: Path, record_dir=None) -> list:
+    """The processes of a composed params file, recorder first so it sees every topic appear."""
+    with open(params_file, encoding="utf-8") as f:
+        sections = check_sections(yaml.safe_load(f) or {}, params_file)
     commands = []
     if record_dir is not None:
         recorder = [find_executable("puma_ros"), "bag", "record", "-o", str(record_dir), "--all",
                     "--node-name", RECORDER, "--ready-for", NODES[0]]
-        params = _params_args([scenario]) if RECORDER in sections else []
+        params = _params_args([params_file]) if RECORDER in sections else []
         commands.append(NodeCommand(RECORDER, recorder + params))
     for name in NODES:
-        files = [scenario]
-        if name == "force_controller":
-            files = _controller_gains(sections[name]) + files
-        commands.append(NodeCommand(name, [find_executable(name)] + _params_args(files)))
+        commands.append(NodeCommand(name, [find_executable(name)] + _params_args([params_file])))
     return commands
-
-
-def _controller_gains(section) -> list:
-    """config/controller_<algorithm>.yaml if it exists: the law's thesis gains, which the
-    scenario's own values then override (a later --params-file wins)."""
-    algorithm = ((section or {}).get("ros__parameters") or {}).get("algorithm")
-    gains = config_dir() / f"controller_{algorithm}.yaml"
-    return [gains] if algorithm and gains.is_file() else []
 
 
 def _params_args(files) -> list:
@@ -286,7 +264,12 @@ def _error(text: str):
 
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(prog="puma_launch", description=__doc__.split("\n\n")[0])
-    parser.add_argument("scenario", help="ros2 params file, a path or a name under config/")
+    parser.add_argument("scenario", help="ros2 params file, a path or a name under config/ "
+                        "(e.g. scenarios/circle.yaml)")
+    parser.add_argument("--algorithm", help="the control law (default: the scenario's, else "
+                        "admittance)")
+    parser.add_argument("--robot", help="the robot's model file (puma560_thesis, xarm6, panda or "
+                        "a path; default: the scenario's, else puma560_thesis)")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for every node")
     parser.add_argument("--record", metavar="DIR", help="also record all topics into DIR")
     parser.add_argument("--timeout", type=float, help="stop after this many wall-clock seconds")
@@ -297,12 +280,16 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    try:
-        commands = scenario_commands(config_file(args.scenario).resolve(), args.record)
-    except (OSError, ValueError, yaml.YAMLError) as exc:
-        _error(str(exc))
-        return EXIT_DIED
-    return run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
+    with tempfile.TemporaryDirectory(prefix="puma_launch_") as directory:
+        try:
+            scenario = config_file(args.scenario).resolve()
+            params_file = compose_file(scenario, Path(directory), args.algorithm, args.robot)
+            commands = scenario_commands(params_file, args.record)
+        except (OSError, ValueError, yaml.YAMLError) as exc:
+            _error(str(exc))
+            return EXIT_DIED
+        Output().info(f"scenario {scenario}; run parameters {params_file}")
+        return run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,10 @@
-# Scenario line x admittance: a straight line on the wall x = 0.6 m (thesis figs. 5.4-5.7).
-# Run: puma_launch scenarios/line_admittance.yaml
-# A standard ros2 params file, one section per node. The law's thesis gains are the controller's
-# defaults, overridden by config/controller_admittance.yaml if it exists,
-# which the launcher passes before this file. Only task-specific overrides are here.
+# Scenario line: a straight line on the wall x = 0.6 m (thesis figs. 5.4-5.7).
+# Run: puma_launch scenarios/line.yaml --algorithm LAW [--robot ROBOT]
+# A standard ros2 params file, one section per node (/** for all). The law (--algorithm, default
+# admittance) brings its defaults from config/controller_<law>.yaml: its gains and the trajectory
+# settings its reference needs (e.g. the path 5 mm behind the wall). The robot (--robot, default
+# puma560_thesis) brings the task's placement from its model file (config/<robot>.yaml). Only the
+# task's own settings are here.
 puma_sim:
   ros__parameters:
     mode: lockstep
@@ -24,8 +26,4 @@ trajectory:
   ros__parameters:
     task: line
     duration: 6.0   # s: the hold lets the slower laws (hybrid: (1 + kp)/ki = 1.6 s) settle
-    desired_force: 15.0   # N
-    # thesis setup: one path for every law, 5 mm behind the wall (added here: the thesis' stiffness
-    # and impedance results need such an overrun, "the overrun into the surface is limited as K_F
-    # rises"; it gives no value)
-    surface_offset: 0.005   # m
+    desired_force: 15.0   # N (the laws without a force set-point ignore it)

@@ -1,8 +1,10 @@
-# Scenario circle x implicit_force: a circle (radius 0.1 m) on the wall x = 0.6 m (figs. 5.8-13).
-# Run: puma_launch scenarios/circle_implicit_force.yaml
-# A standard ros2 params file, one section per node. The law's thesis gains are the controller's
-# defaults, overridden by config/controller_implicit_force.yaml if it exists,
-# which the launcher passes before this file. Only task-specific overrides are here.
+# Scenario circle: a circle (radius 0.1 m) on the wall x = 0.6 m (figs. 5.8-13).
+# Run: puma_launch scenarios/circle.yaml --algorithm LAW [--robot ROBOT]
+# A standard ros2 params file, one section per node (/** for all). The law (--algorithm, default
+# admittance) brings its defaults from config/controller_<law>.yaml: its gains and the trajectory
+# settings its reference needs (e.g. the path 5 mm behind the wall). The robot (--robot, default
+# puma560_thesis) brings the task's placement from its model file (config/<robot>.yaml). Only the
+# task's own settings are here.
 puma_sim:
   ros__parameters:
     mode: lockstep
@@ -17,11 +19,11 @@ puma_sim:
 
 force_controller:
   ros__parameters:
-    algorithm: implicit_force
+    algorithm: admittance
     input_wait_timeout: 30.0   # s: in lockstep, wait for late inputs rather than hold
 
 trajectory:
   ros__parameters:
     task: circle
     duration: 7.0   # s
-    desired_force: 15.0   # N
+    desired_force: 15.0   # N (the laws without a force set-point ignore it)

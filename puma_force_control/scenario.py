@@ -1,0 +1,145 @@
+"""Scenario files: one standard ros2 params file per task, the law and the robot chosen on top
+(ROS-free; puma_launch, puma_experiment and the in-process backend all compose through here).
+
+    scenarios/circle.yaml   sections puma_sim, force_controller, trajectory (and /** for all)
+
+``compose(raw, algorithm, robot)`` gives the params file a run uses:
+
+1. the law: ``algorithm`` (else the file's force_controller.algorithm, else admittance); its
+   config/controller_<law>.yaml (generated from the law's specs: its gains and the trajectory
+   settings its reference needs, e.g. the path behind the wall) goes beneath the file's values;
+2. the robot: ``robot`` (else the file's) goes into the ``/**`` section, which every node reads,
+   so the simulator, the controller and the trajectory node cannot run different robots.
+
+Every parameter name is checked against the nodes' specs (a typo is refused with the closest
+name), since a ROS node silently ignores a parameter it does not declare.
+"""
+import copy
+import difflib
+
+import yaml
+
+from puma_force_control.paths import config_dir, config_file
+
+NODES = ("puma_sim", "force_controller", "trajectory")
+RECORDER = "recorder"
+WILDCARD = "/**"  # a ros2 params file's section for every node
+DEFAULT_ALGORITHM = "admittance"
+STANDARD_PARAMETERS = ("use_sim_time",)   # every rclpy node has it; no spec lists it
+
+
+def check_sections(sections, source) -> dict:
+    """The sections of a scenario, {node: section}, or ValueError naming a bad one."""
+    if not isinstance(sections, dict):
+        raise ValueError(f"{source}: expected node sections (puma_sim: ..., force_controller: "
+                         f"...), got {type(sections).__name__}")
+    known = (*NODES, RECORDER)
+    for name, section in sections.items():
+        node = str(name).lstrip("/") if name != WILDCARD else name
+        if node not in known and name != WILDCARD:
+            close = difflib.get_close_matches(str(node), known, n=1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise ValueError(f"{source}: section {name!r} names no node of a scenario{hint}: "
+                             f"expected {', '.join(known)} or {WILDCARD}")
+        parameters = section.get("ros__parameters") if isinstance(section, dict) else None
+        if not isinstance(parameters, dict):
+            got = "null" if section is None else repr(section)[:60]
+            raise ValueError(f"{source}: section {name!r} must be a mapping with "
+                             f"ros__parameters (a mapping of parameters), got {got}")
+    missing = [name for name in NODES if not any(str(k).lstrip("/") == name for k in sections)]
+    if missing:
+        raise ValueError(f"{source}: no section for {', '.join(missing)}")
+    return {str(k).lstrip("/") if k != WILDCARD else k: v for k, v in sections.items()}
+
+
+def load(name) -> dict:
+    """A scenario file's content (a path, or a name under config/ such as
+    ``scenarios/line.yaml``)."""
+    path = config_file(name)
+    with open(path, encoding="utf-8") as f:
+        return check_sections(yaml.safe_load(f) or {}, path)
+
+
+def flatten(section, prefix="") -> dict:
+    """A ros2 params section with nested dicts -> {'inner_loop.wn': 50.0, ...}."""
+    out = {}
+    for key, value in (section or {}).items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def _parameters(raw, node) -> dict:
+    return flatten((raw.get(node) or {}).get("ros__parameters"))
+
+
+def algorithm_of(raw) -> str:
+    return _parameters(raw, "force_controller").get("algorithm", DEFAULT_ALGORITHM)
+
+
+def law_file(algorithm):
+    """config/controller_<algorithm>.yaml, or None for a law without one (a plugin's)."""
+    path = config_dir() / f"controller_{algorithm}.yaml"
+    return path if path.is_file() else None
+
+
+def compose(raw: dict, algorithm=None, robot=None, source="scenario") -> dict:
+    """The params file a run uses (module docstring); ``raw`` is not changed."""
+    out = check_sections(copy.deepcopy(raw), source)
+    algorithm = algorithm or algorithm_of(out)
+    path = law_file(algorithm)
+    if path is not None:
+        with open(path, encoding="utf-8") as f:
+            law = yaml.safe_load(f) or {}
+        for node, section in law.items():
+            below = flatten(section.get("ros__parameters"))
+            above = _parameters(out, node)
+            out.setdefault(node, {})["ros__parameters"] = {**below, **above}
+    controller = out["force_controller"].setdefault("ros__parameters", {})
+    controller["algorithm"] = algorithm
+    if robot:
+        out.setdefault(WILDCARD, {}).setdefault("ros__parameters", {})["robot"] = robot
+        for node in NODES:  # a node's own value would beat the wildcard
+            out[node]["ros__parameters"].pop("robot", None)
+    check_names(out, source)
+    return out
+
+
+def node_parameters(raw: dict) -> dict:
+    """{node: flat parameters} as each node reads a params file: the ``/**`` values it declares,
+    then its own section's."""
+    specs = node_specs()
+    common = _parameters(raw, WILDCARD)
+    out = {}
+    for node in NODES:
+        names = {spec.name for spec in specs[node]}
+        out[node] = {**{k: v for k, v in common.items() if k in names},
+                     **_parameters(raw, node)}
+    return out
+
+
+def node_specs() -> dict:
+    """{node: its ParameterSpecs} (imported here: puma_sim's pulls in the physics engine)."""
+    from puma_force_control.controller_config import controller_parameters
+    from puma_force_control.trajectory_config import TRAJECTORY_PARAMETERS
+    from puma_sim.config import SIM_PARAMETERS
+    return {"puma_sim": SIM_PARAMETERS, "force_controller": controller_parameters(),
+            "trajectory": TRAJECTORY_PARAMETERS}
+
+
+def check_names(raw: dict, source="scenario"):
+    """ValueError for a parameter no node declares (with the closest declared name)."""
+    specs = node_specs()
+    every = set(STANDARD_PARAMETERS).union(*({s.name for s in v} for v in specs.values()))
+    for node in (*NODES, WILDCARD):
+        names = every if node == WILDCARD else \
+            {s.name for s in specs[node]} | set(STANDARD_PARAMETERS)
+        for name in _parameters(raw, node):
+            if name not in names:
+                close = difflib.get_close_matches(name, names, n=1)
+                hint = f" (did you mean {close[0]}?)" if close else ""
+                raise ValueError(f"{source}: {node} has no parameter {name!r}{hint}; "
+                                 f"`{node if node != WILDCARD else 'puma_sim'} --help` lists them")
