@@ -31,7 +31,7 @@ Sign conventions
     F (``SimState.contact_force``) is the force the tool applies to the environment, in world:
     +15 N along u1 presses the wall x = 0.6 m. The environment pushes the tip with -F.
 
-    The F/T sensor sits at the wrist flange (frame ``ft_sensor``: origin of DH frame 6, its axes).
+    The F/T sensor sits at the wrist flange (frame ``ft_sensor``, the model's sensor link, its axes).
     Like a real one it reports the wrench the tool exerts on the sensor, in its own axes, torques
     about its origin. The tool (mass m_t, centre of mass c from the sensor origin, treated as a
     point mass) moves with the hand; Newton for the tool gives

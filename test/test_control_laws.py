@@ -640,3 +640,38 @@ def test_adaptive_admittance_learns_the_wall_and_holds_the_force(k_e, monkeypatc
     assert loop.law._kp[0] * k == pytest.approx(loop.law.gains["loop_gain"])
     assert loop.law._ki[0] * k / (1.0 + loop.law.gains["loop_gain"]) == \
         pytest.approx(loop.law.gains["bandwidth"])
+
+
+# -- the registry ----------------------------------------------------------------------------------
+
+def test_the_registry_lists_every_law_and_setup_makes_one_executable_each():
+    import sys
+    from pathlib import Path
+
+    from puma_force_control.control.registry import BUILTIN_LAWS
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+    from setup import EXECUTABLES
+    assert list(ALGORITHMS) == list(BUILTIN_LAWS)
+    for name, law in ALGORITHMS.items():
+        assert law.name == name
+        assert EXECUTABLES[f"{name}_controller"].endswith(f":main_{name}")
+    from puma_force_control.nodes import force_controller
+    assert force_controller.main_hybrid.keywords == {"algorithm": "hybrid"}
+
+
+def test_a_law_plugin_joins_through_its_entry_point_and_may_not_take_a_name(monkeypatch):
+    from importlib.metadata import EntryPoint
+
+    from puma_force_control.control import registry
+    plugin = EntryPoint("my_law", "test_control_laws:MyLaw", registry.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(registry, "entry_points", lambda group: [plugin])
+    laws = registry.load_laws()
+    assert laws["my_law"] is MyLaw and "admittance" in laws
+    taken = EntryPoint("admittance", "test_control_laws:MyLaw", registry.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(registry, "entry_points", lambda group: [taken])
+    with pytest.raises(ValueError, match="the name 'admittance' is taken"):
+        registry.load_laws()
+
+
+class MyLaw(ALGORITHMS["stiffness"]):
+    name = "my_law"

@@ -12,7 +12,7 @@ Conventions (docs/architecture.md):
   axes of the desired force F_D. Orientation is always
   position-controlled: the laws modify only the translational part of the reference.
 * Every law is ``reset(measurement, reference, torque=None)`` then
-  ``step(measurement, reference, dt) -> tau (6,)``. ``torque`` is the command the previous law
+  ``step(measurement, reference, dt) -> tau (dof,)``. ``torque`` is the command the previous law
   sent: a law with internal state starts from the state that reproduces it (bumpless switch).
   Laws without internal state (stiffness, implicit_force) switch in with whatever step their
   own command implies.
@@ -404,7 +404,7 @@ class ControlLaw:
         further along ``offset`` (its deviation from X_D; None for a law that does not move it).
         With the torque saturated by the integrator (beyond the limit, within it without the
         integrator's own torque): those whose torque pushes that joint further out.
-        ``influence()``: d tau / d value (6 x 3), computed only then; None for a law whose
+        ``influence()``: d tau / d value (dof x 3), computed only then; None for a law whose
         output is the modified reference (its limit is the reach)."""
         if not self.unreachable and self.saturated is None:
             return None
@@ -503,7 +503,7 @@ def position_subspace_torque(inner, state, reference, s) -> np.ndarray:
 
 
 def force_influence(state: ArmState) -> np.ndarray:
-    """d tau / d f (6 x 3) of a tip force f mapped by J^T (hybrid, explicit force)."""
+    """d tau / d f (dof x 3) of a tip force f mapped by J^T (hybrid, explicit force)."""
     return state.jacobian[:3].T
 
 

@@ -137,7 +137,7 @@ class ControlCycle:
             self._restart = "fresh"
 
     def step(self, t, q, qd, ft_force, reference, dt=None) -> np.ndarray:
-        """tau (6,) for the state (t, q, qd), the F/T force reading ``ft_force`` (sensor frame)
+        """tau (dof,) for the state (t, q, qd), the F/T force reading ``ft_force`` (sensor frame)
         and ``reference`` (control.Reference at t). ``dt`` defaults to t minus the last step's t
         (0 on the first step and after a fresh restart)."""
         q = np.asarray(q, float)
@@ -200,7 +200,7 @@ class ControlCycle:
         self.non_finite_outputs += 1
         fallback = self.model.gravity_torque(q)
         if not np.isfinite(fallback).all():
-            fallback = np.zeros(6)
+            fallback = np.zeros(len(q))
         magnitude = math.hypot(*self.force)
         self._report.error(
             "non-finite", f"non-finite torque from {self.law.name} at t={t:.3f} s (max |qd| "
