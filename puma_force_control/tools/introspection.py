@@ -8,6 +8,8 @@ import importlib
 import yaml
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+SETTLE_TIME = 1.0  # s: a graph unchanged this long has settled
+
 
 def import_message_type(type_name: str):
     """'pkg/msg/Name' (or 'pkg/Name') -> the message class; ValueError if not installed."""
@@ -70,3 +72,21 @@ def matching_qos(offered: list[QoSProfile], depth: int = 10) -> QoSProfile:
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+
+class Settling:
+    """Whether discovery has settled: ``update(t, state, found)`` with the time, what the graph
+    shows (e.g. the other nodes and topics) and whether it shows anything of others is True once
+    something was found and the state stayed the same for ``settle`` s, or ``bound`` s after the
+    first update (an empty graph waits that long)."""
+
+    def __init__(self, bound: float, settle: float = SETTLE_TIME):
+        self.bound, self.settle = bound, settle
+        self._start = self._since = self._state = None
+
+    def update(self, t: float, state, found: bool) -> bool:
+        if self._start is None:
+            self._start = t
+        if self._since is None or state != self._state:
+            self._since, self._state = t, state
+        return (found and t - self._since >= self.settle) or t - self._start >= self.bound

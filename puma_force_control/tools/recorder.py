@@ -15,6 +15,17 @@ takes well under a second whatever the traffic. The writer closes an MCAP chunk 
 file) every CHUNK_PERIOD, so a SIGKILL loses at most that much besides the summary and
 metadata.yaml; `reindex()` (`puma_ros bag reindex`) rewrites those from the readable messages.
 
+The arm in 3D: when the recorder records /joint_states (named, or with all_topics) and its
+``robot`` (constructor argument, or the node parameter ``robot``: a model of robots/, default
+puma560_thesis, '' for none) is set, it also writes what robot_state_publisher would publish
+(tools/robot_topics.py): /robot_description and /tf_static once at the start, latched, and one /tf
+message per joint state, at the joint state's log time and header stamp, computed in the writer
+thread (a batch of joint states at a time). Graph publishers of those three topics are then not
+recorded (the bag would hold two sources).
+
+metadata.yaml names the ROS distro (ROS_DISTRO, else kilted: the wheels' and the type store's)
+where rosbags writes its own name; the copy of the metadata inside the MCAP file keeps it.
+
 Readiness: with ``ready_for`` (node names) the recorder announces its subscriptions on its latched
 ~/ready (ros_common.announce_ready) once it records every topic those nodes publish, so that a
 lockstep puma_sim naming it in lockstep_wait_for holds state 0 until the bag can get it.
@@ -25,6 +36,7 @@ lockstep puma_sim naming it in lockstep_wait_for holds state 0 until the bag can
 """
 import math
 import os
+import re
 import shutil
 import tempfile
 import threading
@@ -50,8 +62,10 @@ from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import TypesysError
 
+from puma_force_control.robots import DEFAULT_ROBOT
 from puma_force_control.ros_common import (CallerPolled, SubscriptionPoller, announce_ready,
                                            polled_callback)
+from puma_force_control.tools import robot_topics
 from puma_force_control.tools.introspection import import_message_type, matching_qos, offered_qos
 
 QUEUE_DEPTH = 1000  # per subscription (KEEP_LAST): 1 s of 1 kHz joint states in the reader
@@ -64,13 +78,15 @@ CHUNK_PERIOD = 0.5  # s between two MCAP chunks on disk (what a SIGKILL can lose
 # of the executor, and the subscriptions match the offered QoS anyway.
 NO_EVENT_HANDLERS = SubscriptionEventCallbacks(use_default_callbacks=False)
 STORAGE_IDS = {".mcap": "mcap", ".db3": "sqlite3"}
+ROS_DISTRO = "kilted"  # of the rclpy wheels and of the type store (Stores.ROS2_KILTED)
 
 
 class BagRecorder:
     """Records topics into a new rosbag2 directory from its own node, context and threads."""
 
     def __init__(self, output, topics=(), *, all_topics=False, use_sim_time=False,
-                 domain_id=None, node_name=None, ready_for=(), log=print):
+                 domain_id=None, node_name=None, ready_for=(), robot=DEFAULT_ROBOT,
+                 ros_args=None, log=print):
         if not topics and not all_topics:
             raise ValueError("give topics to record or all_topics=True")
         self.output = Path(output)
@@ -83,6 +99,11 @@ class BagRecorder:
         self._ready_for = [n if n.startswith("/") else "/" + n for n in ready_for]
         self._ready_pub = None
         self._log = log
+        self._robot = robot or ""  # the node parameter's default
+        self._ros_args = list(ros_args) if ros_args else None
+        self._robot_topics = None  # robot_topics.RobotTopics while they are written
+        self._own = {}  # topic -> connection of the topics this recorder writes itself
+        self._tf_failed = False
         self._typestore = get_typestore(Stores.ROS2_KILTED)
         self._pending = deque()  # (connection, log time ns, serialized message)
         self._lock = threading.Lock()  # the rosbags Writer is used from two threads
@@ -99,17 +120,26 @@ class BagRecorder:
         self.stop()
 
     def start(self):
-        self._writer = Writer(self.output, version=9, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
-        self._log(f"Recording to {self.output}")
         self._context = Context()
-        rclpy.init(context=self._context, domain_id=self._domain_id,
+        rclpy.init(args=self._ros_args, context=self._context, domain_id=self._domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
-        self._node = rclpy.create_node(
-            self._node_name, context=self._context, enable_rosout=False,
-            start_parameter_services=False,
-            parameter_overrides=[Parameter("use_sim_time", value=self._use_sim_time)])
+        try:
+            self._node = rclpy.create_node(
+                self._node_name, context=self._context, enable_rosout=False,
+                start_parameter_services=False,
+                parameter_overrides=[Parameter("use_sim_time", value=self._use_sim_time)])
+            robot = self._node.declare_parameter("robot", self._robot).value
+            if robot and (self._all_topics or robot_topics.JOINT_STATES_TOPIC in self._wanted):
+                self._robot_topics = robot_topics.RobotTopics(robot, self._typestore)
+            self._writer = Writer(self.output, version=9, storage_plugin=StoragePlugin.MCAP)
+            self._writer.open()
+        except BaseException:  # a bad robot name, an existing directory: nothing left running
+            rclpy.shutdown(context=self._context)
+            raise
+        self._log(f"Recording to {self.output}")
         self._now = self._sim_now if self._use_sim_time else time.time_ns
+        if self._robot_topics is not None:
+            self._write_robot_topics()
         self._group = CallerPolled()
         self._subscriptions = []  # (subscription, connection), in the poller's order
         self._poller = None
@@ -124,6 +154,22 @@ class BagRecorder:
             thread.start()
         return self
 
+    def _write_robot_topics(self):
+        """The robot's connections; /robot_description and /tf_static written once, now."""
+        topics = self._robot_topics
+        for topic in robot_topics.TOPICS:
+            self._own[topic] = self._writer.add_connection(
+                topic, robot_topics.MESSAGE_TYPES[topic], typestore=self._typestore,
+                offered_qos_profiles=[robot_topics.OFFERED_QOS[topic]])
+            self.counts[topic] = 0
+        now = self._now()
+        for topic, data in ((robot_topics.DESCRIPTION_TOPIC, topics.description_message()),
+                            (robot_topics.TF_STATIC_TOPIC, topics.static_message())):
+            self._writer.write(self._own[topic], now, data)
+            self.counts[topic] += 1
+        self._log(f"Writing /robot_description, /tf_static and /tf of {topics.robot} "
+                  f"(from /joint_states)")
+
     def stop(self) -> dict:
         """Stop, drain, close the bag; returns the messages written per topic."""
         if not self._threads:
@@ -132,6 +178,7 @@ class BagRecorder:
         for thread in self._threads:
             thread.join()
         self._writer.close()
+        set_ros_distro(self.output)
         self._executor.shutdown()
         self._node.destroy_node()
         rclpy.shutdown(context=self._context)
@@ -187,15 +234,42 @@ class BagRecorder:
 
     def _write_pending(self):
         pending, write, counts = self._pending, self._writer.write, self.counts
+        batch = [pending.popleft() for _ in range(len(pending))]  # the take thread appends
+        tf = self._tf_messages(batch)
+        tf_connection = self._own.get(robot_topics.TF_TOPIC)
         with self._lock:
-            while pending:
-                connection, stamp, data = pending.popleft()
+            for k, (connection, stamp, data) in enumerate(batch):
                 write(connection, stamp, data)
                 counts[connection.topic] += 1
+                if tf.get(k) is not None:
+                    write(tf_connection, stamp, tf[k])
+                    counts[robot_topics.TF_TOPIC] += 1
+
+    def _tf_messages(self, batch) -> dict:
+        """{index in batch: /tf payload} for the batch's joint states (none without a robot)."""
+        if self._robot_topics is None:
+            return {}
+        index = [k for k, (c, _, _) in enumerate(batch)
+                 if c.topic == robot_topics.JOINT_STATES_TOPIC]
+        if not index:
+            return {}
+        try:  # a malformed state must not stop the recording
+            payloads = self._robot_topics.tf_messages([bytes(batch[k][2]) for k in index])
+        except Exception as exc:  # noqa: BLE001 - reported once, the bag goes on
+            if not self._tf_failed:
+                self._log(f"No /tf for some joint states: {exc.__class__.__name__}: {exc}")
+                self._tf_failed = True
+            return {}
+        return dict(zip(index, payloads))
 
     def _scan(self):
         for topic, types in self._node.get_topic_names_and_types():
             if topic in self._handled or not self._wants(topic):
+                continue
+            if topic in self._own:
+                self._handled.add(topic)
+                self._log(f"Not recording {topic} from the graph: the recorder writes it "
+                          f"for {self._robot_topics.robot}")
                 continue
             offered = offered_qos(self._node, topic)
             if offered:  # the offered QoS decides how to subscribe
@@ -293,6 +367,7 @@ def reindex(path, log=print) -> dict:
                 counts[connection.topic] = counts.get(connection.topic, 0) + 1
     finally:
         writer.close()
+    set_ros_distro(target)
     for old in bag.iterdir():
         if old.name == "metadata.yaml" or old.suffix == ".mcap":
             old.unlink()
@@ -313,6 +388,18 @@ def _reindexed_connection(writer, typestore, channel, schema):
     return writer.add_connection(channel.topic, msgtype, typestore=typestore,
                                  serialization_format=channel.message_encoding,
                                  offered_qos_profiles=qos)
+
+
+def set_ros_distro(bag, distro=None):
+    """Name the ROS distro in a bag's metadata.yaml (rosbags writes 'rosbags' there and offers no
+    way to set it): ROS_DISTRO, else kilted. The line is replaced in place, nothing else moves."""
+    distro = distro or os.environ.get("ROS_DISTRO") or ROS_DISTRO
+    path = Path(bag) / "metadata.yaml"
+    text = path.read_text(encoding="utf-8")
+    fixed = re.sub(r"^(\s*ros_distro:).*$", lambda m: f"{m.group(1)} {distro}", text,
+                   count=1, flags=re.M)
+    if fixed != text:
+        path.write_text(fixed, encoding="utf-8")
 
 
 def bag_qos(profile) -> Qos:
@@ -337,29 +424,54 @@ def default_bag_name() -> str:
 
 
 def bag_info(path) -> str:
-    """A summary of a bag directory (or storage file) in the layout of `ros2 bag info`."""
+    """A summary of a bag directory (or storage file) in the layout of `ros2 bag info`, with each
+    topic's rate (``topic_rate``) after its count."""
     path = Path(path)
     files = [path]
     if path.is_dir():
         files = sorted(p for p in path.iterdir() if p.name != "metadata.yaml")
     with Reader(path) as reader:
         topics = sorted(reader.topics.items())
+        spans = {}  # topic -> [first, last] log time
+        for connection, stamp, _ in reader.messages():
+            span = spans.setdefault(connection.topic, [stamp, stamp])
+            span[0], span[1] = min(span[0], stamp), max(span[1], stamp)
         lines = [
             ("Files", ", ".join(p.name for p in files)),
             ("Bag size", _size(sum(p.stat().st_size for p in files))),
             ("Storage id", STORAGE_IDS.get(files[0].suffix, "") if files else ""),
+            ("ROS distro", _ros_distro(path)),
             ("Duration", f"{reader.duration * 1e-9:.9f}s"),
             ("Start", _time(reader.start_time if reader.message_count else 0)),
             ("End", _time(reader.end_time if reader.message_count else 0)),
             ("Messages", str(reader.message_count)),
         ]
-    out = [f"{key + ':':<19}{value}" for key, value in lines]
+    out = [f"{key + ':':<19}{value}" for key, value in lines if value is not None]
     width = max((len(t) for t, _ in topics), default=0)
     for i, (topic, info) in enumerate(topics):
         fmt = info.connections[0].ext.serialization_format
+        rate = topic_rate(info.msgcount, *spans.get(topic, (0, 0)))
         out.append(f"{'Topic information:' if i == 0 else '':<19}Topic: {topic:<{width}} | "
-                   f"Type: {info.msgtype} | Count: {info.msgcount} | Serialization Format: {fmt}")
+                   f"Type: {info.msgtype} | Count: {info.msgcount} | "
+                   f"Rate: {'-' if rate is None else f'{rate:.1f} Hz'} | "
+                   f"Serialization Format: {fmt}")
     return "\n".join(out)
+
+
+def topic_rate(count: int, first_ns: int, last_ns: int):
+    """Messages per second of log time: (count - 1) over the first-to-last span; None for fewer
+    than two messages or no span (one latched message)."""
+    if count < 2 or last_ns <= first_ns:
+        return None
+    return (count - 1) / ((last_ns - first_ns) * 1e-9)
+
+
+def _ros_distro(path: Path):
+    metadata = path / "metadata.yaml" if path.is_dir() else path.parent / "metadata.yaml"
+    if not metadata.is_file():
+        return None
+    match = re.search(r"^\s*ros_distro:\s*(\S+)", metadata.read_text(encoding="utf-8"), re.M)
+    return match.group(1) if match else None
 
 
 def _size(n: int) -> str:

@@ -27,11 +27,15 @@ from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
+from rclpy.utilities import remove_ros_args
 from rosbags.rosbag2 import ReaderError, WriterError
 
 from puma_force_control.tools.introspection import (
-    import_message_type, matching_qos, message_to_yaml, offered_qos, topic_type)
+    SETTLE_TIME, Settling, import_message_type, matching_qos, message_to_yaml, offered_qos,
+    topic_type)
+from puma_force_control.tools.player import DEFAULT_CLOCK_HZ, BagPlayer
 from puma_force_control.tools.recorder import BagRecorder, bag_info, default_bag_name, reindex
+
 
 VALUE_LABELS = {
     ParameterType.PARAMETER_BOOL: "Boolean value is",
@@ -74,6 +78,17 @@ class Session:
         while (left := deadline - time.monotonic()) > 0:
             self.executor.spin_once(timeout_sec=min(left, 0.1))
 
+    def settle(self, bound: float, settle: float = SETTLE_TIME):
+        """Spin until the other nodes and the topics have not changed for ``settle`` s (with at
+        least one other node), at most ``bound`` s: the graph discovery has settled."""
+        settling, own = Settling(bound, settle), self.node.get_fully_qualified_name()
+        while True:
+            others = [n for n in graph_nodes(self.node) if n != own]
+            state = (others, sorted(self.node.get_topic_names_and_types()))
+            if settling.update(time.monotonic(), state, bool(others)):
+                return
+            self.executor.spin_once(timeout_sec=0.05)
+
     def wait_for(self, predicate, timeout=math.inf):
         """Spin until predicate() is truthy (its value) or timeout passes (its last value)."""
         deadline = time.monotonic() + timeout
@@ -95,7 +110,7 @@ def graph_nodes(node) -> list:
 
 def topic_list(args):
     with Session() as session:
-        session.spin_for(args.spin_time)
+        session.settle(args.spin_time, args.settle_time)
         for name, types in sorted(session.node.get_topic_names_and_types()):
             if not topic_or_service_is_hidden(name):
                 print(f"{name} [{', '.join(types)}]" if args.show_types else name)
@@ -157,7 +172,7 @@ def rate_report(stamps) -> str:
 
 def node_list(args):
     with Session() as session:
-        session.spin_for(args.spin_time)
+        session.settle(args.spin_time, args.settle_time)
         own = session.node.get_fully_qualified_name()
         for name in graph_nodes(session.node):
             if name != own:
@@ -265,15 +280,41 @@ def bag_record(args):
     recorder = BagRecorder(args.output or default_bag_name(), args.topics, all_topics=args.all,
                            use_sim_time=args.use_sim_time,
                            node_name=args.node_name or f"puma_ros_{os.getpid()}",
-                           ready_for=args.ready_for, log=lambda line: print(line, flush=True))
+                           ready_for=args.ready_for, ros_args=args.ros_args,
+                           log=lambda line: print(line, flush=True))
     try:
         recorder.start()
-    except WriterError as err:
+    except (WriterError, FileNotFoundError, ValueError) as err:  # the bag exists, a bad robot
         raise CliError(str(err)) from None
     while not stop.wait(0.2):
         pass
     counts = recorder.stop()
     print(f"Recorded {sum(counts.values())} messages to {recorder.output}")
+    for topic, count in sorted(counts.items()):
+        print(f"  {topic}: {count}")
+
+
+def bag_play(args):
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with Session() as session:
+        try:
+            player = BagPlayer(session.node, args.path, args.topics, rate=args.rate,
+                               clock_hz=args.clock, log=lambda line: print(line, flush=True))
+        except (FileNotFoundError, ReaderError, ValueError) as err:
+            raise CliError(str(err)) from None
+        if not player.topics:
+            raise CliError(f"nothing to play in {args.path}")
+        if args.wait_for_subscribers and not player.wait_for_subscribers(
+                args.timeout, SETTLE_TIME, sleep=stop.wait):
+            print(f"No subscriber within {args.timeout:g} s: playing anyway", flush=True)
+        if args.delay > 0.0:
+            stop.wait(args.delay)
+        print(f"Playing {args.path} at rate {args.rate:g}: {', '.join(player.topics)}"
+              + (f", {args.clock:g} Hz /clock" if args.clock else ""), flush=True)
+        counts = player.play(stop)
+    print(f"Played {sum(counts.values())} messages")
     for topic, count in sorted(counts.items()):
         print(f"  {topic}: {count}")
 
@@ -304,13 +345,16 @@ def build_parser() -> argparse.ArgumentParser:
     node = groups.add_parser("node", help="list").add_subparsers(dest="command", required=True)
     with_spin_time(node.add_parser("list")).set_defaults(func=node_list)
     add_param_commands(groups.add_parser("param", help="list, get, set"))
-    add_bag_commands(groups.add_parser("bag", help="record, info, reindex"))
+    add_bag_commands(groups.add_parser("bag", help="record, play, info, reindex"))
     return parser
 
 
 def with_spin_time(parser):
-    parser.add_argument("--spin-time", type=float, default=2.0,
-                        help="seconds to collect the graph (default: 2)")
+    parser.add_argument("--spin-time", type=float, default=5.0,
+                        help="at most this many seconds to collect the graph (default: 5)")
+    parser.add_argument("--settle-time", type=float, default=SETTLE_TIME,
+                        help="the graph has settled once unchanged this long (default: "
+                             f"{SETTLE_TIME:g} s)")
     return parser
 
 
@@ -360,7 +404,21 @@ def add_bag_commands(group):
     record.add_argument("--ready-for", action="append", default=[], metavar="NODE",
                         help="announce ~/ready once every topic of NODE is recorded (a lockstep "
                              "puma_sim can wait for it); repeatable")
-    record.set_defaults(func=bag_record)
+    record.set_defaults(func=bag_record, ros_args=None)
+    play = with_timeout(commands.add_parser(
+        "play", help="republish a bag at its recorded timing"))
+    play.add_argument("path")
+    play.add_argument("-r", "--rate", type=float, default=1.0,
+                      help="speed: 2 plays twice as fast (default: 1)")
+    play.add_argument("--topics", nargs="+", default=[], metavar="TOPIC",
+                      help="only these topics (default: every topic of the bag)")
+    play.add_argument("--clock", type=float, nargs="?", const=DEFAULT_CLOCK_HZ, metavar="HZ",
+                      help=f"publish /clock with the bag time (default {DEFAULT_CLOCK_HZ:g} Hz)")
+    play.add_argument("--delay", type=float, default=0.0, help="seconds to wait before playing")
+    play.add_argument("--wait-for-subscribers", action="store_true",
+                      help="wait until the subscribers have settled: at least one, none new "
+                           f"for {SETTLE_TIME:g} s (at most --timeout s)")
+    play.set_defaults(func=bag_play)
     info = commands.add_parser("info", help="summary of a bag")
     info.add_argument("path")
     info.set_defaults(func=bag_info_command)
@@ -371,7 +429,17 @@ def add_bag_commands(group):
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ros_args = None
+    if "--ros-args" in argv:  # e.g. bag record ... --ros-args -p robot:=xarm6
+        try:
+            ros_args, argv = ["puma_ros", *argv], remove_ros_args(["puma_ros", *argv])[1:]
+        except Exception as err:  # noqa: BLE001 - rclpy's parse error, as one line
+            print(f"puma_ros: {err}", file=sys.stderr)
+            return 1
     args = build_parser().parse_args(argv)
+    if ros_args is not None:
+        args.ros_args = ros_args
     try:
         args.func(args)
     except CliError as err:
