@@ -117,8 +117,8 @@ def test_recording_holds_every_published_message(ros_env, tmp_path):
     summary = run_cli(["bag", "info", str(bag)], env)
     assert summary.returncode == 0, summary.stderr
     assert "Storage id:        mcap" in summary.stdout
-    joint_states = "Topic: /joint_states     | Type: sensor_msgs/msg/JointState | Count: 3000"
-    assert joint_states in summary.stdout
+    joint_states = next(row for row in summary.stdout.splitlines() if "/joint_states " in row)
+    assert "| Type: sensor_msgs/msg/JointState | Count: 3000 | Rate: " in joint_states
 
 
 def test_sigterm_stopped_recording_is_complete_and_readable(ros_env, tmp_path):
