@@ -14,6 +14,12 @@ CONTACT_EPS = 1e-6       # N
 SETTLING_BAND = 0.02     # +-2 % of F_D
 IMPACT_WINDOW = 0.2      # s after first contact (and around the corner) for the peak force
 STEADY_FRACTION = 0.25   # the last quarter of the contact window (to the run's end) is "steady"
+# The laws whose command does not depend on F_D: the force follows from the position reference,
+# the law's compliance and the surface (X_D* = X_D - K_F F, a target impedance). F_D still comes
+# with their runs (it selects the force axes) but is no target: the metrics against it (force
+# RMSE, overshoot, settling) are n/a for them, and the figures draw no "desired" line.
+NO_FORCE_SET_POINT = frozenset({"stiffness", "impedance", "first_order_impedance"})
+SET_POINT_METRICS = ("force_rmse", "overshoot_percent", "settling_time")
 
 
 @dataclass
@@ -57,9 +63,17 @@ class RunMetrics:
     path_rmse: float
     max_force: float
     diverged: bool
+    force_set_point: bool = True  # False: SET_POINT_METRICS are n/a (nan), NO_FORCE_SET_POINT
 
     def as_dict(self):
         return asdict(self)
+
+
+def has_force_set_point(run: RunSeries) -> bool:
+    """Whether the run's law tracks F_D: False for the NO_FORCE_SET_POINT laws, by the run's
+    labels["parameters"]["force_controller"]["algorithm"] (True where the labels do not say)."""
+    parameters = (run.labels or {}).get("parameters") or {}
+    return (parameters.get("force_controller") or {}).get("algorithm") not in NO_FORCE_SET_POINT
 
 
 def normal_force(run: RunSeries):
@@ -188,10 +202,11 @@ def compute_metrics(run: RunSeries) -> RunMetrics:
     finite = np.all(np.isfinite(run.tip)) and np.all(np.isfinite(run.force))
     diverged = (not finite) or float(np.nanmax(f_abs)) > 1e4
     contact = contact_mask(np.nan_to_num(f_abs))
+    set_point = has_force_set_point(run)
     if not contact.any():
         nan = float("nan")
         return RunMetrics(nan, nan, nan, nan, nan, nan, nan, nan, 0, _path_rmse(run),
-                          float(np.nanmax(f_abs)), diverged)
+                          float(np.nanmax(f_abs)), diverged, set_point)
     first = int(np.argmax(contact))
     t_contact = t[first]
     # the contact window runs to the end of the run: the hold after the path still presses
@@ -207,11 +222,13 @@ def compute_metrics(run: RunSeries) -> RunMetrics:
     if run.switch_time is not None:
         around = np.abs(t - run.switch_time) <= IMPACT_WINDOW
         corner = _nan_if_empty(f_abs[around], np.max)
+    nan = float("nan")
     return RunMetrics(
         time_to_first_contact=float(t_contact),
-        force_rmse=float(np.sqrt(np.mean(error ** 2))),
-        overshoot_percent=float(overshoot),
-        settling_time=_settling_time(t[window], f_n[window], f_d[window], t_contact),
+        force_rmse=float(np.sqrt(np.mean(error ** 2))) if set_point else nan,
+        overshoot_percent=float(overshoot) if set_point else nan,
+        settling_time=(_settling_time(t[window], f_n[window], f_d[window], t_contact)
+                       if set_point else nan),
         steady_state_mean=_nan_if_empty(f_n[steady], np.mean),
         steady_state_std=_nan_if_empty(f_n[steady], np.std),
         peak_impact_force=float(np.max(f_abs[(t >= t_contact) & (t <= t_contact + IMPACT_WINDOW)])),
@@ -220,6 +237,7 @@ def compute_metrics(run: RunSeries) -> RunMetrics:
         path_rmse=_path_rmse(run),
         max_force=float(np.nanmax(f_abs)),
         diverged=bool(diverged),
+        force_set_point=set_point,
     )
 
 

@@ -36,11 +36,23 @@ def config_dir() -> Path:
 
 
 def config_file(name: str) -> Path:
-    """A file of config/ by name (e.g. 'puma560_thesis.yaml', 'scenarios/line_admittance.yaml')."""
+    """A file of config/ by name (e.g. 'puma560_thesis.yaml', 'scenarios/line_admittance.yaml'):
+    ``locate_config``'s path."""
+    return locate_config(name)[0]
+
+
+def locate_config(name: str) -> tuple:
+    """(path, where it was found) of a config file given by path or by name: the path itself if
+    it is a file, else ``config/<name>`` of the current directory (a checkout's edits count
+    without a reinstall), else ``<name>`` in the installed share's config/ (``config_dir``)."""
     path = Path(name)
     if path.is_file():
-        return path
+        return path, "as given"
+    local = Path.cwd() / "config" / name
+    if local.is_file():
+        return local, "the current directory's config/"
     candidate = config_dir() / name
     if candidate.is_file():
-        return candidate
-    raise FileNotFoundError(f"no config file {name!r} (looked in {config_dir()})")
+        return candidate, f"the installed share ({config_dir()})"
+    raise FileNotFoundError(f"no config file {name!r} (looked in {Path.cwd() / 'config'} and "
+                            f"{config_dir()})")

@@ -1,5 +1,7 @@
 """Figures in the thesis' style (chapter 5): positions and forces against time, the path drawn on
-the surface with a line width that grows with the contact force (figs. 5.13, 5.28, 5.43, 5.59)."""
+the surface with a line width that grows with the contact force (figs. 5.13, 5.28, 5.43, 5.59),
+coloured by it on a scale. The desired force and its settling band (analysis.SETTLING_BAND) are
+drawn only for laws with a force set-point (analysis.has_force_set_point)."""
 import matplotlib
 
 matplotlib.use("Agg")  # files only: no display on the machines this runs on
@@ -8,6 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
+from puma_force_control.analysis import SETTLING_BAND, has_force_set_point  # noqa: E402
 from puma_force_control.geometry import SEAM_Y, WALL_X  # noqa: E402
 
 AXIS_LABELS = ("u1", "u2", "u3")
@@ -16,6 +19,11 @@ AXIS_LABELS = ("u1", "u2", "u3")
 def _legend(ax, n):
     if n > 1:
         ax.legend(fontsize=8, loc="best")
+
+
+def _set_point_run(runs):
+    """The first run whose law tracks F_D (its desired force is drawn), or None."""
+    return next((run for _, run in runs if has_force_set_point(run)), None)
 
 
 def plot_positions(runs, path, title):
@@ -29,31 +37,37 @@ def plot_positions(runs, path, title):
         ax.plot(first.t, first.reference[:, k], "k--", linewidth=0.8, label="reference")
         ax.set_ylabel(f"tip along {AXIS_LABELS[k]} (m)")
         ax.grid(True, alpha=0.3)
-    axes[0].axhline(WALL_X, color="0.5", linewidth=0.8, linestyle=":")
+    axes[0].axhline(WALL_X, color="0.5", linewidth=0.8, linestyle=":",
+                    label=f"wall (u1 = {WALL_X:g} m)")
     axes[-1].set_xlabel("time (s)")
     axes[0].set_title(title)
-    _legend(axes[0], len(runs) + 1)
+    _legend(axes[0], len(runs) + 2)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def plot_forces(runs, path, title, axes_to_plot=(0,)):
-    """Contact force F (applied by the tool) along the given axes against time."""
+    """Contact force F (applied by the tool) along the given axes against time; the desired force
+    and its settling band where a run's law has a force set-point."""
     fig, axes = plt.subplots(len(axes_to_plot), 1, figsize=(8, 3.2 * len(axes_to_plot)),
                              sharex=True, squeeze=False)
+    reference = _set_point_run(runs)
     for row, k in enumerate(axes_to_plot):
         ax = axes[row, 0]
         for label, run in runs:
             ax.plot(run.t, run.force[:, k], label=label, linewidth=1.2)
-        desired = runs[0][1].desired_force[:, k]
+        desired = reference.desired_force[:, k] if reference is not None else np.zeros(1)
         if np.any(desired != 0.0):
-            ax.plot(runs[0][1].t, desired, "k--", linewidth=0.8, label="desired")
+            ax.plot(reference.t, desired, "k--", linewidth=0.8, label="desired")
+            band = SETTLING_BAND * np.abs(desired)
+            ax.fill_between(reference.t, desired - band, desired + band, color="0.6", alpha=0.3,
+                            linewidth=0, label=f"settling band (+-{SETTLING_BAND:.0%})")
         ax.set_ylabel(f"force along {AXIS_LABELS[k]} (N)")
         ax.grid(True, alpha=0.3)
     axes[0, 0].set_title(title)
     axes[-1, 0].set_xlabel("time (s)")
-    _legend(axes[0, 0], len(runs) + 1)
+    _legend(axes[0, 0], len(runs) + (reference is not None))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -70,8 +84,9 @@ def surface_coordinates(tip, discontinuous):
 
 
 def plot_drawn_path(run, path, title, discontinuous=False, max_width=6.0):
-    """The path 'drawn' by the tip: width proportional to the contact force, only where in contact."""
-    fig, ax = plt.subplots(figsize=(6, 6))
+    """The path 'drawn' by the tip: width proportional to the contact force, only where in contact,
+    and coloured by it (the colour bar is the scale)."""
+    fig, ax = plt.subplots(figsize=(6.8, 6))
     h, v = surface_coordinates(run.tip, discontinuous)
     h_ref, v_ref = surface_coordinates(run.reference, discontinuous)
     ax.plot(h_ref, v_ref, "k--", linewidth=0.6, label="reference")
@@ -80,7 +95,11 @@ def plot_drawn_path(run, path, title, discontinuous=False, max_width=6.0):
     points = np.column_stack([h, v]).reshape(-1, 1, 2)
     segments = np.concatenate([points[:-1], points[1:]], axis=1)
     widths = max_width * force[:-1] / peak
-    ax.add_collection(LineCollection(segments, linewidths=widths, colors="tab:blue"))
+    drawn = LineCollection(segments, linewidths=widths, cmap="viridis",
+                           norm=plt.Normalize(0.0, peak))
+    drawn.set_array(force[:-1])
+    ax.add_collection(drawn)
+    fig.colorbar(drawn, ax=ax, fraction=0.046, pad=0.04, label="contact force |F| (N)")
     if discontinuous:
         ax.axvline(SEAM_Y, color="0.5", linestyle=":", linewidth=0.8, label="seam")
     ax.set_xlabel("along the surface, u2 (m)" + (" / unfolded past the seam" if discontinuous else ""))
@@ -106,8 +125,10 @@ def plot_comparison(runs, path, title):
         error = run.tip - run.reference
         tangential = error - np.einsum("ij,ij->i", error, n)[:, None] * n
         ax_e.plot(run.t, 1000 * np.linalg.norm(tangential, axis=1), label=label, linewidth=1.1)
-    ax_f.plot(runs[0][1].t, np.linalg.norm(runs[0][1].desired_force, axis=1), "k--",
-              linewidth=0.8, label="desired")
+    reference = _set_point_run(runs)
+    if reference is not None:
+        ax_f.plot(reference.t, np.linalg.norm(reference.desired_force, axis=1), "k--",
+                  linewidth=0.8, label="desired")
     ax_f.set_ylabel("force along the normal (N)")
     ax_e.set_ylabel("path error along the surface (mm)")
     ax_e.set_xlabel("time (s)")

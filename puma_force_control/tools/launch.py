@@ -3,13 +3,15 @@
     puma_launch SCENARIO.yaml [--domain-id N] [--record DIR] [--timeout S] [--grace S]
 
 SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
-``scenarios/line_admittance.yaml``) with one section per node: ``puma_sim``, ``force_controller``
+``scenarios/line_admittance.yaml``: the current directory's config/ first, then the installed
+share; the launcher prints which file it uses) with one section per node: ``puma_sim``, ``force_controller``
 and ``trajectory`` (and optionally ``recorder``). Each node runs as
 ``<console script> --ros-args --params-file SCENARIO``; the controller gets
 ``config/controller_<algorithm>.yaml`` (the law's thesis gains) first, if it exists, so that the
 scenario's values override it. With ``--record DIR`` the recorder
 ``puma_ros bag record -o DIR --all --node-name recorder --ready-for puma_sim`` runs as a fourth
-process (a lockstep sim with ``lockstep_wait_for: [..., recorder]`` waits until it records). Every
+process (a lockstep sim with ``lockstep_wait_for: [..., recorder]`` waits until it records), given
+the scenario's ``robot`` for the bag's /robot_description and /tf. Every
 section is checked before anything starts: a section that names no node of the scenario (a typo),
 or one that is not a mapping with ``ros__parameters``, is refused naming it. Console scripts are taken from the
 launcher's own directory (bin/ of a pip install, lib/puma_force_control/ of colcon), then from the
@@ -24,6 +26,10 @@ another grace period. Each node runs in its own process group (its own session, 
 Ctrl-C reaches only the launcher, which then stops them all) and the signals go to the
 whole group, so grandchildren stop too; only a process that starts a session of its own, or a
 SIGKILL of the launcher itself, escapes this.
+
+With ``--record``, a run whose task is done ends with one line of its result from the bag
+(steady force, force RMSE, contact losses: analysis.compute_metrics over run_data.load_run), or
+why it could not be computed; ``--no-result`` leaves it out.
 
 Exit status: 0 when the task is done (also when a node exits 0 and done comes within DONE_GRACE
 s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on timeout, 128 + signal number when interrupted.
@@ -44,7 +50,7 @@ import rclpy
 import yaml
 from std_msgs.msg import Bool
 
-from puma_force_control.paths import config_dir, config_file
+from puma_force_control.paths import config_file, locate_config
 from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
 
 NODES = ("puma_sim", "force_controller", "trajectory")   # node name == console script name
@@ -106,8 +112,12 @@ def scenario_commands(scenario: Path, record_dir=None) -> list:
     if record_dir is not None:
         recorder = [find_executable("puma_ros"), "bag", "record", "-o", str(record_dir), "--all",
                     "--node-name", RECORDER, "--ready-for", NODES[0]]
-        params = _params_args([scenario]) if RECORDER in sections else []
-        commands.append(NodeCommand(RECORDER, recorder + params))
+        ros_args = ["--params-file", str(scenario)] if RECORDER in sections else []
+        robot = _robot(sections)  # for the bag's /robot_description and /tf
+        if robot and "robot" not in _parameters(sections.get(RECORDER)):
+            ros_args += ["-p", f"robot:={robot}"]
+        commands.append(NodeCommand(RECORDER, recorder + (["--ros-args", *ros_args]
+                                                          if ros_args else [])))
     for name in NODES:
         files = [scenario]
         if name == "force_controller":
@@ -116,12 +126,28 @@ def scenario_commands(scenario: Path, record_dir=None) -> list:
     return commands
 
 
+def _parameters(section) -> dict:
+    return ((section or {}).get("ros__parameters") or {}) if isinstance(section, dict) else {}
+
+
+def _robot(sections):
+    """The robot the scenario's nodes name (their or the wildcard section's ``robot``), or None
+    (each node's default)."""
+    names = {_parameters(sections.get(name)).get("robot") for name in (*NODES, WILDCARD)}
+    names.discard(None)
+    return sorted(names)[0] if len(names) == 1 else None
+
+
 def _controller_gains(section) -> list:
-    """config/controller_<algorithm>.yaml if it exists: the law's thesis gains, which the
-    scenario's own values then override (a later --params-file wins)."""
-    algorithm = ((section or {}).get("ros__parameters") or {}).get("algorithm")
-    gains = config_dir() / f"controller_{algorithm}.yaml"
-    return [gains] if algorithm and gains.is_file() else []
+    """config/controller_<algorithm>.yaml if it exists (looked up like the scenario): the law's
+    thesis gains, which the scenario's own values then override (a later --params-file wins)."""
+    algorithm = _parameters(section).get("algorithm")
+    if not algorithm:
+        return []
+    try:
+        return [config_file(f"controller_{algorithm}.yaml").resolve()]
+    except FileNotFoundError:
+        return []
 
 
 def _params_args(files) -> list:
@@ -292,17 +318,55 @@ def parse_args(argv=None):
     parser.add_argument("--timeout", type=float, help="stop after this many wall-clock seconds")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds between SIGINT, SIGTERM and SIGKILL (default 5)")
+    parser.add_argument("--no-result", action="store_true",
+                        help="with --record: no result line from the bag at the end")
     return parser.parse_args(argv)
 
 
 def main(argv=None) -> int:
     args = parse_args(argv)
     try:
-        commands = scenario_commands(config_file(args.scenario).resolve(), args.record)
+        scenario, origin = locate_config(args.scenario)
+        scenario = scenario.resolve()
+        print(f"{LOG_PREFIX} scenario {scenario} (from {origin})", flush=True)
+        commands = scenario_commands(scenario, args.record)
     except (OSError, ValueError, yaml.YAMLError) as exc:
         _error(str(exc))
         return EXIT_DIED
-    return run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
+    code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
+    if code == 0 and args.record and not args.no_result:
+        print(f"{LOG_PREFIX} {result_line(args.record, scenario)}", flush=True)
+    return code
+
+
+def result_line(bag, scenario) -> str:
+    """'result: ...' of a recorded run (``run_summary``), or why there is none: never raises."""
+    try:
+        return "result: " + run_summary(bag, scenario)
+    except Exception as exc:  # noqa: BLE001 - the run is done; its summary must not fail it
+        return f"result: not computed ({exc.__class__.__name__}: {exc})"
+
+
+def run_summary(bag, scenario) -> str:
+    """Steady force, force RMSE and contact losses of a recorded run, as the experiment runner
+    computes them (its task timeline, analysis.compute_metrics over run_data.load_run)."""
+    from puma_force_control.analysis import compute_metrics, has_force_set_point
+    from puma_force_control.tools import inprocess
+    from puma_force_control.tools.experiment import task_timeline
+    from puma_force_control.tools.run_data import load_run
+
+    with open(scenario, encoding="utf-8") as f:
+        sections = yaml.safe_load(f) or {}
+    path_start, path_end, switch, end = task_timeline(sections)
+    series = load_run(bag, path_start, path_end, switch, end_time=end,
+                      labels={"parameters": inprocess.merged(sections)})
+    m = compute_metrics(series)
+    algorithm = series.labels["parameters"]["force_controller"].get("algorithm", "the law")
+    rmse = (f"force RMSE {m.force_rmse:.3g} N" if has_force_set_point(series)
+            else f"force RMSE n/a ({algorithm} has no force set-point)")
+    return (f"steady force {m.steady_state_mean:.3g} N (std {m.steady_state_std:.2g}), {rmse}, "
+            f"{m.contact_losses} contact losses, first contact at {m.time_to_first_contact:.3g} "
+            f"s, peak {m.max_force:.3g} N" + (", DIVERGED" if m.diverged else ""))
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ import time
 from pathlib import Path
 
 from puma_force_control import plots
+from puma_force_control.analysis import SET_POINT_METRICS
 from puma_force_control.control import ALGORITHMS
 from puma_force_control.control.base import INNER_LOOP_GAINS, THESIS
 from puma_force_control.tools import inprocess
@@ -28,6 +29,14 @@ def _fmt(value, digits=3):
     if isinstance(value, float):
         return "-" if math.isnan(value) else f"{value:.{digits}g}"
     return str(value)
+
+
+def _metric(metrics: dict, key):
+    """A metric of RunMetrics.as_dict() for a table: n/a for the ones against F_D of a law
+    without a force set-point (analysis.NO_FORCE_SET_POINT)."""
+    if key in SET_POINT_METRICS and not metrics.get("force_set_point", True):
+        return "n/a"
+    return _fmt(metrics[key])
 
 
 def _slug(text):
@@ -124,7 +133,7 @@ def group_section(group, fig_dir, rows) -> list:
             rows.append({"group": group.name, "run": r.spec.label, "error": r.error})
             continue
         m = r.metrics.as_dict()
-        lines.append(f"| {r.spec.label} | " + " | ".join(_fmt(m[k]) for k, _ in METRIC_COLUMNS)
+        lines.append(f"| {r.spec.label} | " + " | ".join(_metric(m, k) for k, _ in METRIC_COLUMNS)
                      + " |")
         rows.append({"group": group.name, "run": r.spec.label,
                      "wall_time_s": round(r.wall_time, 2), **m})
@@ -184,7 +193,7 @@ def comparison_section(campaign) -> list:
                 continue
             a, b = r.metrics.as_dict(), other.metrics.as_dict()
             lines.append(f"| {r.spec.label} | " + " | ".join(
-                f"{_fmt(a[k])} / {_fmt(b[k])}" for k in COMPARED) + " |")
+                f"{_metric(a, k)} / {_metric(b, k)}" for k in COMPARED) + " |")
         lines.append("")
     return lines
 
@@ -222,7 +231,7 @@ def write_report(campaign, out_dir: Path, title: str, command: str, stability_ro
     (out_dir / "report.md").write_text("\n".join(lines))
     with open(out_dir / "metrics.csv", "w", newline="", encoding="utf-8") as f:
         keys = ["group", "run", "wall_time_s", "error"] + [k for k, _ in METRIC_COLUMNS] + \
-            ["max_force"]
+            ["max_force", "force_set_point"]
         writer = csv.DictWriter(f, fieldnames=keys, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(rows)
