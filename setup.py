@@ -71,6 +71,7 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
             "puma_force_control",
             "puma_force_control.control",
             "puma_force_control.nodes",
+            "puma_force_control.robots",
             "puma_force_control.tools",
             "puma_sim",
         ],

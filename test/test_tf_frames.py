@@ -4,6 +4,8 @@ The frames are checked against each robot model's own forward kinematics (the th
 closed form, Pinocchio for the URDF arms), after a CDR round trip through the rosbags type store,
 and the description against an independent URDF parser (Pinocchio's urdfdom)."""
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -89,6 +91,14 @@ def test_the_frames_are_the_urdf_links_and_it_parses_with_the_model_joints(robot
     assert set(frames) | {"world"} <= links
     assert {parent for parent, _, _ in frames.values()} <= links
     assert {model.sensor_link, model.tip_link} <= set(frames)
+
+
+def test_mesh_paths_are_file_urls_of_existing_files(robot):
+    model, topics = robot
+    meshes = re.findall(r'<mesh[^>]*filename="([^"]*)"', topics.description)
+    assert len(meshes) == model.urdf.read_text().count("<mesh")
+    for url in meshes:
+        assert url.startswith("file:///") and Path(url[len("file://"):]).is_file(), url
 
 
 def test_the_puma_chain_is_world_base_link_link1_to_link6_ft_sensor_tool_tip():

@@ -7,13 +7,16 @@ tf2_msgs).
 link, puma_force_control.tf_frames) stamped with the joint state's header stamp. ``/tf_static``
 holds the fixed joints' transforms once (stamp 0: static transforms hold at every time). The
 frames are the URDF's links, so Foxglove's 3D panel or RViz place each link's geometry from the
-bag alone.
+bag alone. The description is the URDF the simulator loads with its absolute mesh paths written
+as file:// URLs (``viewer_description``), the form viewers resolve.
 
     topics = RobotTopics("puma560_thesis", typestore)
     topics.description                          # the URDF text
     topics.static_message()                     # /tf_static payload (CDR bytes)
     topics.tf_messages([joint_state_bytes, ...])  # /tf payloads, None where a state lacks joints
 """
+import re
+
 import numpy as np
 from rosbags.interfaces import (
     Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
@@ -47,6 +50,12 @@ OFFERED_QOS = {
 MESSAGE_TYPES = {DESCRIPTION_TOPIC: STRING, TF_STATIC_TOPIC: TF_MESSAGE, TF_TOPIC: TF_MESSAGE}
 
 
+def viewer_description(urdf: str) -> str:
+    """The URDF with every absolute mesh ``filename="/..."`` as ``file:///...`` (RViz's resource
+    retriever and Foxglove take URLs; package:// and relative paths are left as they are)."""
+    return re.sub(r'(<mesh\b[^>]*\bfilename=")(/[^"]*)"', r'\1file://\2"', urdf)
+
+
 class RobotTopics:
     """The three topics' payloads for one robot model (``robots.load_robot(name)``)."""
 
@@ -54,7 +63,7 @@ class RobotTopics:
         model = load_robot(robot)
         self.robot = robot
         self.joint_names = list(model.joint_names)
-        self.description = model.urdf.read_text()
+        self.description = viewer_description(model.urdf.read_text())
         self.chain = KinematicChain(self.description)
         self._typestore = typestore
         types = typestore.types
