@@ -20,6 +20,8 @@ def test_messages_keep_their_recorded_spacing_scaled_by_the_rate():
     assert list(schedule([])) == []
     with pytest.raises(ValueError, match="positive"):
         list(schedule(messages, rate=0.0))
+    with pytest.raises(ValueError, match="positive"):
+        list(schedule(messages, clock_hz=-1.0))
 
 
 def test_clock_ticks_carry_the_bag_time_between_the_messages():

@@ -4,8 +4,8 @@
 
 SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
 ``scenarios/line_admittance.yaml``: the current directory's config/ first, then the installed
-share; the launcher prints which file it uses) with one section per node: ``puma_sim``, ``force_controller``
-and ``trajectory`` (and optionally ``recorder``). Each node runs as
+share; the launcher prints which file it uses) with one section per node: ``puma_sim``,
+``force_controller`` and ``trajectory`` (and optionally ``recorder``). Each node runs as
 ``<console script> --ros-args --params-file SCENARIO``; the controller gets
 ``config/controller_<algorithm>.yaml`` (the law's thesis gains) first, if it exists, so that the
 scenario's values override it. With ``--record DIR`` the recorder
@@ -335,7 +335,10 @@ def main(argv=None) -> int:
         return EXIT_DIED
     code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
     if code == 0 and args.record and not args.no_result:
-        print(f"{LOG_PREFIX} {result_line(args.record, scenario)}", flush=True)
+        try:
+            print(f"{LOG_PREFIX} {result_line(args.record, scenario)}", flush=True)
+        except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
+            pass
     return code
 
 

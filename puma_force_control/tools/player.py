@@ -17,6 +17,7 @@ from pathlib import Path
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosbags.rosbag2 import Reader
+from rosgraph_msgs.msg import Clock
 
 from puma_force_control.tools.introspection import (SETTLE_TIME, Settling, import_message_type,
                                                     matching_qos)
@@ -36,6 +37,8 @@ def schedule(messages, rate=1.0, clock_hz=None):
     on (a tick due with a message goes first) and one at the last message's time."""
     if not rate > 0.0:
         raise ValueError(f"rate must be positive, got {rate}")
+    if clock_hz is not None and not clock_hz > 0.0:
+        raise ValueError(f"the clock rate must be positive, got {clock_hz}")
     period = 1.0 / clock_hz if clock_hz else None
     start = last = None
     ticks = 0
@@ -75,8 +78,8 @@ class BagPlayer:
     """Publishers for a bag's topics on ``node``; ``play()`` sends them at the bag's timing."""
 
     def __init__(self, node, path, topics=(), rate=1.0, clock_hz=None, log=print):
-        if not rate > 0.0:
-            raise ValueError(f"--rate must be positive, got {rate}")
+        if not rate > 0.0 or (clock_hz is not None and not clock_hz > 0.0):
+            raise ValueError(f"--rate and --clock must be positive, got {rate} and {clock_hz}")
         self.node, self.path, self.rate, self.clock_hz = node, Path(path), rate, clock_hz
         self.log = log
         self.counts = {}
@@ -98,7 +101,6 @@ class BagPlayer:
                     continue
                 self._add_publisher(topic, [c for c in reader.connections if c.topic == topic])
         if clock_hz:
-            from rosgraph_msgs.msg import Clock
             self._clock_msg = Clock()
             self._clock = node.create_publisher(Clock, CLOCK_TOPIC, CLOCK_QOS)
 

@@ -36,7 +36,6 @@ from puma_force_control.tools.introspection import (
 from puma_force_control.tools.player import DEFAULT_CLOCK_HZ, BagPlayer
 from puma_force_control.tools.recorder import BagRecorder, bag_info, default_bag_name, reindex
 
-
 VALUE_LABELS = {
     ParameterType.PARAMETER_BOOL: "Boolean value is",
     ParameterType.PARAMETER_INTEGER: "Integer value is",
@@ -300,8 +299,9 @@ def bag_play(args):
         signal.signal(sig, lambda *_: stop.set())
     with Session() as session:
         try:
-            player = BagPlayer(session.node, args.path, args.topics, rate=args.rate,
-                               clock_hz=args.clock, log=lambda line: print(line, flush=True))
+            player = BagPlayer(session.node, args.path, [absolute(t) for t in args.topics],
+                               rate=args.rate, clock_hz=args.clock,
+                               log=lambda line: print(line, flush=True))
         except (FileNotFoundError, ReaderError, ValueError) as err:
             raise CliError(str(err)) from None
         if not player.topics:
