@@ -100,12 +100,24 @@ def compose(raw: dict, algorithm=None, robot=None, source="scenario") -> dict:
             out.setdefault(node, {})["ros__parameters"] = {**below, **above}
     controller = out["force_controller"].setdefault("ros__parameters", {})
     controller["algorithm"] = algorithm
+    robot = robot or robot_of(out, source)
     if robot:
         out.setdefault(WILDCARD, {}).setdefault("ros__parameters", {})["robot"] = robot
-        for node in NODES:  # a node's own value would beat the wildcard
-            out[node]["ros__parameters"].pop("robot", None)
+        for node in (*NODES, RECORDER):  # a node's own value would beat the wildcard
+            if node in out:
+                out[node]["ros__parameters"].pop("robot", None)
     check_names(out, source)
     return out
+
+
+def robot_of(raw: dict, source="scenario"):
+    """The robot a params file names (in /** or in node sections: one), or None (the default)."""
+    names = {_parameters(raw, node).get("robot") for node in (*NODES, WILDCARD, RECORDER)}
+    names.discard(None)
+    if len(names) > 1:
+        raise ValueError(f"{source}: the nodes name different robots ({', '.join(sorted(names))})"
+                         ": set robot once, in the /** section or with --robot")
+    return names.pop() if names else None
 
 
 def node_parameters(raw: dict) -> dict:

@@ -150,7 +150,8 @@ def test_commands_pass_the_composed_file_to_every_node(tmp_path):
     commands = launch.scenario_commands(params_file, record_dir=tmp_path / "bag")
     assert [c.name for c in commands] == ["recorder", "puma_sim", "force_controller", "trajectory"]
     assert commands[0].argv[1:] == ["bag", "record", "-o", str(tmp_path / "bag"), "--all",
-                                    "--node-name", "recorder", "--ready-for", "puma_sim"]
+                                    "--node-name", "recorder", "--ready-for", "puma_sim",
+                                    "--ros-args", "--params-file", str(params_file)]
     for command in commands[1:]:
         assert Path(command.argv[0]).name == command.name
         assert command.argv[1:] == ["--ros-args", "--params-file", str(params_file)]

@@ -4,15 +4,17 @@
                               [--timeout S] [--grace S]
 
 SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
-``scenarios/circle.yaml``) with one section per node: ``puma_sim``, ``force_controller`` and
-``trajectory`` (optionally ``recorder``, and ``/**`` for every node). ``--algorithm`` picks the
+``scenarios/circle.yaml``: the current directory's config/ first, then the installed share; the
+launcher prints which file it uses) with one section per node: ``puma_sim``, ``force_controller``
+and ``trajectory`` (optionally ``recorder``, and ``/**`` for every node). ``--algorithm`` picks the
 law (default: the file's), ``--robot`` the robot (default: the file's, else the thesis PUMA);
 puma_force_control.scenario composes the run's params file from them: the law's
 config/controller_<law>.yaml beneath the scenario, the robot in ``/**``, every parameter name
 checked against the nodes' specs. Each node runs as ``<console script> --ros-args --params-file
-RUN.yaml`` with that one file (printed at start, removed at exit). With ``--record DIR`` the recorder
+RUN.yaml`` with that one file (removed at exit). With ``--record DIR`` the recorder
 ``puma_ros bag record -o DIR --all --node-name recorder --ready-for puma_sim`` runs as a fourth
-process (a lockstep sim with ``lockstep_wait_for: [..., recorder]`` waits until it records). Every
+process (a lockstep sim with ``lockstep_wait_for: [..., recorder]`` waits until it records), given
+the scenario's ``robot`` for the bag's /robot_description and /tf. Every
 section is checked before anything starts: a section that names no node of the scenario (a typo),
 or one that is not a mapping with ``ros__parameters``, is refused naming it. Console scripts are taken from the
 launcher's own directory (bin/ of a pip install, lib/puma_force_control/ of colcon), then from the
@@ -27,6 +29,10 @@ another grace period. Each node runs in its own process group (its own session, 
 Ctrl-C reaches only the launcher, which then stops them all) and the signals go to the
 whole group, so grandchildren stop too; only a process that starts a session of its own, or a
 SIGKILL of the launcher itself, escapes this.
+
+With ``--record``, a run whose task is done ends with one line of its result from the bag
+(steady force, force RMSE, contact losses: analysis.compute_metrics over run_data.load_run), or
+why it could not be computed; ``--no-result`` leaves it out.
 
 Exit status: 0 when the task is done (also when a node exits 0 and done comes within DONE_GRACE
 s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on timeout, 128 + signal number when interrupted.
@@ -48,7 +54,7 @@ import rclpy
 import yaml
 from std_msgs.msg import Bool
 
-from puma_force_control.paths import config_file
+from puma_force_control.paths import locate_config
 from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
 from puma_force_control.scenario import NODES, RECORDER, check_sections, compose
 
@@ -95,8 +101,9 @@ def scenario_commands(params_file: Path, record_dir=None) -> list:
     if record_dir is not None:
         recorder = [find_executable("puma_ros"), "bag", "record", "-o", str(record_dir), "--all",
                     "--node-name", RECORDER, "--ready-for", NODES[0]]
-        params = _params_args([params_file]) if RECORDER in sections else []
-        commands.append(NodeCommand(RECORDER, recorder + params))
+        # the run's file: the recorder reads its own section and /** (the robot, for the bag's
+        # /robot_description and /tf)
+        commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file])))
     for name in NODES:
         commands.append(NodeCommand(name, [find_executable(name)] + _params_args([params_file])))
     return commands
@@ -275,6 +282,8 @@ def parse_args(argv=None):
     parser.add_argument("--timeout", type=float, help="stop after this many wall-clock seconds")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds between SIGINT, SIGTERM and SIGKILL (default 5)")
+    parser.add_argument("--no-result", action="store_true",
+                        help="with --record: no result line from the bag at the end")
     return parser.parse_args(argv)
 
 
@@ -282,14 +291,51 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="puma_launch_") as directory:
         try:
-            scenario = config_file(args.scenario).resolve()
+            scenario, origin = locate_config(args.scenario)
+            scenario = scenario.resolve()
+            print(f"{LOG_PREFIX} scenario {scenario} (from {origin})", flush=True)
             params_file = compose_file(scenario, Path(directory), args.algorithm, args.robot)
             commands = scenario_commands(params_file, args.record)
         except (OSError, ValueError, yaml.YAMLError) as exc:
             _error(str(exc))
             return EXIT_DIED
-        Output().info(f"scenario {scenario}; run parameters {params_file}")
-        return run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
+        code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
+        if code == 0 and args.record and not args.no_result:
+            try:
+                print(f"{LOG_PREFIX} {result_line(args.record, params_file)}", flush=True)
+            except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
+                pass
+        return code
+
+
+def result_line(bag, params_file) -> str:
+    """'result: ...' of a recorded run (``run_summary``), or why there is none: never raises."""
+    try:
+        return "result: " + run_summary(bag, params_file)
+    except Exception as exc:  # noqa: BLE001 - the run is done; its summary must not fail it
+        return f"result: not computed ({exc.__class__.__name__}: {exc})"
+
+
+def run_summary(bag, params_file) -> str:
+    """Steady force, force RMSE and contact losses of a recorded run, as the experiment runner
+    computes them (its task timeline, analysis.compute_metrics over run_data.load_run)."""
+    from puma_force_control.analysis import compute_metrics, has_force_set_point
+    from puma_force_control.tools import inprocess
+    from puma_force_control.tools.experiment import task_timeline
+    from puma_force_control.tools.run_data import load_run
+
+    with open(params_file, encoding="utf-8") as f:
+        sections = yaml.safe_load(f) or {}
+    path_start, path_end, switch, end = task_timeline(sections)
+    series = load_run(bag, path_start, path_end, switch, end_time=end,
+                      labels={"parameters": inprocess.merged(sections)})
+    m = compute_metrics(series)
+    algorithm = series.labels["parameters"]["force_controller"].get("algorithm", "the law")
+    rmse = (f"force RMSE {m.force_rmse:.3g} N" if has_force_set_point(series)
+            else f"force RMSE n/a ({algorithm} has no force set-point)")
+    return (f"steady force {m.steady_state_mean:.3g} N (std {m.steady_state_std:.2g}), {rmse}, "
+            f"{m.contact_losses} contact losses, first contact at {m.time_to_first_contact:.3g} "
+            f"s, peak {m.max_force:.3g} N" + (", DIVERGED" if m.diverged else ""))
 
 
 if __name__ == "__main__":
