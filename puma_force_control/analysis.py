@@ -8,6 +8,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from puma_force_control.control import ALGORITHMS
+
 # The series' F is the simulator's ground truth, exactly zero out of contact: any force is
 # contact, however small (a 0.25 N run is still in contact).
 CONTACT_EPS = 1e-6       # N
@@ -18,7 +20,7 @@ STEADY_FRACTION = 0.25   # the last quarter of the contact window (to the run's 
 # the law's compliance and the surface (X_D* = X_D - K_F F, a target impedance). F_D still comes
 # with their runs (it selects the force axes) but is no target: the metrics against it (force
 # RMSE, overshoot, settling) are n/a for them, and the figures draw no "desired" line.
-NO_FORCE_SET_POINT = frozenset({"stiffness", "impedance", "first_order_impedance"})
+NO_FORCE_SET_POINT = frozenset(name for name, law in ALGORITHMS.items() if not law.FORCE_SET_POINT)
 SET_POINT_METRICS = ("force_rmse", "overshoot_percent", "settling_time")
 
 

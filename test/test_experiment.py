@@ -37,9 +37,10 @@ def test_reproduce_campaign_has_every_group_and_run_the_claims_read():
         for label in re.findall(r'"([^"]+)"', labels):
             assert label in groups[name], (name, label)
     from puma_force_control.control import ALGORITHMS
+    from puma_force_control.control.base import THESIS
     assert {r.params["force_controller"]["ros__parameters"]["algorithm"]
             for r in next(g for g in campaign.groups if g.name == "circle_all").runs} == \
-        set(ALGORITHMS)
+        {name for name, law in ALGORITHMS.items() if law.ORIGIN == THESIS}   # the thesis' laws
 
 
 def test_campaign_variants_setup_and_shared_runs():
@@ -57,24 +58,15 @@ def test_campaign_variants_setup_and_shared_runs():
 
 def test_setup_values_are_the_scenarios_and_the_nodes_defaults():
     """The report's setup table names values: they must be what the runs use."""
-    from dataclasses import fields
-
-    from puma_force_control.nodes.force_controller import NODE_PARAMETERS
-    from puma_force_control.tools.inprocess import load_params
-    from puma_force_control.trajectory import TaskParameters
-    from puma_sim.node import PARAMETERS
+    from puma_force_control.tools.inprocess import load_params, node_configs
 
     campaign = load_campaign("experiments/reproduce.yaml")
-    params = load_params(campaign.setup_scenario)
-    defaults = {"trajectory": {f.name: f.default for f in fields(TaskParameters)},
-                "puma_sim": {name: spec[0] for name, spec in PARAMETERS.items()},
-                "force_controller": {name: spec[0] for name, spec in NODE_PARAMETERS.items()}}
+    _, configs = node_configs(load_params(campaign.setup_scenario))   # every value the nodes use
     for row in campaign.setup:
         node, _, name = row["parameter"].partition(":")
         if "value" not in row or isinstance(row["value"], str) and " " in row["value"]:
             continue  # a described value (torque limits, start pose)
-        actual = params[node].get(name, defaults[node].get(name))
-        assert actual == row["value"], row["parameter"]
+        assert configs[node][name] == row["value"], row["parameter"]
 
 
 def test_task_timeline_of_the_discontinuous_circle():

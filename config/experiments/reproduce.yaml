@@ -155,20 +155,23 @@ groups:
   - name: line_all
     title: "All laws on the straight line, thesis gains"
     compare: true
-    algorithms: &line_all thesis
+    scenario: scenarios/line.yaml
+    algorithms: thesis
 
   - name: circle_all
     title: "All laws on the circle, thesis gains (figs. 5.8-5.13, 5.23-5.28, 5.38-5.43, 5.54-5.59)"
     compare: true
     drawn_path: true
-    algorithms: &circle_all thesis
+    scenario: scenarios/circle.yaml
+    algorithms: thesis
 
   - name: discontinuous_all
     title: "All laws on the circle across two planes, surface switch at 3 s (figs. 5.14-5.18, 5.29-5.33, 5.44-5.48)"
     compare: true
     drawn_path: true
     force_axes: [0, 1]
-    algorithms: &discontinuous_all thesis
+    scenario: scenarios/discontinuous_circle.yaml
+    algorithms: thesis
 
   - name: implicit_line_stiffness
     title: "Implicit force control, straight line: assumed stiffness right and 50 % off"
@@ -260,14 +263,16 @@ groups:
     title: "All laws on the circle, our setup"
     variant: ours
     compare: true
-    algorithms: *circle_all
+    scenario: scenarios/circle.yaml
+    algorithms: thesis
 
   - name: discontinuous_all_ours
     title: "All laws on the circle across two planes, our setup"
     variant: ours
     compare: true
     force_axes: [0, 1]
-    algorithms: *discontinuous_all
+    scenario: scenarios/discontinuous_circle.yaml
+    algorithms: thesis
 
 # Critical gains, bisected in-process on the line task at each control period (2.5 s runs, the arm
 # starting at rest on the wall, pressing it with start_force); the report sets them beside the

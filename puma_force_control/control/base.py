@@ -302,6 +302,9 @@ class ControlLaw:
                                "overrun into the surface is limited as K_F rises'); it gives no "
                                "value"),
     }
+    # whether the law tracks F_D (stiffness and impedance laws only press through their reference:
+    # the metrics against F_D are n/a for them, analysis.NO_FORCE_SET_POINT)
+    FORCE_SET_POINT: ClassVar[bool] = True
     # THESIS: a law of the thesis' comparison; ADDED: one built here (the reproduction campaign
     # compares the thesis' laws)
     ORIGIN: ClassVar[str] = THESIS

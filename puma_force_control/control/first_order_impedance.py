@@ -24,6 +24,7 @@ _NONE = "the thesis does not simulate this law (section 3.2 only)"
 
 class FirstOrderImpedanceControl(ControlLaw):
     name = "first_order_impedance"
+    FORCE_SET_POINT = False
     GAINS = {
         "k_f1": Gain(1e-4, "position compliance K_F1 (m/N): X_D* = X_D - K_F1 F", 0.0, 0.1,
                      note=_NONE + "; the stiffness law's K_F"),

@@ -25,6 +25,7 @@ from puma_force_control.control.base import (THESIS, ControlLaw, Gain, SecondOrd
 
 class ImpedanceControl(ControlLaw):
     name = "impedance"
+    FORCE_SET_POINT = False
     GAINS = {
         "wn": Gain(15.0, "target impedance natural frequency (rad/s), K = M wn^2", 0.1, 500.0,
                    origin=THESIS, note="section 5.2: 'omega_n is selected as 15, 6 rad/s'"),

@@ -17,6 +17,7 @@ from puma_force_control.control.base import THESIS, ControlLaw, Gain, SurfaceSpr
 
 class StiffnessControl(ControlLaw):
     name = "stiffness"
+    FORCE_SET_POINT = False
     GAINS = {
         # the thesis swept 0.0001 .. 0.01 and found the loop unstable above 0.01 (section 5.1);
         # larger values stay allowed so that the instability can be reproduced

@@ -30,7 +30,7 @@ import numpy as np
 import yaml
 
 from puma_force_control.geometry import TaskPlacement
-from puma_force_control.paths import config_dir
+from puma_force_control.paths import locate_config
 from puma_force_control.rotations import rot_x, rot_y, rot_z
 
 ROBOTS = ("puma560_thesis", "xarm6", "panda")
@@ -65,13 +65,15 @@ class RobotSpec:
 
 
 def model_file(name) -> Path:
-    """A robot's model file: a path, or a name under config/ ('xarm6' -> config/xarm6.yaml)."""
+    """A robot's model file: a path, or a name under config/ ('xarm6' -> config/xarm6.yaml, the
+    current directory's config/ first)."""
     path = Path(name)
     if path.suffix in (".yaml", ".yml") and path.is_file():
         return path
-    candidate = config_dir() / f"{name}.yaml"
-    if candidate.is_file():
-        return candidate
+    try:  # like the scenarios: the current directory's config/ first, then the installed share
+        return locate_config(f"{name}.yaml")[0]
+    except FileNotFoundError:
+        pass
     raise FileNotFoundError(f"no robot model {name!r}: expected a model file or one of "
                             f"{', '.join(ROBOTS)} (config/<name>.yaml)")
 

@@ -224,7 +224,9 @@ def execute(spec: RunSpec, domain_id: int) -> RunResult:
     start = time.monotonic()
     with open(spec.directory / "launch.log", "w", encoding="utf-8") as log:
         code = subprocess.run(
-            _launcher() + [str(params_file), "--record", str(bag), "--timeout", str(RUN_TIMEOUT)],
+            # --no-result: the campaign computes the metrics itself (the line costs ~3 s a run)
+            _launcher() + [str(params_file), "--record", str(bag), "--timeout", str(RUN_TIMEOUT),
+                           "--no-result"],
             env=env, stdout=log, stderr=subprocess.STDOUT).returncode
     result = RunResult(spec, code, time.monotonic() - start)
     if code != 0:

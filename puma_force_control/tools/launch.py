@@ -82,11 +82,17 @@ def find_executable(name: str) -> str:
     return found
 
 
-def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None) -> Path:
-    """The run's params file (scenario.compose) written into ``directory``."""
+def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None,
+                 recorded=False) -> Path:
+    """The run's params file (scenario.compose) written into ``directory``; ``recorded``: a
+    lockstep sim also waits for the recorder, so that the bag holds every step from t = 0."""
     with open(scenario, encoding="utf-8") as f:
         raw = yaml.safe_load(f) or {}
     composed = compose(raw, algorithm, robot, source=scenario)
+    sim = composed["puma_sim"]["ros__parameters"]
+    if recorded and sim.get("mode") == "lockstep":
+        waits = list(sim.get("lockstep_wait_for") or [])
+        sim["lockstep_wait_for"] = waits + [RECORDER] * (RECORDER not in waits)
     path = Path(directory) / f"{scenario.stem}.run.yaml"
     path.write_text(f"# composed by puma_launch from {scenario}\n"
                     + yaml.safe_dump(composed, sort_keys=False))
@@ -294,7 +300,8 @@ def main(argv=None) -> int:
             scenario, origin = locate_config(args.scenario)
             scenario = scenario.resolve()
             print(f"{LOG_PREFIX} scenario {scenario} (from {origin})", flush=True)
-            params_file = compose_file(scenario, Path(directory), args.algorithm, args.robot)
+            params_file = compose_file(scenario, Path(directory), args.algorithm, args.robot,
+                                       recorded=args.record is not None)
             commands = scenario_commands(params_file, args.record)
         except (OSError, ValueError, yaml.YAMLError) as exc:
             _error(str(exc))
