@@ -227,8 +227,13 @@ def test_error_mapping_needs_ik_to_recover_where_the_inverse_jacobian_does_not(
     jac = run(contact_from(5.0 if jacobian_diverges else 0.1, 15.0),
               extra={"divergences": 2 if jacobian_diverges else 0})
     claim = verdict(claims.claim_error_mapping,
-                    {"error_mapping_singular": {"ik": ik, "jacobian_inverse": jac}})
+                    {"error_mapping_large_error": {"ik": ik, "jacobian_inverse": jac}})
     assert claim.passed is passed
+    # the start next to the singularity is reported, not judged (the thesis names large errors)
+    both = verdict(claims.claim_error_mapping,
+                   {"error_mapping_large_error": {"ik": ik, "jacobian_inverse": jac},
+                    "error_mapping_singular": {"ik": ik, "jacobian_inverse": ik}})
+    assert both.passed is passed and "elbow singularity" in both.evidence
 
 
 # -- 10 start transient ----------------------------------------------------------------------

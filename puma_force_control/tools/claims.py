@@ -446,16 +446,20 @@ def _mapping_case(group):
 
 
 def claim_error_mapping(runs):
-    singular = _group(runs, "error_mapping_singular", "ik", "jacobian_inverse")
-    if not singular:
-        return None
-    ik_ok, jac_fails, evidence = _mapping_case(singular)
-    parts = [f"start 3 deg short of the elbow singularity (det J ~ 0): {evidence}"]
+    """Judged where the thesis says, a large Cartesian error (the start 0.43 m and 110 deg off the
+    path); the start next to the elbow singularity (added here) is reported beside it."""
     far = _group(runs, "error_mapping_large_error", "ik", "jacobian_inverse")
-    if far:
-        far_ik, far_jac, far_evidence = _mapping_case(far)
-        parts.append(f"start 0.43 m and 110 deg off, away from singularities: {far_evidence} "
-                     f"(the inverse Jacobian {'fails here too' if far_jac else 'recovers'})")
+    if not far:
+        return None
+    ik_ok, jac_fails, evidence = _mapping_case(far)
+    parts = [f"start 0.43 m and 110 deg off the path (the thesis' large Cartesian error): "
+             f"{evidence}"]
+    singular = _group(runs, "error_mapping_singular", "ik", "jacobian_inverse")
+    if singular:
+        near_ik, near_jac, near_evidence = _mapping_case(singular)
+        parts.append(f"start 3 deg short of the elbow singularity (det J ~ 0, added here): "
+                     f"{near_evidence} (the inverse Jacobian "
+                     f"{'fails here too' if near_jac else 'holds here after its transient'})")
     passed = ik_ok and jac_fails
     reason = "; ".join(r for r, bad in (("IK does not recover", not ik_ok),
                                         ("the inverse Jacobian recovers as fast", not jac_fails))
