@@ -31,8 +31,8 @@ from puma_force_control.control.base import ADDED, Gain
 from puma_force_control.control.stiffness_estimation import ContactStiffnessEstimator
 
 _NOMINAL = "the thesis' admittance gains (k_p = 0.0008, k_i = 0.01, fig. 5.42) on its wall"
-_ESTIMATOR = ("initial_stiffness", "forgetting", "contact_force", "min_stiffness",
-              "max_stiffness")
+_ESTIMATOR = ("initial_stiffness", "forgetting", "contact_force", "contact_cycles",
+              "min_stiffness", "max_stiffness")
 
 
 class AdaptiveAdmittanceControl(AdmittanceControl):
@@ -52,8 +52,13 @@ class AdaptiveAdmittanceControl(AdmittanceControl):
                                   note="the thesis' k_SE (eq. 4.16, k_S = 5000, k_E = 1e6 N/m)"),
         "forgetting": Gain(0.995, "RLS forgetting factor per control cycle (1)", 0.5, 1.0,
                            note="a memory of 200 cycles, 0.4 s at the thesis' 2 ms"),
-        "contact_force": Gain(1.0, "the estimator learns only above this force (N)", 0.0, 1000.0,
-                              note="off the surface the spring law does not hold"),
+        "contact_force": Gain(3.0, "the estimator learns only above this force (N)", 0.0, 1000.0,
+                              note="a fifth of F_D: off the surface the spring law does not "
+                              "hold, and a fast arm's F/T reading carries newtons of "
+                              "tool-compensation error"),
+        "contact_cycles": Gain(10.0, "... and only after this many control cycles in contact",
+                               1.0, 1e6, note="20 ms at 2 ms: an impact's first samples are "
+                               "not the spring"),
         "min_stiffness": Gain(50.0, "lower clamp of the estimate (N/m)", 1.0, 1.0e9,
                               note="bounds k_p = G / k^ on a barely touched surface"),
         "max_stiffness": Gain(1.0e6, "upper clamp of the estimate (N/m)", 1.0, 1.0e9,

@@ -9,8 +9,10 @@ k_S in series with the environment k_E, k_SE = k_S k_E / (k_S + k_E)):
 Recursive least squares with exponential forgetting (Ljung and Soderstrom, "Theory and Practice
 of Recursive Identification", 1983, section 2.6; applied to contact stiffness by Erickson, Weber
 and Sharf, "Contact stiffness and damping estimation for robotic systems", IJRR 22(1), 2003)
-estimates theta = (k, b) from the measured tip position and force, in contact only (f above
-``contact_force``: off the surface the spring law does not hold).
+estimates theta = (k, b) from the measured tip position and force, in contact only: f above
+``contact_force`` for ``contact_cycles`` samples in a row (off the surface the spring law does
+not hold, and the F/T reading of a fast-moving arm carries a few newtons of tool-compensation
+error: learnt as contact, that reads as a very soft wall).
 
 A pressing arm at rest excites nothing; plain forgetting then lets the covariance grow without
 bound and one noisy sample throws the estimate (estimator windup). Two guards, both standard:
@@ -27,12 +29,13 @@ _PRIOR_OFFSET_VARIANCE = 100.0   # N^2: b is the first contact force, known to ~
 class ContactStiffnessEstimator:
     """RLS estimate of the contact stiffness k along the desired-force direction."""
 
-    def __init__(self, initial_stiffness, forgetting=0.995, contact_force=1.0,
+    def __init__(self, initial_stiffness, forgetting=0.995, contact_force=3.0, contact_cycles=10,
                  min_stiffness=50.0, max_stiffness=1.0e6, min_motion=2.0e-5,
                  max_covariance=1.0e12):
         self.initial_stiffness = float(initial_stiffness)
         self.forgetting = float(forgetting)
         self.contact_force = float(contact_force)
+        self.contact_cycles = int(contact_cycles)
         self.min_stiffness = float(min_stiffness)
         self.max_stiffness = float(max_stiffness)
         self.min_motion = float(min_motion)
@@ -49,6 +52,7 @@ class ContactStiffnessEstimator:
         self._direction = None
         self._origin = None              # x_0
         self._last_position = None
+        self._in_contact = 0             # samples in a row above contact_force
         self.updates = 0
 
     def update(self, position, force, direction) -> float:
@@ -61,6 +65,10 @@ class ContactStiffnessEstimator:
         x, f = float(n @ position), float(n @ force)
         if f < self.contact_force:
             self._last_position = None   # off the surface: the spring law does not hold
+            self._in_contact = 0
+            return self.stiffness
+        self._in_contact += 1
+        if self._in_contact < self.contact_cycles:
             return self.stiffness
         if self._origin is None:
             self._origin, self._theta[1] = x, f
