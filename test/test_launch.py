@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -151,6 +152,7 @@ def test_commands_pass_the_composed_file_to_every_node(tmp_path):
     assert [c.name for c in commands] == ["recorder", "puma_sim", "force_controller", "trajectory"]
     assert commands[0].argv[1:] == ["bag", "record", "-o", str(tmp_path / "bag"), "--all",
                                     "--node-name", "recorder", "--ready-for", "puma_sim",
+                                    "--ready-for", "force_controller", "--ready-for", "trajectory",
                                     "--ros-args", "--params-file", str(params_file)]
     for command in commands[1:]:
         assert Path(command.argv[0]).name == command.name
@@ -289,3 +291,32 @@ def test_killing_a_real_node_is_reported(tmp_path, ros_env):
     code, output = stop_process(proc)
     assert code == 1 and "node force_controller died (exit code -9)" in output, output
     assert_nothing_left(output)
+
+
+@needs_real_nodes
+@pytest.mark.parametrize("robot, algorithm", [("xarm6", "admittance"), ("panda", "hybrid")])
+def test_another_robot_presses_15_n_through_the_real_nodes(tmp_path, ros_env, robot, algorithm):
+    """puma_launch SCENARIO --robot R --algorithm LAW: the sim, the controller and the trajectory
+    node all run the robot of its model file (its joints, placement and gains), recorded."""
+    from puma_force_control.tools.experiment import task_timeline
+    from puma_force_control.tools.run_data import load_run
+    sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
+    sections["trajectory"]["ros__parameters"]["duration"] = 4.0
+    sections["puma_sim"]["ros__parameters"]["duration"] = 4.5
+    scenario, bag = tmp_path / "line.yaml", tmp_path / "bag"
+    scenario.write_text(yaml.safe_dump(sections))
+    proc = start_process(node_command("puma_launch") + [
+        str(scenario), "--robot", robot, "--algorithm", algorithm, "--record", str(bag),
+        "--timeout", "90"], ros_env)
+    proc.wait(120)
+    code, output = stop_process(proc)
+    assert code == 0, output[-3000:]
+    assert f"force_controller ready: robot {robot}, algorithm {algorithm}" in output
+    from puma_force_control.scenario import compose
+    composed = compose(sections, algorithm, robot)
+    path_start, path_end, switch, end = task_timeline(composed)
+    run = load_run(bag, path_start, path_end, switch, end_time=end)
+    tail = run.force[run.t > end - 0.5, 0]
+    # (the controller matches the sim's joint states by the robot's joint names: with other
+    # names it would drop them, and nothing would press)
+    assert np.abs(tail - 15.0).max() < 1.0, f"{tail.min():.2f} .. {tail.max():.2f} N"

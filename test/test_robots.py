@@ -7,6 +7,7 @@ import numpy as np
 import pybullet
 import pytest
 
+from puma_force_control.control import ALGORITHMS
 from puma_force_control.robots import ROBOTS, load_robot, load_spec
 from puma_force_control.robots.urdf import robot_description
 from puma_force_control.rotations import matrix_log
@@ -134,3 +135,20 @@ def test_a_redundant_arm_starts_near_its_seed_and_the_ik_commands_no_self_motion
     null = np.eye(7) - np.linalg.pinv(J) @ J
     assert np.linalg.norm(null @ step) < 1e-3 * np.linalg.norm(step)
     assert math.isfinite(float(np.linalg.norm(step))) and np.linalg.norm(step) > 0.0
+
+
+@pytest.mark.parametrize("robot", ["xarm6", "panda"])
+@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
+def test_every_law_presses_the_wall_on_the_line_with_every_robot(robot, algorithm):
+    """In-process (the nodes' own objects): the law runs the whole line on the robot's wall
+    without a divergence or an unreachable target; the laws with a force set-point end at 15 N,
+    the others touch it (their force is whatever their compliance gives; impedance with the
+    thesis' unit M bounces, the thesis' own finding)."""
+    from puma_force_control.tools.inprocess import load_params, run_scenario
+    run = run_scenario(load_params("scenarios/line.yaml", algorithm, robot))
+    assert run.divergences == 0 and run.ik_failures == 0
+    tail = run.series.force[run.series.t > run.series.t[-1] - 0.5, 0]
+    if ALGORITHMS[algorithm].FORCE_SET_POINT:
+        assert np.abs(tail - 15.0).max() < 1.0, f"{tail.min():.2f} .. {tail.max():.2f} N"
+    else:
+        assert run.series.force[:, 0].max() > 1.0

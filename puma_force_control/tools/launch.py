@@ -105,8 +105,9 @@ def scenario_commands(params_file: Path, record_dir=None) -> list:
         sections = check_sections(yaml.safe_load(f) or {}, params_file)
     commands = []
     if record_dir is not None:
+        # ready once it records every topic of the three nodes from their first message
         recorder = [find_executable("puma_ros"), "bag", "record", "-o", str(record_dir), "--all",
-                    "--node-name", RECORDER, "--ready-for", NODES[0]]
+                    "--node-name", RECORDER] + [a for n in NODES for a in ("--ready-for", n)]
         # the run's file: the recorder reads its own section and /** (the robot, for the bag's
         # /robot_description and /tf)
         commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file])))

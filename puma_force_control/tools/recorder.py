@@ -27,8 +27,9 @@ metadata.yaml names the ROS distro (ROS_DISTRO, else kilted: the wheels' and the
 where rosbags writes its own name; the copy of the metadata inside the MCAP file keeps it.
 
 Readiness: with ``ready_for`` (node names) the recorder announces its subscriptions on its latched
-~/ready (ros_common.announce_ready) once it records every topic those nodes publish, so that a
-lockstep puma_sim naming it in lockstep_wait_for holds state 0 until the bag can get it.
+~/ready (ros_common.announce_ready) once it records every topic those nodes publish (subscribed,
+and matched to each of the topic's publishers), so that a lockstep puma_sim naming it in
+lockstep_wait_for holds state 0 until the bag can get it.
 
     with BagRecorder("run1_bag", ["/joint_states", "/contact/wrench"]) as recorder:
         ...                      # recording in background threads
@@ -281,16 +282,25 @@ class BagRecorder:
 
     def _records_them(self) -> bool:
         """Whether every node of ready_for is in the graph and each of its topics this recorder
-        wants is subscribed."""
+        wants is subscribed and matched to every publisher the graph shows for it (a message
+        sent between the subscription and its match is lost; a publisher that replays on a
+        match, like the trajectory node's first horizon, counts on it)."""
         nodes = {f"{ns.rstrip('/')}/{name}" for name, ns in
                  self._node.get_node_names_and_namespaces()}
+        matched = {sub.topic_name: sub.get_publisher_count() for sub, _ in self._subscriptions}
         for full in self._ready_for:
             if full not in nodes:
                 return False
             namespace, _, name = full.rpartition("/")
             topics = self._node.get_publisher_names_and_types_by_node(name, namespace or "/")
-            if not topics or any(t not in self._handled for t, _ in topics if self._wants(t)):
+            if not topics:
                 return False
+            for topic, _ in topics:
+                if not self._wants(topic):
+                    continue
+                if topic not in self._handled or matched.get(topic, 0) < len(
+                        self._node.get_publishers_info_by_topic(topic)):
+                    return False
         return True
 
     def _wants(self, topic) -> bool:
