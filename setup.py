@@ -87,7 +87,7 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
             "ros-rclpy", "ros-common-interfaces", "ros-rmw-fastrtps-cpp",
             "numpy", "pyyaml", "pybullet", "pin", "matplotlib", "rosbags", "mcap", "mcap-ros2-support",
         ],
-        extras_require={"test": ["pytest", "colcon-common-extensions"]},
+        extras_require={"test": ["pytest", "colcon-common-extensions", "ruff"]},
         zip_safe=True,
         maintainer="puma_force_control maintainers",
         maintainer_email="maintainers@puma-force-control.org",

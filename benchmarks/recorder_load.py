@@ -18,8 +18,8 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.duration import Duration
 from sensor_msgs.msg import JointState
 
-from puma_force_control.ros_common import CONTROL_QOS
 from puma_force_control.robots import load_robot
+from puma_force_control.ros_common import CONTROL_QOS
 
 JOINT_NAMES = list(load_robot().joint_names)  # the thesis PUMA's
 STATE_TOPICS = {

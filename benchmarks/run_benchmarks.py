@@ -23,7 +23,6 @@ import argparse
 import datetime
 import gc
 import json
-import math
 import os
 import platform
 import re
@@ -237,14 +236,14 @@ def bench_pybullet(steps: int) -> dict:
         q0 = world.initial_joint_positions
         tau = PumaModel().gravity_torque(q0)   # holds the arm roughly still
         raw = []
-        for chunk in range(steps // 1000):
+        for _chunk in range(steps // 1000):
             world.reset()
             start_ns = time.perf_counter_ns()
             for _ in range(1000):
                 p.stepSimulation(physicsClientId=client)
             raw.append((time.perf_counter_ns() - start_ns) / 1000)
         per_step = []
-        for chunk in range(steps // 1000):
+        for _chunk in range(steps // 1000):
             world.reset()
             for _ in range(1000):
                 t0 = time.perf_counter_ns()
@@ -523,7 +522,7 @@ def bench_compute(cycles: int) -> dict:
         law.reset(Measurement(first[0], first[1], first[2], first[3]), first[4])
         measurements = [(Measurement(t, q, qd, f), ref) for t, q, qd, f, ref in law_states]
         gc_before = gc.get_count()
-        stats = timed(lambda m: law.step(m[0], m[1], dt), measurements)
+        stats = timed(lambda m, law=law: law.step(m[0], m[1], dt), measurements)
         # the model calls of one cycle, counted on a copy of the law
         counting = CountingModel(model)
         count_loop = JointSpaceInnerLoop(counting, **law_setup.inner)

@@ -200,7 +200,8 @@ def generate_urdf(params: RobotParameters = None) -> str:
             "    <inertial>",
             f'      <origin xyz="{_vec(com)}" rpy="{_vec(rpy_of(axes))}"/>',
             f'      <mass value="{_f(mass)}"/>',
-            f'      <inertia ixx="{_f(values[0])}" ixy="0" ixz="0" iyy="{_f(values[1])}" iyz="0" izz="{_f(values[2])}"/>',
+            f'      <inertia ixx="{_f(values[0])}" ixy="0" ixz="0" iyy="{_f(values[1])}" iyz="0" '
+            f'izz="{_f(values[2])}"/>',
             "    </inertial>",
             *_link_visual(params, i, colors[i]),
             "  </link>",

@@ -17,8 +17,9 @@ rotations about a fixed axis, such as the trajectory module's slerps; points are
 
 Time t is *covered* when both parts are known there: t lies between two trajectory points (or
 after a hold point), and a desired-force sample at or after t has arrived (or at or after the hold
-point, or a "from now on" sample not yet followed by a stamped one). The controller answers a joint state only when its time is
-covered, so in lockstep the data never depend on message timing. Times are handled in integer
+point, or a "from now on" sample not yet followed by a stamped one). The controller answers a
+joint state only when its time is covered, so in lockstep the data never depend on message
+timing. Times are handled in integer
 nanoseconds, so stamps on the simulator's grid compare exactly.
 """
 import bisect

@@ -9,22 +9,25 @@ import threading
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                 SetParametersResult)
 from geometry_msgs.msg import Pose, Wrench, WrenchStamped
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.callback_groups import CallbackGroup
 from rclpy.context import Context
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from std_msgs.msg import String
 
 from puma_force_control.parameters import ParameterError, help_text, wants_help
 from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_matrix
-
 
 # State and command topics of the loop.
 # Depth 100: a subscriber stalled for up to 0.1 s at 1 kHz (a recorder on a loaded machine) still

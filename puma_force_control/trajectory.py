@@ -39,13 +39,13 @@ Timeline, by ``profile``:
   instead, and its reference stops at the seam (a path that turns a 90 deg corner keeps a
   continuous velocity only by stopping there).
 
-Orientation: on the planar wall the tool axis z6 points into the wall along +u1
-(R = rot_y(pi/2) rot_z(tool_roll): with no roll x6 = -u3, y6 = u2, z6 = u1). On the discontinuous surface the tool is held along
-the corner bisector (u1 + u2)/sqrt(2) throughout (added here: with the tool along +u2 at the seam
-the wrist would sit at x = 0.6 m, within 2 mm of the arm's full stretch, the elbow singularity,
-and the force laws press further in than the reference). In the smooth profile the approach
-slerps from the initial orientation to the task's one; with ``align_during_approach`` false the
-reference holds the task's orientation from t = 0 instead.
+Orientation: on the planar wall the tool axis z6 points into the wall along +u1 (R = rot_y(pi/2)
+rot_z(tool_roll): with no roll x6 = -u3, y6 = u2, z6 = u1). On the discontinuous surface the tool
+is held along the corner bisector (u1 + u2)/sqrt(2) throughout (added here: with the tool along +u2
+at the seam the wrist would sit at x = 0.6 m, within 2 mm of the arm's full stretch, the elbow
+singularity, and the force laws press further in than the reference). In the smooth profile the
+approach slerps from the initial orientation to the task's one; with ``align_during_approach``
+false the reference holds the task's orientation from t = 0 instead.
 
 ``surface_offset`` puts the path that far behind the surface along its normal(s). The laws without
 a force set-point (stiffness, impedance) press only through such an overrun of the reference into

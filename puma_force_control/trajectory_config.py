@@ -7,10 +7,16 @@ to the robot's model file, as puma_sim's surfaces do.
 """
 from dataclasses import fields
 
-from puma_force_control.parameters import (FromRobot, ParameterError, ParameterSpec,
-                                           robot_parameter)
-from puma_force_control.trajectory import (FORCE_PROFILES, PROFILES, TASKS, ReferenceStream,
-                                           StreamSettings, TaskParameters, task_from_parameters)
+from puma_force_control.parameters import FromRobot, ParameterError, ParameterSpec, robot_parameter
+from puma_force_control.trajectory import (
+    FORCE_PROFILES,
+    PROFILES,
+    TASKS,
+    ReferenceStream,
+    StreamSettings,
+    TaskParameters,
+    task_from_parameters,
+)
 
 SUMMARY = ("trajectory: streams the task's reference in sim time (/clock): /reference/trajectory "
            "(horizons of time-stamped tip poses) and /reference/wrench (the desired force); "

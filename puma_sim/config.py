@@ -7,8 +7,7 @@ from the same file, so the two cannot disagree unless a scenario sets one of the
 only (set them in the params file's ``/**`` section, which every node reads).
 """
 from puma_force_control import geometry
-from puma_force_control.parameters import (FromRobot, ParameterError, ParameterSpec,
-                                           robot_parameter)
+from puma_force_control.parameters import FromRobot, ParameterError, ParameterSpec, robot_parameter
 from puma_sim.world import ContactParameters, SensorParameters, SimWorld, steps_per_control
 
 MODES = ("lockstep", "realtime")

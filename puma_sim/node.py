@@ -11,7 +11,8 @@ Topics (QoS ``ros_common.CONTROL_QOS``: reliable, keep-last 10, volatile, see do
                 ~/statistics (diagnostic_msgs/DiagnosticStatus, latched, every second of wall time)
                 The ground-truth topics (/contact/wrench, /tip_pose) are filled and published
                 only while someone subscribes (a delivery costs ~0.1 ms of CPU here).
-    subscribes  /effort_controller/commands (Float64MultiArray, one torque per joint in N m, in the order of the joint states)
+    subscribes  /effort_controller/commands (Float64MultiArray, one torque per joint in N m, in
+                the order of the joint states)
     service     ~/reset (std_srvs/Trigger): back to the initial pose at the next step; time runs on
 
 Every message of step k carries t_k = k / rate_hz (sim time; the sim itself never uses
@@ -86,11 +87,20 @@ from std_srvs.srv import Trigger
 from puma_force_control.parameters import ParameterError
 from puma_force_control.reporting import Reporter
 from puma_force_control.robots import load_robot
-from puma_force_control.ros_common import (CONTROL_QOS, LATCHED_QOS, CallerPolled,
-                                           SubscriptionPoller, fill_pose, fill_wrench,
-                                           declare_parameters, main_with_help, polled_callback,
-                                           run_with_spinner, seconds_to_stamp,
-                                           set_thread_priority)
+from puma_force_control.ros_common import (
+    CONTROL_QOS,
+    LATCHED_QOS,
+    CallerPolled,
+    SubscriptionPoller,
+    declare_parameters,
+    fill_pose,
+    fill_wrench,
+    main_with_help,
+    polled_callback,
+    run_with_spinner,
+    seconds_to_stamp,
+    set_thread_priority,
+)
 from puma_sim.config import SIM_PARAMETERS, SUMMARY, check_config, make_world
 from puma_sim.world import PhysicsDivergence
 

@@ -14,11 +14,12 @@ import numpy as np
 import pinocchio as pin
 import yaml
 from rosbags.rosbag2 import Reader
+from test_recorder import header_ns, read_mcap, record
 
 from puma_force_control.robots import load_robot
 from puma_force_control.rotations import quaternion_to_matrix
+
 from ros_helpers import start_process, stop_process
-from test_recorder import header_ns, read_mcap, record
 from tool_nodes import PUMA_ROS, published_counts, run_cli, tool_command, tool_env, wait_for_line
 
 RATE = 200  # Hz of the test publisher

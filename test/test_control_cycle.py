@@ -40,7 +40,7 @@ class Arm:
         p = self.model.fk(self.q)[0]
         return np.array([K_WALL * max(0.0, p[0] - self.wall_x), 0.0, 0.0])
 
-    def reading(self, extra_force=np.zeros(3)):
+    def reading(self, extra_force=(0.0, 0.0, 0.0)):
         """F/T force reading (sensor frame) of the current state."""
         m = self.model
         R = m.fk(self.q)[1]

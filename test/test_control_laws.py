@@ -14,8 +14,8 @@ import yaml
 from puma_force_control.control import ALGORITHMS, JointSpaceInnerLoop, Measurement, Reference
 from puma_force_control.control.base import ADDED, THESIS, Gain
 from puma_force_control.control.config import law_config
-from puma_force_control.paths import config_dir
 from puma_force_control.control.hybrid import HybridControl
+from puma_force_control.paths import config_dir
 from puma_force_control.rotations import matrix_exp, matrix_log, rot_y
 
 MASS = 5.0

@@ -1,8 +1,14 @@
 """The experiment runner's pure parts: sweeps, campaign files, task timelines, claims on data."""
 import pytest
 
-from puma_force_control.tools.experiment import (load_campaign, load_scenario, parse_sweep,
-                                                  stability_cells, task_timeline, with_overrides)
+from puma_force_control.tools.experiment import (
+    load_campaign,
+    load_scenario,
+    parse_sweep,
+    stability_cells,
+    task_timeline,
+    with_overrides,
+)
 
 
 def test_sweep_values_parse_as_doubles_when_any_is_a_double():

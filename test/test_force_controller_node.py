@@ -19,18 +19,25 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 from rosgraph_msgs.msg import Clock
-from ros_helpers import Probe, node_command, start_process, stop_process
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from puma_force_control.control import ALGORITHMS
 from puma_force_control.geometry import DESIRED_FORCE, WALL_X
-from puma_force_control.robots.puma import PumaModel
-from puma_force_control.ros_common import (CONTROL_QOS, LATCHED_QOS, REFERENCE_QOS,
-                                           announce_ready, make_wrench_stamped, seconds_to_stamp)
 from puma_force_control.robots import load_robot
+from puma_force_control.robots.puma import PumaModel
+from puma_force_control.ros_common import (
+    CONTROL_QOS,
+    LATCHED_QOS,
+    REFERENCE_QOS,
+    announce_ready,
+    make_wrench_stamped,
+    seconds_to_stamp,
+)
 from puma_force_control.rotations import matrix_to_quaternion
+
+from ros_helpers import Probe, node_command, start_process, stop_process
 
 DEFAULT_INITIAL_JOINT_POSITIONS = PumaModel().initial_joint_positions  # the thesis start
 
@@ -567,7 +574,7 @@ def test_switching_in_contact_keeps_the_force_and_bad_values_change_nothing(chai
     duration = 4.0
     probe = chain("admittance", duration)
     for t_switch, law in ((2.2, "hybrid"), (3.0, "explicit_force")):
-        assert probe.wait_for(lambda: probe.now >= t_switch, 20.0)
+        assert probe.wait_for(lambda t_switch=t_switch: probe.now >= t_switch, 20.0)
         for name, value in (("algorithm", "bogus"), ("explicit_force.kp", -2.0),
                             ("admittance.ki", math.nan)):
             assert not probe.set(name, value).successful

@@ -7,16 +7,20 @@ import pytest
 import yaml
 
 from puma_force_control import plots
-from puma_force_control.analysis import (NO_FORCE_SET_POINT, RunSeries, compute_metrics,
-                                         has_force_set_point)
+from puma_force_control.analysis import (
+    NO_FORCE_SET_POINT,
+    RunSeries,
+    compute_metrics,
+    has_force_set_point,
+)
 from puma_force_control.control import ALGORITHMS
 from puma_force_control.paths import config_dir, config_file, locate_config
 from puma_force_control.tools import launch
 from puma_force_control.tools.report import _metric
+
 from ros_helpers import node_command, start_process, stop_process
 from test_control_laws import X_E, Loop, reference
 from test_launch import needs_real_nodes, short_line_scenario
-
 
 # --- scenario lookup ------------------------------------------------------------------------------
 

@@ -15,6 +15,7 @@ from puma_force_control.control import ALGORITHMS
 from puma_force_control.paths import config_dir
 from puma_force_control.tools import launch
 from puma_force_control.trajectory import TASKS
+
 from ros_helpers import node_command, start_process, stop_process
 
 REPO = Path(__file__).resolve().parent.parent

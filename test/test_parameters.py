@@ -7,11 +7,17 @@ from pathlib import Path
 import pytest
 
 from puma_force_control.controller_config import controller_parameters
-from puma_force_control.parameters import (FromRobot, ParameterError, ParameterSpec,
-                                           markdown_table, resolve, wants_help)
+from puma_force_control.parameters import (
+    FromRobot,
+    ParameterError,
+    ParameterSpec,
+    resolve,
+    wants_help,
+)
 from puma_force_control.robots import load_robot
 from puma_force_control.trajectory_config import TRAJECTORY_PARAMETERS
 from puma_sim.config import SIM_PARAMETERS
+
 from ros_helpers import node_command
 
 REPO = Path(__file__).resolve().parent.parent

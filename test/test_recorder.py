@@ -18,9 +18,10 @@ from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from puma_force_control.ros_common import CONTROL_QOS
 from puma_force_control.robots import load_robot
+from puma_force_control.ros_common import CONTROL_QOS
 from puma_force_control.tools.recorder import BagRecorder
+
 from ros_helpers import Probe, start_process, stop_process
 from tool_nodes import PUMA_ROS, published_counts, run_cli, tool_command, tool_env, wait_for_line
 

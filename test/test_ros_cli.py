@@ -15,8 +15,12 @@ from std_msgs.msg import ByteMultiArray
 
 from puma_force_control.robots import load_robot
 from puma_force_control.tools.introspection import (
-    import_message_type, message_to_dict, message_to_yaml)
+    import_message_type,
+    message_to_dict,
+    message_to_yaml,
+)
 from puma_force_control.tools.ros_cli import rate_report
+
 from ros_helpers import start_process, stop_process
 from tool_nodes import run_cli, tool_command, tool_env, wait_for_line
 

@@ -13,18 +13,24 @@ import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
-from ros_helpers import Probe, node_command, start_process, stop_process
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 from std_srvs.srv import Trigger
 
 from puma_force_control.geometry import WALL_X
-from puma_force_control.robots.puma import PumaModel
-from puma_force_control.ros_common import (CONTROL_QOS, LATCHED_QOS, pose_to_arrays,
-                                           stamp_to_seconds, wrench_to_arrays)
 from puma_force_control.robots import load_robot
+from puma_force_control.robots.puma import PumaModel
+from puma_force_control.ros_common import (
+    CONTROL_QOS,
+    LATCHED_QOS,
+    pose_to_arrays,
+    stamp_to_seconds,
+    wrench_to_arrays,
+)
 from puma_force_control.rotations import rotation_error
 from puma_sim.world import SimWorld
+
+from ros_helpers import Probe, node_command, start_process, stop_process
 
 JOINT_NAMES = list(load_robot().joint_names)  # the thesis PUMA's
 

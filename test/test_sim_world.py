@@ -8,8 +8,14 @@ from puma_force_control.geometry import SEAM_Y, WALL_X, surfaces_for
 from puma_force_control.robots.puma import PumaModel
 from puma_force_control.rotations import rotation_error
 from puma_force_control.trajectory import WALL_ORIENTATION
-from puma_sim.world import (ContactParameters, ContactTrace, PhysicsDivergence, SensorParameters,
-                            SimWorld, contact_force)
+from puma_sim.world import (
+    ContactParameters,
+    ContactTrace,
+    PhysicsDivergence,
+    SensorParameters,
+    SimWorld,
+    contact_force,
+)
 
 DEFAULT_INITIAL_JOINT_POSITIONS = PumaModel().initial_joint_positions  # the thesis start
 

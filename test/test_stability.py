@@ -4,8 +4,12 @@ import math
 import pytest
 
 from puma_force_control.geometry import CONTACT_STIFFNESS
-from puma_force_control.stability import (admittance_ki_closed_form, bisect,
-                                          hybrid_ki_closed_form, stiffness_closed_form)
+from puma_force_control.stability import (
+    admittance_ki_closed_form,
+    bisect,
+    hybrid_ki_closed_form,
+    stiffness_closed_form,
+)
 
 
 def test_stiffness_limit_is_wn_t_sqrt_1_plus_kf_kse_equal_one():

@@ -4,11 +4,16 @@ import math
 import numpy as np
 import pytest
 
-from puma_force_control.robots import load_robot
 from puma_force_control.geometry import SEAM_Y, WALL_X
+from puma_force_control.robots import load_robot
 from puma_force_control.rotations import matrix_log
 from puma_force_control.trajectory import (
-    TASKS, ReferenceStream, TaskParameters, build_task, task_from_parameters)
+    TASKS,
+    ReferenceStream,
+    TaskParameters,
+    build_task,
+    task_from_parameters,
+)
 
 MS = 1_000_000  # ns
 MODEL = load_robot()

@@ -8,9 +8,14 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
-from puma_force_control.ros_common import (LATCHED_QOS, REFERENCE_QOS, seconds_to_stamp,
-                                           stamp_to_seconds)
+from puma_force_control.ros_common import (
+    LATCHED_QOS,
+    REFERENCE_QOS,
+    seconds_to_stamp,
+    stamp_to_seconds,
+)
 from puma_force_control.trajectory import TaskParameters, task_from_parameters
+
 from ros_helpers import Probe, node_command, start_process, stop_process
 
 TASK = dict(task="line", approach_time=0.2, line_length=0.03, speed=0.1, duration=0.6)

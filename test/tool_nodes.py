@@ -24,8 +24,8 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 
-from puma_force_control.ros_common import CONTROL_QOS, LATCHED_QOS, seconds_to_stamp
 from puma_force_control.robots import load_robot
+from puma_force_control.ros_common import CONTROL_QOS, LATCHED_QOS, seconds_to_stamp
 
 JOINT_NAMES = list(load_robot().joint_names)  # the thesis PUMA's
 STATE_TOPICS = {

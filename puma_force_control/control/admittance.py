@@ -23,7 +23,6 @@ import numpy as np
 
 from puma_force_control.control.base import THESIS, ControlLaw, Gain
 
-
 _PER_AXIS = "section 5.3: other PID gains along u2 on the discontinuous surface"
 
 

@@ -21,9 +21,14 @@ takes a second.
 """
 import numpy as np
 
-from puma_force_control.control.base import (ControlLaw, Gain, clip, force_from_torque,
-                                             force_influence, position_subspace_torque)
-
+from puma_force_control.control.base import (
+    ControlLaw,
+    Gain,
+    clip,
+    force_from_torque,
+    force_influence,
+    position_subspace_torque,
+)
 
 _NONE = "the thesis gives no values (fig. 3.6 only); these settle in about a second on the wall"
 

@@ -34,8 +34,15 @@ about k_p / (1 + k_p) of it), since a PI without feedforward would hold that for
 """
 import numpy as np
 
-from puma_force_control.control.base import (THESIS, ControlLaw, Gain, clip, force_from_torque,
-                                             force_influence, position_subspace_torque)
+from puma_force_control.control.base import (
+    THESIS,
+    ControlLaw,
+    Gain,
+    clip,
+    force_from_torque,
+    force_influence,
+    position_subspace_torque,
+)
 
 
 class HybridControl(ControlLaw):

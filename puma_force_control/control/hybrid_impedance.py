@@ -20,7 +20,6 @@ rest (e_f' = 0); the reach bounds e_f.
 """
 from puma_force_control.control.base import ControlLaw, Gain, SecondOrderFilter
 
-
 _LIKE_IMPEDANCE = "the thesis gives no values (fig. 3.8 only): Z_mp takes the impedance law's"
 
 

@@ -19,8 +19,13 @@ filter is driven by the contact spring of that stiffness extended beyond the sur
 while in contact (base.SurfaceSpring), so it pulls X_I back toward the surface instead of
 relaxing freely after a contact loss.
 """
-from puma_force_control.control.base import (THESIS, ControlLaw, Gain, SecondOrderFilter,
-                                             SurfaceSpring)
+from puma_force_control.control.base import (
+    THESIS,
+    ControlLaw,
+    Gain,
+    SecondOrderFilter,
+    SurfaceSpring,
+)
 
 
 class ImpedanceControl(ControlLaw):

@@ -49,18 +49,35 @@ from std_msgs.msg import Float64MultiArray, String
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from puma_force_control.control import ALGORITHMS
-from puma_force_control.controller_config import (SUMMARY, check_values, controller_parameters,
-                                                   gains_of, make_cycle, parse_axes,
-                                                   robot_defaults)
+from puma_force_control.controller_config import (
+    SUMMARY,
+    check_values,
+    controller_parameters,
+    gains_of,
+    make_cycle,
+    parse_axes,
+    robot_defaults,
+)
 from puma_force_control.input_matching import HOLD, LATE, REPEAT, InputMatcher
 from puma_force_control.parameters import ParameterError
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robots import load_robot
-from puma_force_control.ros_common import (CONTROL_QOS, LATCHED_QOS, REFERENCE_QOS, CallerPolled,
-                                           LiveParameters, SubscriptionPoller, announce_ready,
-                                           declare_parameters, fill_pose, fill_wrench,
-                                           main_with_help, polled_callback, run_with_spinner,
-                                           set_thread_priority)
+from puma_force_control.ros_common import (
+    CONTROL_QOS,
+    LATCHED_QOS,
+    REFERENCE_QOS,
+    CallerPolled,
+    LiveParameters,
+    SubscriptionPoller,
+    announce_ready,
+    declare_parameters,
+    fill_pose,
+    fill_wrench,
+    main_with_help,
+    polled_callback,
+    run_with_spinner,
+    set_thread_priority,
+)
 from puma_force_control.rotations import quaternion_to_matrix
 
 WORLD = "world"

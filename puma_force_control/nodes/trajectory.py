@@ -28,10 +28,16 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 
 from puma_force_control.parameters import ParameterError
 from puma_force_control.robots import load_robot
-from puma_force_control.ros_common import (LATCHED_QOS, REFERENCE_QOS, announce_ready,
-                                           declare_parameters, main_with_help,
-                                           make_wrench_stamped, seconds_to_stamp,
-                                           spin_until_shutdown)
+from puma_force_control.ros_common import (
+    LATCHED_QOS,
+    REFERENCE_QOS,
+    announce_ready,
+    declare_parameters,
+    main_with_help,
+    make_wrench_stamped,
+    seconds_to_stamp,
+    spin_until_shutdown,
+)
 from puma_force_control.rotations import matrix_to_quaternion
 from puma_force_control.trajectory_config import SUMMARY, TRAJECTORY_PARAMETERS, make_stream
 

@@ -13,8 +13,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from puma_force_control.analysis import (CONTACT_EPS, bounces, compute_metrics, contact_episodes,
-                                         contact_mask, force_slope, instability, normal_force)
+from puma_force_control.analysis import (
+    CONTACT_EPS,
+    bounces,
+    contact_episodes,
+    contact_mask,
+    force_slope,
+    instability,
+    normal_force,
+)
 
 F_D = 15.0                  # N, the thesis' set-point (chapter 5)
 SET_POINT_BAND = 0.05       # "follows the set-point": within 5 % of it

@@ -23,8 +23,6 @@ identical parameters are run once and shared between groups.
 """
 import argparse
 import copy
-import csv
-import math
 import os
 import queue
 import shutil
@@ -37,10 +35,10 @@ from pathlib import Path
 
 import yaml
 
+from puma_force_control import scenario as scenario_file
 from puma_force_control.analysis import compute_metrics
 from puma_force_control.control import ALGORITHMS
 from puma_force_control.control.base import THESIS
-from puma_force_control import scenario as scenario_file
 from puma_force_control.paths import config_file
 from puma_force_control.tools import inprocess
 from puma_force_control.tools.run_data import load_run

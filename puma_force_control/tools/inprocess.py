@@ -23,11 +23,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from puma_force_control.analysis import RunSeries
-from puma_force_control.controller_config import (controller_parameters, make_cycle,
-                                                   parse_axes, robot_defaults)
-from puma_force_control.parameters import resolve
 from puma_force_control import scenario as scenario_file
+from puma_force_control.analysis import RunSeries
+from puma_force_control.controller_config import (
+    controller_parameters,
+    make_cycle,
+    parse_axes,
+    robot_defaults,
+)
+from puma_force_control.parameters import resolve
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.robots import DEFAULT_ROBOT, load_robot
 from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_matrix

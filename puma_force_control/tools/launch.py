@@ -35,7 +35,8 @@ With ``--record``, a run whose task is done ends with one line of its result fro
 why it could not be computed; ``--no-result`` leaves it out.
 
 Exit status: 0 when the task is done (also when a node exits 0 and done comes within DONE_GRACE
-s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on timeout, 128 + signal number when interrupted.
+s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on
+timeout, 128 + signal number when interrupted.
 """
 import argparse
 import os
@@ -43,14 +44,12 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import tempfile
-
-import rclpy
 import yaml
 from std_msgs.msg import Bool
 
@@ -102,7 +101,7 @@ def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None,
 def scenario_commands(params_file: Path, record_dir=None) -> list:
     """The processes of a composed params file, recorder first so it sees every topic appear."""
     with open(params_file, encoding="utf-8") as f:
-        sections = check_sections(yaml.safe_load(f) or {}, params_file)
+        check_sections(yaml.safe_load(f) or {}, params_file)
     commands = []
     if record_dir is not None:
         # ready once it records every topic of the three nodes from their first message

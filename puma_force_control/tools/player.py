@@ -19,8 +19,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rosbags.rosbag2 import Reader
 from rosgraph_msgs.msg import Clock
 
-from puma_force_control.tools.introspection import (SETTLE_TIME, Settling, import_message_type,
-                                                    matching_qos)
+from puma_force_control.tools.introspection import (
+    SETTLE_TIME,
+    Settling,
+    import_message_type,
+    matching_qos,
+)
 
 CLOCK_TOPIC = "/clock"
 DEFAULT_CLOCK_HZ = 40.0  # ros2 bag play --clock's default

@@ -47,25 +47,35 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.topic_or_service_is_hidden import topic_or_service_is_hidden
-from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
 from rosbags.interfaces import (
-    Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import TypesysError
 
 from puma_force_control.robots import DEFAULT_ROBOT
-from puma_force_control.ros_common import (CallerPolled, SubscriptionPoller, announce_ready,
-                                           polled_callback)
+from puma_force_control.ros_common import (
+    CallerPolled,
+    SubscriptionPoller,
+    announce_ready,
+    polled_callback,
+)
 from puma_force_control.tools import robot_topics
 from puma_force_control.tools.introspection import import_message_type, matching_qos, offered_qos
 

@@ -19,7 +19,13 @@ import re
 
 import numpy as np
 from rosbags.interfaces import (
-    Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime)
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 
 from puma_force_control.robots import load_robot
 from puma_force_control.tf_frames import KinematicChain, quaternions

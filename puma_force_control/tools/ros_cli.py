@@ -31,8 +31,14 @@ from rclpy.utilities import remove_ros_args
 from rosbags.rosbag2 import ReaderError, WriterError
 
 from puma_force_control.tools.introspection import (
-    SETTLE_TIME, Settling, import_message_type, matching_qos, message_to_yaml, offered_qos,
-    topic_type)
+    SETTLE_TIME,
+    Settling,
+    import_message_type,
+    matching_qos,
+    message_to_yaml,
+    offered_qos,
+    topic_type,
+)
 from puma_force_control.tools.player import DEFAULT_CLOCK_HZ, BagPlayer
 from puma_force_control.tools.recorder import BagRecorder, bag_info, default_bag_name, reindex
 
