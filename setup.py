@@ -33,6 +33,7 @@ EXECUTABLES = {
     **{f"{law}_controller": f"puma_force_control.nodes.force_controller:main_{law}"
        for law in _registered_laws()},
     "trajectory": "puma_force_control.nodes.trajectory:main",
+    "puma_container": "puma_force_control.tools.container:main",
     "puma_launch": "puma_force_control.tools.launch:main",
     "puma_ros": "puma_force_control.tools.ros_cli:main",
     "puma_experiment": "puma_force_control.tools.experiment:main",

@@ -174,11 +174,12 @@ class NodeCpu:
         return out
 
 
-def launch(params_file, domain, log_path, timeout, extra_env=None):
-    """puma_launch PARAMS --domain-id N; (exit code, output, wall seconds, node CPU seconds)."""
+def launch(params_file, domain, log_path, timeout, extra_env=None, compose=False):
+    """puma_launch PARAMS --domain-id N [--compose]; (exit code, output, wall seconds, node CPU
+    seconds)."""
     env = {**ros_env(domain), **(extra_env or {})}
     argv = [tool("puma_launch"), str(params_file), "--domain-id", str(domain),
-            "--timeout", str(timeout)]
+            "--timeout", str(timeout)] + (["--compose"] if compose else [])
     started = time.perf_counter()
     with open(log_path, "w", encoding="utf-8") as log:
         proc = start(argv, env, stdout=log, stderr=subprocess.STDOUT)
@@ -195,12 +196,15 @@ def launch(params_file, domain, log_path, timeout, extra_env=None):
 
 # -- 1. lockstep and its limits ------------------------------------------------------------------
 
-def bench_lockstep(work: Path, repeats: int) -> dict:
+def bench_lockstep(work: Path, repeats: int, compose=False) -> dict:
+    """Lockstep runs through the three node processes, or (``compose``) puma_container: the
+    three as nodes of one process, the controller served by the simulator's loop."""
     runs = []
+    name = "lockstep_composed" if compose else "lockstep"
     for i in range(repeats):
         before = load()
         code, text, wall, cpu = launch(inprocess.config_file(SCENARIO), DOMAINS["lockstep"],
-                                       work / f"lockstep_{i}.log", timeout=300)
+                                       work / f"{name}_{i}.log", timeout=300, compose=compose)
         if code != 0:
             raise RuntimeError(f"lockstep run exited {code}: see {work / f'lockstep_{i}.log'}")
         stats = parse_statistics(text)
@@ -215,7 +219,7 @@ def bench_lockstep(work: Path, repeats: int) -> dict:
                      "load_after": load(), "cpu_seconds_total": cpu.cpu,
                      "cpu_share_steady": rates, "cpu_us_per_step": per_step,
                      "wall_us_per_step": 1e6 / max(stats["steps_per_second"], 1e-9)})
-        print(f"  lockstep run {i + 1}/{repeats}: real_time_factor "
+        print(f"  {name} run {i + 1}/{repeats}: real_time_factor "
               f"{stats['real_time_factor']:.3f}, load {load()[0]}", flush=True)
     rtfs = [r["statistics"]["real_time_factor"] for r in runs]
     return {"runs": runs, "real_time_factor_median": float(np.median(rtfs)),
@@ -389,7 +393,7 @@ REALTIME_SIM = {"thread_priority": 50}
 REALTIME_CONTROLLER = {"thread_priority": 50, "ft_max_age": 0.005}
 
 
-def bench_realtime(work: Path, seconds: float) -> dict:
+def bench_realtime(work: Path, seconds: float, compose=False) -> dict:
     from puma_force_control.tools.experiment import load_scenario, with_overrides
 
     params = load_scenario(SCENARIO)
@@ -405,15 +409,16 @@ def bench_realtime(work: Path, seconds: float) -> dict:
     listener = statistics_listener(DOMAINS["realtime"])
     before = load()
     try:
-        code, text, wall, node_cpu = launch(params_file, DOMAINS["realtime"],
-                                            work / "realtime.log", timeout=seconds + 120)
+        log = work / ("realtime_composed.log" if compose else "realtime.log")
+        code, text, wall, node_cpu = launch(params_file, DOMAINS["realtime"], log,
+                                            timeout=seconds + 120, compose=compose)
         end = max((s[-1][0] for s in node_cpu.series.values()), default=0.0)
         cpu = node_cpu.rate(end - 0.8 * seconds, end - 0.1 * seconds)
     finally:
         time.sleep(0.5)
         listener.close()
-    if code not in (0, 1) or (code == 1 and "node puma_sim died (exit code 0)" not in text):
-        raise RuntimeError(f"realtime run exited {code}: see {work / 'realtime.log'}")
+    if code not in (0, 1) or (code == 1 and "died (exit code 0)" not in text):
+        raise RuntimeError(f"realtime run exited {code}: see {log}")
     stats = parse_statistics(text)
     return {"seconds": seconds, "statistics": stats, "steady": steady_window(listener.reports),
             "reports": len(listener.reports), "fresh_share_whole_run":
@@ -855,25 +860,37 @@ def rows(results: dict) -> list:
     if serial := lim.get("serial"):
         row("1  limit: round trip + SimWorld.step + node cycle", shown,
             f"{serial['max_rtf']:.2f}x", vs(serial["max_rtf"]), None, None)
-    rt = results.get("realtime")
-    if rt:
+    if lc := results.get("lockstep_composed"):
+        value = lc["real_time_factor_median"]
+        serial = lim.get("serial", {}).get("max_rtf")
+        row(f"1c lockstep composed RTF (median of {len(lc['runs'])})", f"{value:.3f}x",
+            f">= {TARGETS['lockstep_rtf']}x target" + (
+                f"; {value / serial:.2f} of the separate-process serial limit {serial:.2f}x"
+                if serial else ""),
+            value / TARGETS["lockstep_rtf"], value >= TARGETS["lockstep_rtf"], lc)
+    for key, label in (("realtime", "2"), ("realtime_composed", "2c")):
+        rt = results.get(key)
+        if not rt:
+            continue
         st, sd = rt["statistics"], rt["steady"]
         share = sd.get("fresh_share", float("nan"))
-        row(f"2 realtime fresh-command share (steady, {sd.get('sim_seconds', 0):.0f} s)",
+        composed = " composed" if label == "2c" else ""
+        row(f"{label} realtime{composed} fresh-command share (steady, "
+            f"{sd.get('sim_seconds', 0):.0f} s)",
             f"{100 * share:.3f} %", ">= 99.9 % target", share / TARGETS["fresh_share"],
             share >= TARGETS["fresh_share"], rt)
         whole = rt["fresh_share_whole_run"]
-        row(f"2  fresh-command share (whole {rt['seconds']:.0f} s, incl. start-up)",
+        row(f"{label}  fresh-command share (whole {rt['seconds']:.0f} s, incl. start-up)",
             f"{100 * whole:.3f} %", ">= 99.9 % target", whole / TARGETS["fresh_share"],
             whole >= TARGETS["fresh_share"], rt)
-        row("2  state->command latency p50", f"{st.get('latency_p50_us', float('nan')):.0f} us",
-            "-", None, None, rt)
+        row(f"{label}  state->command latency p50",
+            f"{st.get('latency_p50_us', float('nan')):.0f} us", "-", None, None, rt)
         p99 = st.get("latency_p99_us", float("nan"))
-        row("2  state->command latency p99", f"{p99:.0f} us", "< 1000 us target",
+        row(f"{label}  state->command latency p99", f"{p99:.0f} us", "< 1000 us target",
             p99 / TARGETS["latency_p99_us"], p99 < TARGETS["latency_p99_us"], rt)
-        row("2  state->command latency max", f"{st.get('latency_max_us', float('nan')):.0f} us",
-            "-", None, None, rt)
-        row("2  missed cycles (steady / whole run)",
+        row(f"{label}  state->command latency max",
+            f"{st.get('latency_max_us', float('nan')):.0f} us", "-", None, None, rt)
+        row(f"{label}  missed cycles (steady / whole run)",
             f"{sd.get('missed_deadlines', float('nan')):.0f} / {st['missed_deadlines']:.0f}",
             f"of {sd.get('steps', 0):.0f} / {st['steps']:.0f}", None,
             sd.get("missed_deadlines", 1) == 0, rt)
@@ -989,8 +1006,9 @@ def main(argv=None) -> int:
                              "puma_experiment's default on 2 cores; none: only the line_all "
                              "subset)")
     parser.add_argument("--only", nargs="+", metavar="FIGURE",
-                        choices=["lockstep", "limits", "realtime", "compute", "inprocess",
-                                 "campaign", "recorder", "profile"],
+                        choices=["lockstep", "lockstep_composed", "limits", "realtime",
+                                 "realtime_composed", "compute", "inprocess", "campaign",
+                                 "recorder", "profile"],
                         help="run only these figures (profile: only the py-spy profile)")
     parser.add_argument("--profile", metavar="DIR",
                         help="also profile a lockstep run with py-spy (pip install py-spy): "
@@ -1000,8 +1018,9 @@ def main(argv=None) -> int:
     parser.add_argument("--work", help="keep logs, params and bags here (default: a temp dir)")
     args = parser.parse_args(argv)
     quick = args.quick
-    wanted = set(args.only or ["lockstep", "limits", "realtime", "compute", "inprocess",
-                               "campaign", "recorder"])
+    wanted = set(args.only or ["lockstep", "lockstep_composed", "limits", "realtime",
+                               "realtime_composed", "compute", "inprocess", "campaign",
+                               "recorder"])
     if args.skip_campaign:
         wanted.discard("campaign")
     work = Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="puma_bench_"))
@@ -1023,14 +1042,16 @@ def main(argv=None) -> int:
         "compute": lambda: bench_compute(2000 if quick else 4000),
         "inprocess": lambda: bench_inprocess(1 if quick else 3),
         "lockstep": lambda: bench_lockstep(work, 1 if quick else 3),
+        "lockstep_composed": lambda: bench_lockstep(work, 1 if quick else 3, compose=True),
         "realtime": lambda: bench_realtime(work, 5.0 if quick else 30.0),
+        "realtime_composed": lambda: bench_realtime(work, 5.0 if quick else 30.0, compose=True),
         "recorder": lambda: bench_recorder(work, [1000.0, 2000.0, 4000.0], 2.0 if quick else 5.0),
         "campaign": lambda: bench_campaign(work, not quick, args.full_campaign_jobs, [1, 2]),
     }
     started = time.perf_counter()
     try:
-        for name in ("limits", "compute", "inprocess", "lockstep", "realtime", "recorder",
-                     "campaign"):
+        for name in ("limits", "compute", "inprocess", "lockstep", "lockstep_composed",
+                     "realtime", "realtime_composed", "recorder", "campaign"):
             if name not in wanted:
                 continue
             print(f"[{time.perf_counter() - started:6.0f} s] {name} (load {load()[0]})",

@@ -126,6 +126,9 @@ class SimNode(Node):
     def __init__(self):
         super().__init__("puma_sim")
         self.config, self.model = self._read_parameters()
+        # puma_container: a function(timeout) that serves the controller in this thread while
+        # the loop waits for commands (None: the controller is another process or thread)
+        self.peer = None
         self._refuse_beside_another()
         self.world = make_world(self.config, self.model)
         self.report = Reporter(self.get_logger())
@@ -356,7 +359,15 @@ class SimNode(Node):
 
     def _take_commands(self, timeout) -> bool:
         """Wait up to ``timeout`` s for commands; take every one waiting. True if one was valid
-        (it becomes the held command) or invalid (rejected: the held command stays)."""
+        (it becomes the held command) or invalid (rejected: the held command stays).
+
+        With a ``peer`` (puma_container: the controller in this process and thread), the peer
+        serves its inputs first, for that time at most: once it answered, its command is on its
+        way here (the middleware delivers it in tens of microseconds)."""
+        if self.peer is not None:
+            started = time.perf_counter()
+            answered = self.peer(timeout)
+            timeout = max(0.0, timeout - (time.perf_counter() - started)) if answered else 0.0
         if not self._poller.wait(timeout):
             return False
         received = False
@@ -549,6 +560,19 @@ def _command_problem(data, joint_names):
     return None
 
 
+def report_and_close(node):
+    """At exit: the statistics latched and logged, the world closed."""
+    try:
+        node.publish_statistics()
+    except _rclpy.RCLError:
+        pass  # SIGINT shut the context down first: the log line below still tells
+    stats = node.statistics()
+    # not the node's logger: after SIGINT its /rosout publisher is gone
+    rclpy.logging.get_logger("puma_sim.exit").info(
+        "statistics: " + ", ".join(f"{k} {v}" for k, v in stats.items()))
+    node.close()
+
+
 def main(args=None) -> int:
     if main_with_help(args, "puma_sim", SUMMARY, SIM_PARAMETERS):
         return 0
@@ -564,18 +588,7 @@ def main(args=None) -> int:
         rclpy.try_shutdown()
         return 1
 
-    def report_and_close():
-        try:
-            node.publish_statistics()
-        except _rclpy.RCLError:
-            pass  # SIGINT shut the context down first: the log line below still tells
-        stats = node.statistics()
-        # not the node's logger: after SIGINT its /rosout publisher is gone
-        rclpy.logging.get_logger("puma_sim.exit").info(
-            "statistics: " + ", ".join(f"{k} {v}" for k, v in stats.items()))
-        node.close()
-
-    return run_with_spinner(node, node.run, on_exit=report_and_close)
+    return run_with_spinner(node, node.run, on_exit=lambda: report_and_close(node))
 
 
 if __name__ == "__main__":

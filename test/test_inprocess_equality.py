@@ -2,7 +2,8 @@
 
 Three laws on a short line, once through puma_launch (sim, controller, trajectory and recorder as
 processes over DDS, the experiment runner's own path) and once in-process; the recorded tip pose
-and contact force equal the in-process ones to 1e-9 (in practice bit for bit).
+and contact force equal the in-process ones to 1e-9 (in practice bit for bit). One law also
+through puma_launch --compose (the three loop nodes in one puma_container process).
 """
 import numpy as np
 import pytest
@@ -16,11 +17,14 @@ SHORT = {"trajectory": {"line_length": 0.1, "duration": 0.0, "hold_time": 0.2}} 
 # three laws cover the cycle's paths (a modified reference with an integrator, joint torques
 # straight from the law, the implicit law's own offset); the rest share them, and each launch
 # costs ~15 s of the suite's budget
-@pytest.mark.parametrize("algorithm", ["admittance", "hybrid_impedance", "implicit_force"])
-def test_lockstep_nodes_and_inprocess_give_the_same_run(algorithm, ros_domain, tmp_path):
+@pytest.mark.parametrize("algorithm, compose", [
+    ("admittance", False), ("hybrid_impedance", False), ("implicit_force", False),
+    ("admittance", True)])
+def test_lockstep_nodes_and_inprocess_give_the_same_run(algorithm, compose, ros_domain,
+                                                          tmp_path):
     params = with_overrides(load_scenario("scenarios/line.yaml", algorithm), SHORT)
     spec = RunSpec("equality", algorithm, params, tmp_path / algorithm)
-    nodes = execute(spec, ros_domain)
+    nodes = execute(spec, ros_domain, compose=compose)
     assert not nodes.error, (tmp_path / algorithm / "launch.log").read_text()[-3000:]
     alone = inprocess.run_scenario(inprocess.merged(params)).series
     recorded = nodes.series

@@ -321,3 +321,34 @@ def test_another_robot_presses_15_n_through_the_real_nodes(tmp_path, ros_env, ro
     # (the controller matches the sim's joint states by the robot's joint names: with other
     # names it would drop them, and nothing would press)
     assert np.abs(tail - 15.0).max() < 1.0, f"{tail.min():.2f} .. {tail.max():.2f} N"
+
+
+@needs_real_nodes
+def test_composed_nodes_stay_visible_and_swap_the_law_at_runtime(tmp_path, ros_env):
+    """puma_launch --compose: one puma_container process holds puma_sim, force_controller and
+    trajectory; outside tools see the three nodes and their parameters, and a law swap from
+    outside takes effect (~/active_algorithm follows)."""
+    from tool_nodes import run_cli
+    sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
+    sections["puma_sim"]["ros__parameters"].update(mode="realtime", duration=60.0)
+    sections["trajectory"]["ros__parameters"]["duration"] = 60.0
+    scenario = tmp_path / "realtime_line.yaml"
+    scenario.write_text(yaml.safe_dump(sections))
+    proc = start_process(node_command("puma_launch") + [str(scenario), "--compose",
+                                                        "--timeout", "90"], ros_env)
+    try:
+        deadline = time.monotonic() + 30.0
+        nodes = ""
+        while time.monotonic() < deadline and not all(
+                n in nodes for n in ("/puma_sim", "/force_controller", "/trajectory")):
+            nodes = run_cli(["node", "list"], ros_env).stdout
+        assert all(n in nodes for n in ("/puma_sim", "/force_controller", "/trajectory")), nodes
+        swapped = run_cli(["param", "set", "/force_controller", "algorithm", "hybrid"], ros_env)
+        assert swapped.returncode == 0, swapped.stderr
+        echo = run_cli(["topic", "echo", "--once", "/force_controller/active_algorithm"], ros_env)
+        assert "hybrid" in echo.stdout, echo.stdout + echo.stderr
+    finally:
+        code, output = stop_process(proc)
+    assert "started puma_container" in output and "started puma_sim" not in output
+    assert code == 128 + signal.SIGINT, output[-2000:]
+    assert_nothing_left(output)

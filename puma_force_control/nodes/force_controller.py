@@ -107,6 +107,7 @@ class ForceController(Node):
         self._published_algorithm = None
         self._reported = {}            # problem -> wall time of its last error message
         self._ik_failures = 0
+        self._sent = 0                 # commands sent (serve() returns after one)
 
         self._command = Float64MultiArray()
         self._pose_msg = PoseStamped()
@@ -170,10 +171,18 @@ class ForceController(Node):
     def run(self):
         """Take inputs and answer joint states until shutdown (the node's main thread)."""
         set_thread_priority(self._thread_priority, self.get_logger())
-        poller = self._poller
         while rclpy.ok(context=self.context):
+            self.serve(WATCHDOG_PERIOD)
+
+    def serve(self, timeout: float) -> bool:
+        """Take the inputs that come within ``timeout`` s (wall time) and answer; returns once a
+        command went out (True) or the time is up. puma_container's simulator calls this in its
+        own thread while it waits for a command."""
+        deadline = time.monotonic() + timeout
+        sent = self._sent
+        while True:
             # wall time on purpose: in lockstep, sim time stands still while an answer waits
-            ready = poller.wait(WATCHDOG_PERIOD)
+            ready = self._poller.wait(min(WATCHDOG_PERIOD, max(0.0, deadline - time.monotonic())))
             with self._lock:
                 if ready:
                     self._take(self._inputs)
@@ -184,6 +193,8 @@ class ForceController(Node):
                     # once per wake-up: of joint states queued meanwhile only the newest counts
                     self._carry_out(self.matcher.decide())
                 self._carry_out(self.matcher.watchdog())
+            if self._sent != sent or time.monotonic() >= deadline:
+                return self._sent != sent
 
     def _take(self, inputs):
         for sub, handler in inputs:
@@ -276,6 +287,7 @@ class ForceController(Node):
         if decision.kind == REPEAT:
             self._command.data = decision.command
             self.command_pub.publish(self._command)
+            self._sent += 1
             self.get_logger().info(decision.message, throttle_duration_sec=WARN_PERIOD)
             return
         if not decision.kind:
@@ -295,6 +307,7 @@ class ForceController(Node):
         self._command.data = torque.tolist()
         self.matcher.answered(t_ns, self._command.data)
         self.command_pub.publish(self._command)
+        self._sent += 1
         if self.cycle.algorithm != self._published_algorithm:
             self._publish_algorithm()
         if reference is not None:

@@ -208,8 +208,9 @@ def _labels(spec: RunSpec) -> dict:
     return {"run": spec.label, "parameters": inprocess.merged(spec.params)}
 
 
-def execute(spec: RunSpec, domain_id: int) -> RunResult:
-    """One run through the real nodes: params file -> puma_launch --record -> metrics."""
+def execute(spec: RunSpec, domain_id: int, compose=False) -> RunResult:
+    """One run through the real nodes: params file -> puma_launch --record -> metrics
+    (``compose``: the three loop nodes as one puma_container process)."""
     spec.directory.mkdir(parents=True, exist_ok=True)
     params_file = spec.directory / "params.yaml"
     params = with_overrides(spec.params, {"puma_sim": RECORDED_START})
@@ -224,7 +225,7 @@ def execute(spec: RunSpec, domain_id: int) -> RunResult:
         code = subprocess.run(
             # --no-result: the campaign computes the metrics itself (the line costs ~3 s a run)
             _launcher() + [str(params_file), "--record", str(bag), "--timeout", str(RUN_TIMEOUT),
-                           "--no-result"],
+                           "--no-result"] + (["--compose"] if compose else []),
             env=env, stdout=log, stderr=subprocess.STDOUT).returncode
     result = RunResult(spec, code, time.monotonic() - start)
     if code != 0:

@@ -1,7 +1,8 @@
 """puma_launch: run one scenario as plain processes (ROS launch is not available).
 
-    puma_launch SCENARIO.yaml [--algorithm LAW] [--robot ROBOT] [--domain-id N] [--record DIR]
-                              [--timeout S] [--grace S]
+    puma_launch SCENARIO.yaml [--algorithm LAW] [--robot ROBOT] [--compose] [--domain-id N]
+                              [--record DIR] [--timeout S] [--grace S]
+
 
 SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
 ``scenarios/circle.yaml``: the current directory's config/ first, then the installed share; the
@@ -11,7 +12,8 @@ law (default: the file's), ``--robot`` the robot (default: the file's, else the 
 puma_force_control.scenario composes the run's params file from them: the law's
 config/controller_<law>.yaml beneath the scenario, the robot in ``/**``, every parameter name
 checked against the nodes' specs. Each node runs as ``<console script> --ros-args --params-file
-RUN.yaml`` with that one file (removed at exit). With ``--record DIR`` the recorder
+RUN.yaml`` with that one file (removed at exit); with ``--compose`` the three run as nodes of one
+``puma_container`` process instead (tools.container: the same topics and parameters). With ``--record DIR`` the recorder
 ``puma_ros bag record -o DIR --all --node-name recorder --ready-for puma_sim`` runs as a fourth
 process (a lockstep sim with ``lockstep_wait_for: [..., recorder]`` waits until it records), given
 the scenario's ``robot`` for the bag's /robot_description and /tf. Every
@@ -57,6 +59,7 @@ from puma_force_control.paths import locate_config
 from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
 from puma_force_control.scenario import NODES, RECORDER, check_sections, compose
 
+CONTAINER = "puma_container"   # the three nodes in one process (--compose)
 DONE_TOPIC = "/trajectory/done"
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
@@ -98,8 +101,9 @@ def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None,
     return path
 
 
-def scenario_commands(params_file: Path, record_dir=None) -> list:
-    """The processes of a composed params file, recorder first so it sees every topic appear."""
+def scenario_commands(params_file: Path, record_dir=None, compose=False) -> list:
+    """The processes of a composed params file, recorder first so it sees every topic appear;
+    ``compose``: the three nodes as one puma_container process."""
     with open(params_file, encoding="utf-8") as f:
         check_sections(yaml.safe_load(f) or {}, params_file)
     commands = []
@@ -110,6 +114,9 @@ def scenario_commands(params_file: Path, record_dir=None) -> list:
         # the run's file: the recorder reads its own section and /** (the robot, for the bag's
         # /robot_description and /tf)
         commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file])))
+    if compose:
+        return commands + [NodeCommand(CONTAINER, [find_executable(CONTAINER)]
+                                       + _params_args([params_file]))]
     for name in NODES:
         commands.append(NodeCommand(name, [find_executable(name)] + _params_args([params_file])))
     return commands
@@ -285,6 +292,10 @@ def parse_args(argv=None):
                         "a path; default: the scenario's, else puma560_thesis)")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for every node")
     parser.add_argument("--record", metavar="DIR", help="also record all topics into DIR")
+    parser.add_argument("--compose", action="store_true",
+                        help="run puma_sim, force_controller and trajectory as nodes of one "
+                        "process (puma_container): the same topics and parameters, no "
+                        "cross-process hop")
     parser.add_argument("--timeout", type=float, help="stop after this many wall-clock seconds")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds between SIGINT, SIGTERM and SIGKILL (default 5)")
@@ -302,7 +313,7 @@ def main(argv=None) -> int:
             print(f"{LOG_PREFIX} scenario {scenario} (from {origin})", flush=True)
             params_file = compose_file(scenario, Path(directory), args.algorithm, args.robot,
                                        recorded=args.record is not None)
-            commands = scenario_commands(params_file, args.record)
+            commands = scenario_commands(params_file, args.record, args.compose)
         except (OSError, ValueError, yaml.YAMLError) as exc:
             _error(str(exc))
             return EXIT_DIED
