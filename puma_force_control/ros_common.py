@@ -334,6 +334,22 @@ def declare_parameters(node, specs, defaults=None, dof=None) -> dict:
     return values
 
 
+def declare_robot_parameters(node, specs, defaults=None):
+    """(config, robot model) of a node whose specs start with ``robot``: the robot's model file
+    is loaded first, then every other parameter declared with its default from the robot (and
+    ``defaults(model)``, e.g. the robot's gains, over them). ParameterError names a bad value."""
+    from puma_force_control.robots import load_robot
+
+    robot = declare_parameters(node, specs[:1])["robot"]
+    try:
+        model = load_robot(robot)
+    except (FileNotFoundError, ValueError) as exc:
+        raise ParameterError(f"robot: {exc}") from exc
+    resolved = {spec.name: spec.resolved_default(model) for spec in specs[1:]}
+    resolved.update(defaults(model) if defaults else {})
+    return {"robot": robot, **declare_parameters(node, specs[1:], resolved, dof=model.dof)}, model
+
+
 class LiveParameters:
     """Live changes of declared specs: integers become doubles where the spec says double
     (`param set hybrid.kp 10`), each value is checked against its spec, then ``validate(values)``

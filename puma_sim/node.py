@@ -86,13 +86,12 @@ from std_srvs.srv import Trigger
 
 from puma_force_control.parameters import ParameterError
 from puma_force_control.reporting import Reporter
-from puma_force_control.robots import load_robot
 from puma_force_control.ros_common import (
     CONTROL_QOS,
     LATCHED_QOS,
     CallerPolled,
     SubscriptionPoller,
-    declare_parameters,
+    declare_robot_parameters,
     fill_pose,
     fill_wrench,
     main_with_help,
@@ -160,16 +159,10 @@ class SimNode(Node):
 
     def _read_parameters(self):
         """(config, robot model): every SIM_PARAMETERS value, checked; ParameterError if bad."""
-        robot = declare_parameters(self, SIM_PARAMETERS[:1])["robot"]
-        try:
-            model = load_robot(robot)
-        except (FileNotFoundError, ValueError) as exc:
-            raise ParameterError(f"robot: {exc}") from exc
-        defaults = {spec.name: spec.resolved_default(model) for spec in SIM_PARAMETERS[1:]}
-        config = declare_parameters(self, SIM_PARAMETERS[1:], defaults, dof=model.dof)
+        config, model = declare_robot_parameters(self, SIM_PARAMETERS)
         if self.get_parameter("use_sim_time").value:
             raise ParameterError("use_sim_time must not be set on puma_sim: it is the clock")
-        return check_config({"robot": robot, **config}), model
+        return check_config(config), model
 
     def _create_interfaces(self):
         self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)

@@ -59,9 +59,7 @@ from puma_force_control.controller_config import (
     robot_defaults,
 )
 from puma_force_control.input_matching import HOLD, LATE, REPEAT, InputMatcher
-from puma_force_control.parameters import ParameterError
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
-from puma_force_control.robots import load_robot
 from puma_force_control.ros_common import (
     CONTROL_QOS,
     LATCHED_QOS,
@@ -70,7 +68,7 @@ from puma_force_control.ros_common import (
     LiveParameters,
     SubscriptionPoller,
     announce_ready,
-    declare_parameters,
+    declare_robot_parameters,
     fill_pose,
     fill_wrench,
     main_with_help,
@@ -89,12 +87,7 @@ class ForceController(Node):
     def __init__(self, algorithm="admittance"):
         super().__init__("force_controller")
         specs = controller_parameters(algorithm)
-        robot = declare_parameters(self, specs[:1])["robot"]
-        try:
-            self.model = load_robot(robot)
-        except (FileNotFoundError, ValueError) as exc:
-            raise ParameterError(f"robot: {exc}") from exc
-        values = declare_parameters(self, specs[1:], robot_defaults(self.model))
+        values, self.model = declare_robot_parameters(self, specs, robot_defaults)
         self.cycle = make_cycle(values, self.model, logger=self.get_logger())
         self.inner, self.laws = self.cycle.inner, self.cycle.laws
         self._thread_priority = values["thread_priority"]

@@ -26,13 +26,11 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Bool
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from puma_force_control.parameters import ParameterError
-from puma_force_control.robots import load_robot
 from puma_force_control.ros_common import (
     LATCHED_QOS,
     REFERENCE_QOS,
     announce_ready,
-    declare_parameters,
+    declare_robot_parameters,
     main_with_help,
     make_wrench_stamped,
     seconds_to_stamp,
@@ -50,13 +48,7 @@ CLOCK_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
 class TrajectoryNode(Node):
     def __init__(self):
         super().__init__("trajectory", parameter_overrides=[Parameter("use_sim_time", value=True)])
-        robot = declare_parameters(self, TRAJECTORY_PARAMETERS[:1])["robot"]
-        try:
-            model = load_robot(robot)
-        except (FileNotFoundError, ValueError) as exc:
-            raise ParameterError(f"robot: {exc}") from exc
-        defaults = {spec.name: spec.resolved_default(model) for spec in TRAJECTORY_PARAMETERS[1:]}
-        config = declare_parameters(self, TRAJECTORY_PARAMETERS[1:], defaults, dof=model.dof)
+        config, model = declare_robot_parameters(self, TRAJECTORY_PARAMETERS)
         self.stream = make_stream(config, model)
         replay_on_match = PublisherEventCallbacks(matched=self._on_subscriber_matched)
         self.wrench_pub = self.create_publisher(
