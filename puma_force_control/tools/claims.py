@@ -136,25 +136,27 @@ def _drift(series):
 
 def _predicted_coupling(series, d_force):
     """|C_tn| dF: the tangential shift a normal force change causes through the servo's
-    compliance C = J K_p^-1 J' (m), at the mid-path pose."""
-    from puma_force_control.trajectory import WALL_ORIENTATION
-    model = _model()
-    mid = series.reference[len(series.t) // 2]
-    q = model.ik(mid, WALL_ORIENTATION, model.initial_joint_positions)
+    compliance C = J K_p^-1 J' (m), at the mid-path pose of the run's robot and task."""
+    from puma_force_control.tools import inprocess
+    params = (series.labels or {}).get("parameters") or inprocess.load_params("scenarios/line.yaml")
+    model, _, task = inprocess.task_of(params, _model(inprocess.robot_of(params)))
+    point = task.sample(float(series.t[len(series.t) // 2]))
+    q = model.ik(point.position, point.rotation, model.initial_joint_positions)
     Jv = model.jacobian(q)[:3]
-    compliance = (Jv / (50.0 ** 2 * model.mass_matrix_diagonal(q))) @ Jv.T
+    wn = float(params.get("force_controller", {}).get("inner_loop.wn", 50.0))
+    compliance = (Jv / (wn ** 2 * model.mass_matrix_diagonal(q))) @ Jv.T
     return float(np.linalg.norm(compliance[1:, 0])) * abs(d_force)
 
 
-_MODEL = []
+_MODELS = {}
 
 
-def _model():
-    if not _MODEL:
+def _model(robot):
+    """The robot model of a run (built once per robot)."""
+    if robot not in _MODELS:
         from puma_force_control.robots import load_robot
-        _MODEL.append(load_robot())  # the thesis PUMA: the claims are the thesis'
-
-    return _MODEL[0]
+        _MODELS[robot] = load_robot(robot)
+    return _MODELS[robot]
 
 
 DECOUPLING_GROUPS = ("stiffness_line_kf", "stiffness_circle_kf", "impedance_line_wn",
