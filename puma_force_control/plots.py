@@ -167,3 +167,58 @@ def plot_stability(rows, path):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_map(axes, grid, path, title, labels, curves=(), categories=None, colorbar=None):
+    """A stability map (tools.stability_map) as a heatmap: ``grid`` (ny, nx) holds class names
+    (``categories``: [(name, colour)], drawn in those colours) or numbers (a colour bar labelled
+    ``colorbar``; a log scale where they span over two decades). ``axes``: the map's GridAxis
+    (x, then y; one for a 1-D map, drawn as a strip); ``curves``: predicted boundaries (dicts
+    with ``x`` and ``y``, ``y`` None for a vertical line), drawn in black."""
+    from matplotlib.colors import ListedColormap, LogNorm
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+    x_edges = axes[0].edges()
+    y_edges = axes[1].edges() if len(axes) > 1 else np.array([0.0, 1.0])
+    fig, ax = plt.subplots(figsize=(8, 6) if len(axes) > 1 else (8, 2.6))
+    handles = []
+    if categories:
+        names = [name for name, _ in categories]
+        codes = np.array([[names.index(v) if v in names else np.nan for v in row] for row in grid])
+        ax.pcolormesh(x_edges, y_edges, codes, cmap=ListedColormap([c for _, c in categories]),
+                      vmin=-0.5, vmax=len(names) - 0.5, edgecolors="white", linewidth=0.3)
+        handles = [Patch(color=colour, label=name) for name, colour in categories]
+    else:
+        values = np.ma.masked_invalid(np.asarray(grid, float))
+        finite = values.compressed()
+        norm = (LogNorm(vmin=finite.min(), vmax=finite.max())
+                if finite.size and finite.min() > 0 and finite.max() > 100 * finite.min() else None)
+        mesh = ax.pcolormesh(x_edges, y_edges, values, cmap="viridis", norm=norm)
+        fig.colorbar(mesh, ax=ax, label=colorbar)
+    for curve in curves:
+        if curve["y"] is None:
+            ax.axvline(float(curve["x"][0]), color="k", linewidth=1.6)
+        else:
+            ax.plot(curve["x"], curve["y"], color="k", linewidth=1.6)
+    if curves:
+        handles.append(Line2D([], [], color="k", linewidth=1.6, label="predicted boundary"))
+    ax.set_xlim(x_edges[0], x_edges[-1])
+    ax.set_ylim(y_edges[0], y_edges[-1])
+    from matplotlib.ticker import NullFormatter
+    if axes[0].log:
+        ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    if len(axes) > 1:
+        if axes[1].log:
+            ax.set_yscale("log")
+            ax.yaxis.set_minor_formatter(NullFormatter())
+        ax.set_ylabel(labels[1])
+    else:
+        ax.set_yticks([])
+    ax.set_xlabel(labels[0])
+    ax.set_title(title, fontsize=10)
+    if handles:
+        ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

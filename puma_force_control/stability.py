@@ -66,3 +66,33 @@ def bisect(stable, low, high, iterations=6, increasing=True):
         else:
             bad = mid
     return good, bad
+
+
+# gain -> (law, the closed form's statement); the laws' defaults where the controller has none
+CLOSED_FORM_GAINS = {
+    "stiffness.k_f": ("stiffness", "wn T sqrt(1 + K k_SE) = 1"),
+    "admittance.kp": ("admittance", "wn T sqrt(1 + K k_SE) = 1"),
+    "admittance.ki": ("admittance", "2 (1 + k_p k_SE) / (k_SE T), ideal servo"),
+    "hybrid.ki": ("hybrid", "2 (1 + k_p) / T, quasi-static, ignores the contact's own dynamics"),
+}
+
+
+def critical_gain(gain, controller: dict, period, k_se) -> tuple:
+    """(value, how) of ``gain``'s closed-form critical value for the flat force_controller
+    parameters ``controller`` at control period ``period`` on the contact stiffness ``k_se``, or
+    (nan, "") where there is none (the closed forms above)."""
+    if gain not in CLOSED_FORM_GAINS:
+        return float("nan"), ""
+    how = CLOSED_FORM_GAINS[gain][1]
+    if gain in ("stiffness.k_f", "admittance.kp"):
+        wn = float(controller.get("inner_loop.wn", 50.0))
+        return stiffness_closed_form(wn, period, k_se), how
+    if gain == "admittance.ki":
+        kp = float(controller.get("admittance.kp", 0.0008))
+        return admittance_ki_closed_form(kp, period, k_se), how
+    return hybrid_ki_closed_form(float(controller.get("hybrid.kp", 10.0)), period), how
+
+
+def series_stiffness(k_s, k_e) -> float:
+    """k_SE of the sensor and the environment in series (eq. 4.16)."""
+    return 1.0 / (1.0 / k_s + 1.0 / k_e)

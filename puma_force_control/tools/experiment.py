@@ -22,12 +22,11 @@ import copy
 import csv
 import math
 import os
-import queue
 import shutil
 import subprocess
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -70,6 +69,7 @@ class RunResult:
     series: object = None
     metrics: object = None
     error: str = ""
+    details: dict = field(default_factory=dict)   # e.g. a map cell's class (tools.engine)
 
 
 @dataclass
@@ -243,6 +243,7 @@ def execute_inprocess(spec: RunSpec) -> RunResult:
         run = inprocess.run_scenario(params, labels=_labels(spec),
                                      duration=_sim_duration(params))
         result.series = run.series
+        result.series.extra["ik_failures"] = run.ik_failures
         result.metrics = compute_metrics(run.series)
     except Exception as exc:  # reported, the campaign goes on
         result.exit_code, result.error = 1, f"in-process run failed: {exc}"
@@ -260,8 +261,10 @@ def _sim_duration(params):
 
 
 def run_all(groups, out_dir: Path, jobs: int, domain_base: int = DOMAIN_BASE, from_bags=False,
-            backend="nodes"):
-    """Run every distinct spec once (identical parameters share a run); fills group.results."""
+            backend="nodes", engine=None, resume=False):
+    """Run every distinct spec once (identical parameters share a run) on ``engine`` (default:
+    the local pools), streamed to OUT/results.jsonl; fills group.results."""
+    from puma_force_control.tools.engine import Engine, run_specs
     specs = [spec for g in groups for spec in g.runs]
     for spec in specs:
         spec.directory = out_dir / "runs" / spec.group / _slug(spec.label)
@@ -269,36 +272,14 @@ def run_all(groups, out_dir: Path, jobs: int, domain_base: int = DOMAIN_BASE, fr
     for spec in specs:
         unique.setdefault(spec.key, spec)
     todo = list(unique.values())
-    total, done = len(todo), [0]
-    started = time.monotonic()
-    domains = queue.Queue()  # one ROS domain per worker: concurrent runs never share one
-    for k in range(jobs):
-        domains.put(domain_base + k)
-
-    def work(spec):
-        if from_bags:
-            result = analyze(spec)
-        else:
-            domain = domains.get()
-            try:
-                result = execute(spec, domain)
-            finally:
-                domains.put(domain)
-        return _report_progress(result, done, total, started)
-
-    if backend == "inprocess" and not from_bags:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            results = [_report_progress(r, done, total, started)
-                       for r in pool.map(execute_inprocess, todo)]
-    else:
-        with ThreadPoolExecutor(max_workers=jobs) as pool:
-            results = list(pool.map(work, todo))
+    total = len(todo)
+    engine = engine or Engine("local", jobs, domain_base)
+    results, elapsed = run_specs(todo, out_dir, engine, backend, from_bags, resume)
     by_key = {r.spec.key: r for r in results}
     for g in groups:
         g.results = [_shared(by_key[spec.key], spec) for spec in g.runs]
-    elapsed = time.monotonic() - started
-    print(f"{total} runs ({len(specs) - total} shared) in {elapsed:.1f} s with {jobs} parallel "
-          f"job(s), backend {backend}", flush=True)
+    print(f"{total} runs ({len(specs) - total} shared) in {elapsed:.1f} s with {engine.jobs} "
+          f"parallel job(s), backend {backend}, engine {engine.kind}", flush=True)
     return [r for g in groups for r in g.results], elapsed
 
 
@@ -312,16 +293,6 @@ def _shared(result: RunResult, spec: RunSpec) -> RunResult:
         out.series = copy.copy(result.series)
         out.series.labels = {**result.series.labels, "run": spec.label}
     return out
-
-
-def _report_progress(result, done, total, started):
-    done[0] += 1
-    elapsed = time.monotonic() - started
-    eta = elapsed / done[0] * (total - done[0])
-    status = "ok" if not result.error else result.error
-    print(f"[{done[0]:>3}/{total}] {result.spec.group} / {result.spec.label}: "
-          f"{result.wall_time:.1f} s, {status} (ETA {eta:.0f} s)", flush=True)
-    return result
 
 
 def _slug(text):
@@ -397,21 +368,9 @@ def closed_form(entry, period, params) -> tuple:
     """(value, how) of the entry's closed-form critical gain, or (nan, why there is none)."""
     from puma_force_control import stability
     from puma_force_control.geometry import CONTACT_STIFFNESS
-    controller = params["force_controller"]
-    wn = float(controller.get("inner_loop.wn", 50.0))
-    gain = entry["gain"]
-    if gain in ("stiffness.k_f", "admittance.kp"):
-        return (stability.stiffness_closed_form(wn, period, CONTACT_STIFFNESS),
-                "wn T sqrt(1 + K k_SE) = 1")
-    if gain == "admittance.ki":
-        kp = float(controller.get("admittance.kp", 0.0008))
-        return (stability.admittance_ki_closed_form(kp, period, CONTACT_STIFFNESS),
-                "2 (1 + k_p k_SE) / (k_SE T), ideal servo")
-    if gain == "hybrid.ki":
-        kp = float(controller.get("hybrid.kp", 10.0))
-        return (stability.hybrid_ki_closed_form(kp, period),
-                "2 (1 + k_p) / T, quasi-static, ignores the contact's own dynamics")
-    return (float("nan"), entry.get("no_closed_form", "no closed form"))
+    value, how = stability.critical_gain(entry["gain"], params["force_controller"], period,
+                                         CONTACT_STIFFNESS)
+    return (value, how) if how else (float("nan"), entry.get("no_closed_form", "no closed form"))
 
 
 def run_stability(config: dict, jobs: int) -> list:
@@ -442,19 +401,33 @@ def domain_base_default():
     return int(exported) if exported.isdigit() else DOMAIN_BASE
 
 
+def make_engine(args):
+    """The engine the arguments name; --engine ray with --address and no --jobs: one job per CPU
+    of the cluster."""
+    from puma_force_control.tools.engine import Engine, ray_init, ray_jobs
+    base = args.domain_base if args.domain_base is not None else domain_base_default()
+    run_engine = Engine(args.engine, args.jobs or default_jobs(), base, args.address)
+    if args.engine == "ray" and args.address and not args.jobs:
+        ray_init(run_engine)   # connected for the whole command; the runs reuse it
+        run_engine.jobs = ray_jobs(run_engine.jobs)
+    return run_engine
+
+
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(
         prog="puma_experiment", description="Run scenarios through the real nodes and report.")
-    parser.add_argument("target", help="a scenario file, 'reproduce' (thesis chapters 5-6) or 'demo'")
+    parser.add_argument("target", help="a scenario file, 'reproduce' (thesis chapters 5-6), "
+                                       "'demo' or 'map' (a stability map of SCENARIO)")
     parser.add_argument("--sweep", action="append", default=[], metavar="NODE:PARAM=V1,V2",
                         help="run the scenario once per value (one sweep)")
     parser.add_argument("-o", "--output", help="output folder (default output/<target>)")
     parser.add_argument("--jobs", type=int, default=None,
                         help="runs in parallel, each on its own ROS_DOMAIN_ID (default: one per core)")
     parser.add_argument("--only", nargs="+", metavar="GROUP", help="reproduce: only these groups")
-    parser.add_argument("--backend", choices=BACKENDS, default="nodes",
-                        help="nodes: the real nodes over DDS, recorded (default); inprocess: the "
-                             "same core objects without ROS, the same trajectories, no bags")
+    parser.add_argument("--backend", choices=BACKENDS, default=None,
+                        help="nodes: the real nodes over DDS, recorded (default; a map's: "
+                             "inprocess); inprocess: the same core objects without ROS, the same "
+                             "trajectories, no bags")
     parser.add_argument("--no-stability", action="store_true",
                         help="reproduce: skip the stability bisections")
     parser.add_argument("--from-bags", action="store_true",
@@ -463,6 +436,9 @@ def parse_args(argv=None):
                         help=f"ROS_DOMAIN_ID of the first worker, the others follow (default: the "
                              f"exported ROS_DOMAIN_ID, else {DOMAIN_BASE}); give two campaigns on "
                              f"one machine different bases")
+    from puma_force_control.tools import engine, stability_map
+    engine.add_arguments(parser)
+    stability_map.add_arguments(parser)
     return parser.parse_args(argv)
 
 
@@ -470,7 +446,12 @@ def main(argv=None) -> int:
     from puma_force_control.tools.report import write_report
 
     args = parse_args(argv)
-    jobs = args.jobs or default_jobs()
+    if args.target == "map":
+        from puma_force_control.tools import stability_map
+        return stability_map.main(args, argv)
+    args.backend = args.backend or "nodes"
+    run_engine = make_engine(args)
+    jobs = run_engine.jobs
     started = time.monotonic()
     if args.target in ("reproduce", "demo"):
         name = "experiments/reproduce.yaml" if args.target == "reproduce" else "experiments/demo.yaml"
@@ -502,7 +483,7 @@ def main(argv=None) -> int:
     if args.backend == "nodes" and not args.from_bags:
         print(f"ROS domains {base}..{base + jobs - 1}, loopback only", flush=True)
     results, runs_time = run_all(campaign.groups, out_dir, jobs, base, args.from_bags,
-                                 args.backend)
+                                 args.backend, run_engine, args.resume)
     stability_rows = [] if args.no_stability or args.only else run_stability(
         campaign.stability, jobs)
     command = "puma_experiment " + " ".join(argv if argv is not None else sys.argv[1:])

@@ -1,0 +1,231 @@
+"""Engines: run a list of RunSpecs, stream each result to disk as it finishes, resume.
+
+    results, elapsed = run_specs(specs, out_dir, Engine("ray", jobs=2), backend="inprocess")
+
+Two engines, the same results (lockstep and in-process runs are deterministic):
+
+* ``local`` (the default): in-process runs in a process pool of ``jobs`` workers; node runs in a
+  thread pool of ``jobs`` threads, each run a ``puma_launch`` process on a ROS_DOMAIN_ID taken
+  from a pool of ``jobs`` domains (``domain_base`` on) and given back when it ends, so two
+  concurrent runs never share a domain.
+* ``ray``: each run one Ray task (one CPU). Without an address a local Ray is started with
+  ``jobs`` CPUs (and shut down at the end); with one (``--address HOST:PORT`` or ``auto``) the
+  runs go to that cluster, whose nodes must have this package installed. The driver keeps at
+  most ``jobs`` tasks in flight and hands each a free domain of the same pool, so node runs on
+  one machine never share a domain (with loopback-only discovery, runs on different machines
+  cannot meet anyway).
+
+``run_specs`` appends each finished run to OUT/results.jsonl (tools.results_log) and shows the
+progress over all runs with an ETA: a tqdm bar on a terminal, one plain line per run otherwise
+(CI logs, files). With ``resume`` the runs the file already holds are not run again.
+"""
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from dataclasses import dataclass
+
+from puma_force_control.tools.results_log import ResultsLog, run_key
+
+ENGINES = ("local", "ray")
+RAY_OBJECT_STORE_BYTES = 256 * 1024 ** 2   # results are small: a run's series is ~0.2 MB
+
+
+@dataclass
+class Engine:
+    kind: str = "local"
+    jobs: int = 1
+    domain_base: int = 102
+    address: str = None           # ray: an existing cluster's address; None: start a local Ray
+
+
+def add_arguments(parser):
+    """--engine, --address, --resume on puma_experiment's parser."""
+    parser.add_argument("--engine", choices=ENGINES, default="local",
+                        help="local: a process pool (in-process runs) or thread pool (node runs) "
+                             "on this machine (default); ray: one Ray task per run")
+    parser.add_argument("--address", default=None,
+                        help="--engine ray: the address of an existing Ray cluster (e.g. "
+                             "HOST:6379 or auto); without it a local Ray is started")
+    parser.add_argument("--resume", action="store_true",
+                        help="skip the runs OUTPUT/results.jsonl already holds (a killed sweep "
+                             "or campaign goes on where it stopped)")
+
+
+def run_one(spec, backend, domain=None, from_bags=False):
+    """One spec on this worker: a RunResult, never an exception."""
+    from puma_force_control.tools import experiment
+    start = time.monotonic()
+    try:
+        if from_bags:
+            return experiment.analyze(spec)
+        if backend == "inprocess":
+            return experiment.execute_inprocess(spec)
+        return experiment.execute(spec, domain)
+    except Exception as exc:  # reported as the run's failure, the others go on
+        return experiment.RunResult(spec, 1, time.monotonic() - start,
+                                    error=f"{type(exc).__name__}: {exc}")
+
+
+def _bounded(submit, wait_any, specs, slots):
+    """Submit ``specs`` with at most len(slots) in flight, each holding one slot (a ROS domain)
+    until it finishes; yields results as they finish. ``submit(spec, slot) -> handle``,
+    ``wait_any(handles) -> [(handle, result), ...]`` (at least one)."""
+    free, pending, todo = list(slots), {}, list(specs)
+    while todo or pending:
+        while todo and free:
+            slot = free.pop(0)
+            pending[submit(todo.pop(0), slot)] = slot
+        for handle, result in wait_any(list(pending)):
+            free.append(pending.pop(handle))
+            yield result
+
+
+def run_local(specs, engine: Engine, backend, from_bags=False):
+    inprocess = backend == "inprocess" and not from_bags
+    executor = (ProcessPoolExecutor if inprocess else ThreadPoolExecutor)(max_workers=engine.jobs)
+
+    def wait_any(futures):
+        done, _ = wait(futures, return_when=FIRST_COMPLETED)
+        return [(f, f.result()) for f in done]
+
+    try:
+        yield from _bounded(lambda spec, domain: executor.submit(run_one, spec, backend, domain,
+                                                                 from_bags),
+                            wait_any, specs, range(engine.domain_base,
+                                                   engine.domain_base + engine.jobs))
+    finally:
+        executor.shutdown(wait=True, cancel_futures=True)
+
+
+def ray_init(engine: Engine) -> bool:
+    """Start a local Ray (or connect to ``engine.address``) unless one is up; True if this call
+    started or connected it (so it shuts it down)."""
+    import ray
+    if ray.is_initialized():
+        return False
+    if engine.address:
+        ray.init(address=engine.address, log_to_driver=False)
+    else:
+        ray.init(num_cpus=engine.jobs, include_dashboard=False, log_to_driver=False,
+                 object_store_memory=RAY_OBJECT_STORE_BYTES)
+    return True
+
+
+def ray_jobs(default: int) -> int:
+    """The CPUs of the Ray cluster this driver is connected to (one task per CPU)."""
+    import ray
+    return int(ray.cluster_resources().get("CPU", default)) or default
+
+
+def run_ray(specs, engine: Engine, backend, from_bags=False):
+    import ray
+    started = ray_init(engine)
+    task = ray.remote(num_cpus=1, max_retries=0)(run_one)
+    pending = []
+
+    def submit(spec, domain):
+        ref = task.remote(spec, backend, domain, from_bags)
+        pending.append(ref)
+        return ref
+
+    def wait_any(refs):
+        ready, _ = ray.wait(refs, num_returns=1)
+        for ref in ready:
+            pending.remove(ref)
+        return [(ref, ray.get(ref)) for ref in ready]
+
+    try:
+        yield from _bounded(submit, wait_any, specs,
+                            range(engine.domain_base, engine.domain_base + engine.jobs))
+    finally:
+        for ref in pending:   # interrupted: the runs still in flight are of no use
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()
+
+
+RUNNERS = {"local": run_local, "ray": run_ray}
+
+
+class Progress:
+    """Progress over all runs with an ETA: a tqdm bar on a terminal, else one line per run."""
+
+    def __init__(self, total: int, resumed: int = 0, stream=None):
+        self.total, self.done, self.resumed = total, 0, resumed
+        self.stream = stream or sys.stdout
+        self.started = time.monotonic()
+        self.bar = None
+        if resumed:
+            print(f"resuming: {resumed} run(s) already in results.jsonl, {total} to run",
+                  file=self.stream, flush=True)
+        if total and getattr(self.stream, "isatty", lambda: False)():
+            from tqdm import tqdm
+            self.bar = tqdm(total=total, file=self.stream, unit="run", dynamic_ncols=True,
+                            smoothing=0.1)
+
+    def eta(self) -> float:
+        elapsed = time.monotonic() - self.started
+        return elapsed / self.done * (self.total - self.done) if self.done else float("nan")
+
+    def update(self, result, note=""):
+        self.done += 1
+        status = result.error or note or "ok"
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"{result.spec.label}: {status}"[:60], refresh=False)
+            self.bar.update(1)
+            if result.error:
+                self.bar.write(f"{result.spec.group} / {result.spec.label}: {result.error}")
+            return
+        print(f"[{self.done:>3}/{self.total}] {result.spec.group} / {result.spec.label}: "
+              f"{result.wall_time:.1f} s, {status} (ETA {self.eta():.0f} s)",
+              file=self.stream, flush=True)
+
+    def close(self):
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_specs(specs, out_dir, engine: Engine, backend="nodes", from_bags=False, resume=False,
+              annotate=None, save_series=True, keep_series=True, make_result=None):
+    """Run ``specs`` (distinct keys) on ``engine``; every result is appended to
+    OUT/results.jsonl as it finishes. ``resume``: the specs whose key the file holds are restored
+    from it (metrics, details, saved series), not run. ``annotate(result) -> dict`` adds details
+    to a fresh result before it is written (a map cell's class); ``keep_series=False`` drops the
+    series once written. Returns (results in the order of ``specs``, seconds)."""
+    if make_result is None:
+        from puma_force_control.tools.experiment import RunResult as make_result
+    log = None if from_bags else ResultsLog(out_dir, save_series=save_series)
+    records = log.start(resume) if log else {}
+    results, todo = {}, []
+    for spec in specs:
+        record = records.get(run_key(spec))
+        if record is not None:
+            result = log.restore(spec, record, make_result,
+                                 labels=_labels(spec) if record.get("series") else None)
+            result.details["resumed"] = True
+            results[spec.key] = result
+        else:
+            todo.append(spec)
+    started = time.monotonic()
+    progress = Progress(len(todo), len(specs) - len(todo))
+    try:
+        for result in RUNNERS[engine.kind](todo, engine, backend, from_bags):
+            note = ""
+            if annotate is not None:
+                result.details = {**(getattr(result, "details", None) or {}),
+                                  **annotate(result)}
+                note = result.details.get("class", "")
+            if log:
+                log.append(result, backend)
+            if not keep_series:
+                result.series = None
+            results[result.spec.key] = result
+            progress.update(result, note)
+    finally:
+        progress.close()
+    return [results[spec.key] for spec in specs], time.monotonic() - started
+
+
+def _labels(spec) -> dict:
+    from puma_force_control.tools.experiment import _labels as labels
+    return labels(spec)
