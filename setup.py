@@ -80,8 +80,12 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
             # ROS 2 kilted from PyPI wheels (on a full ROS install colcon uses the system ones)
             "ros-rclpy", "ros-common-interfaces", "ros-rmw-fastrtps-cpp",
             "numpy", "pyyaml", "pybullet", "pin", "matplotlib", "rosbags", "mcap", "mcap-ros2-support",
+            "tqdm",   # progress over a campaign's, sweep's or map's runs
         ],
-        extras_require={"test": ["pytest", "colcon-common-extensions"]},
+        extras_require={
+            "test": ["pytest", "colcon-common-extensions", "ray[default]"],
+            "ray": ["ray[default]"],   # puma_experiment --engine ray
+        },
         zip_safe=True,
         maintainer="puma_force_control maintainers",
         maintainer_email="maintainers@puma-force-control.org",
