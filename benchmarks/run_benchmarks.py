@@ -12,7 +12,12 @@
    p50/p99, against the cost of the model calls alone;
 4. the same task in-process (core classes wired to SimWorld, no DDS, benchmarks/inprocess.py);
 5. the `reproduce` campaign: wall time, and its scaling with the parallel workers;
-6. the recorder: messages/s recorded with zero loss, against the publication rate.
+6. the recorder: messages/s recorded with zero loss, against the publication rate;
+7. the engines (puma_force_control/tools/engine.py): the same runs on the local process pool
+   and on a local Ray, in-process and through the nodes: wall time, runs per hour per core, Ray's
+   start-up, and whether the results are identical;
+8. stability maps: an 8 x 8 map in-process (per-cell cost, extrapolated to 32 x 32) and, without
+   --quick, a measured 32 x 32 map.
 
 It prints a table (figure | measured | limit/target | ratio | met? | load) and writes every raw
 number, the date, the load average and the command to JSON (default benchmarks/results.json).
@@ -50,9 +55,14 @@ SCENARIO = "scenarios/circle_admittance.yaml"
 RATE_HZ = 1000.0
 # one ROS_DOMAIN_ID per measurement, all within 110..130 (tests: 1..90, experiments: 102..109)
 DOMAINS = {"lockstep": 111, "realtime": 112, "ping_pong": 113, "recorder": 114, "profile": 118,
-           "campaign": 120}   # the campaign uses 120 .. 120 + jobs - 1
+           "campaign": 120,   # the campaign uses 120 .. 120 + jobs - 1
+           "engines": 124}    # 124 .. 124 + jobs - 1
 TARGETS = {"lockstep_rtf": 2.5, "fresh_share": 0.999, "latency_p99_us": 1000.0,
-           "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0}
+           "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0,
+           "map_32_s": 600.0}
+MAP_SCENARIO = "scenarios/line_stiffness.yaml"
+MAP_GRID = ("force_controller:stiffness.k_f=0.001:0.1:{n}:log",
+            "puma_sim:control_period=0.0005:0.004:{n}")
 BIN = Path(sys.executable).parent
 STAT_RE = re.compile(r"statistics: (.*)$")
 _STARTED = []   # every process this script started (killed by process group on exit)
@@ -802,6 +812,99 @@ def bench_profile(out_dir: Path, rate=250, seconds=8) -> dict:
     return result
 
 
+# -- 7. engines ----------------------------------------------------------------------------------
+
+def _engine_specs(work: Path, name: str, n: int):
+    """n distinct full runs of the line with admittance (desired force 10, 11, ... N)."""
+    from puma_force_control.tools.experiment import _slug, load_scenario, sweep_runs
+    specs = sweep_runs(name, load_scenario("scenarios/line_admittance.yaml"), "trajectory",
+                       "desired_force", [10.0 + k for k in range(n)])
+    for spec in specs:
+        spec.directory = work / "engines" / name / _slug(spec.label)
+    return specs
+
+
+def engine_run(work: Path, kind: str, backend: str, n: int, jobs: int) -> dict:
+    from puma_force_control.tools.engine import Engine, run_specs
+    name = f"{kind}_{backend}"
+    before = load()
+    started = time.perf_counter()
+    results, _ = run_specs(_engine_specs(work, name, n), work / "engines" / name,
+                           Engine(kind, jobs, DOMAINS["engines"]), backend)
+    wall = time.perf_counter() - started
+    print(f"  {kind} {backend}: {n} runs in {wall:.1f} s, load {load()[0]}", flush=True)
+    return {"engine": kind, "backend": backend, "runs": n, "jobs": jobs, "wall_seconds": wall,
+            "failed": sum(1 for r in results if r.error),
+            "mean_run_seconds": float(np.mean([r.wall_time for r in results])),
+            "runs_per_hour_per_core": n / wall * 3600.0 / jobs,
+            "metrics": [r.metrics.as_dict() if r.metrics else None for r in results],
+            "load_before": before, "load": load()}
+
+
+def bench_engines(work: Path, quick: bool, jobs=2) -> dict:
+    """The same runs on the process pool, then on a local Ray (started here, after the pool's
+    runs: no fork of a process that runs Ray)."""
+    import ray
+    n_inprocess, n_nodes = (4, 2) if quick else (8, 4)
+    out = {"pool_inprocess": engine_run(work, "local", "inprocess", n_inprocess, jobs),
+           "pool_nodes": engine_run(work, "local", "nodes", n_nodes, jobs)}
+    from puma_force_control.tools.engine import RAY_OBJECT_STORE_BYTES
+    started = time.perf_counter()
+    ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False,
+             object_store_memory=RAY_OBJECT_STORE_BYTES)
+    out["ray_start_seconds"] = time.perf_counter() - started
+    try:
+        out["ray_inprocess"] = engine_run(work, "ray", "inprocess", n_inprocess, jobs)
+        out["ray_nodes"] = engine_run(work, "ray", "nodes", n_nodes, jobs)
+    finally:
+        ray.shutdown()
+    # node runs: the metrics but path_rmse, whose reference comes from the recorded horizons
+    # and varies with when the recorder joined /reference/trajectory
+    for backend, skip in (("inprocess", ()), ("nodes", ("path_rmse",))):
+        pool, ray_ = ([{k: v for k, v in (m or {}).items() if k not in skip}
+                       for m in out[f"{kind}_{backend}"]["metrics"]] for kind in ("pool", "ray"))
+        out[f"identical_{backend}"] = json.dumps(pool) == json.dumps(ray_)
+    return out
+
+
+# -- 8. stability maps ---------------------------------------------------------------------------
+
+def map_run(work: Path, n: int, jobs=2, timeout=3600.0) -> dict:
+    """`puma_experiment map line_stiffness K_F x control_period` with n x n cells."""
+    out = work / f"map_{n}x{n}"
+    argv = ["map", MAP_SCENARIO, "--grid", MAP_GRID[0].format(n=n), "--grid",
+            MAP_GRID[1].format(n=n), "--jobs", str(jobs), "-o", str(out)]
+    before = load()
+    started = time.perf_counter()
+    log = work / (out.name + ".log")
+    with open(log, "w", encoding="utf-8") as f:
+        proc = start([tool("puma_experiment"), *argv], ros_env(DOMAINS["engines"]), stdout=f,
+                     stderr=subprocess.STDOUT, cwd=str(work))
+        try:
+            code = proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            stop(proc)
+            code = -1
+    wall = time.perf_counter() - started
+    text = log.read_text(errors="replace")
+    cells = [float(x) for x in re.findall(r"^\[\s*\d+/\d+\] map / .*?: ([\d.]+) s, ", text, re.M)]
+    counts = re.search(r"map: \S+\s+\((.*?);", text)
+    print(f"  map {n}x{n}: {wall:.1f} s, exit {code}, load {load()[0]}", flush=True)
+    return {"command": "puma_experiment " + " ".join(argv), "cells": n * n, "jobs": jobs,
+            "exit_code": code, "wall_seconds": wall,
+            "mean_cell_seconds": float(np.mean(cells)) if cells else None,
+            "classes": counts.group(1) if counts else "", "log": str(log),
+            "load_before": before, "load": load()}
+
+
+def bench_map(work: Path, quick: bool) -> dict:
+    small = map_run(work, 8)
+    out = {"small": small, "extrapolated_32_seconds": small["wall_seconds"] / 64 * 1024}
+    if not quick:
+        out["full"] = map_run(work, 32)
+    return out
+
+
 # -- report --------------------------------------------------------------------------------------
 
 def rows(results: dict) -> list:
@@ -939,6 +1042,32 @@ def rows(results: dict) -> list:
             f"offered up to {max(r['achieved_msgs_per_s'] for r in rc['runs']):.0f} msg/s",
             (best["achieved_msgs_per_s"] / max(r["achieved_msgs_per_s"] for r in rc["runs"]))
             if best else 0.0, None, rc)
+    en = results.get("engines")
+    if en:
+        for backend in ("inprocess", "nodes"):
+            pool, ray_ = en[f"pool_{backend}"], en[f"ray_{backend}"]
+            row(f"7 process pool, {backend} ({pool['runs']} runs, {pool['jobs']} jobs)",
+                f"{pool['wall_seconds']:.1f} s, {pool['runs_per_hour_per_core']:.0f} runs/h/core",
+                f"mean run {pool['mean_run_seconds']:.1f} s", None, pool["failed"] == 0, pool)
+            row(f"7  Ray local, {backend} (same runs)",
+                f"{ray_['wall_seconds']:.1f} s, {ray_['runs_per_hour_per_core']:.0f} runs/h/core",
+                f"pool {pool['wall_seconds']:.1f} s", ray_["wall_seconds"] / pool["wall_seconds"],
+                ray_["failed"] == 0 and en[f"identical_{backend}"], ray_)
+        row("7  Ray local start-up (ray.init)", f"{en['ray_start_seconds']:.1f} s", "-", None,
+            None, None)
+    mp = results.get("map")
+    if mp:
+        small = mp["small"]
+        row(f"8 map 8 x 8 in-process ({small['classes']})",
+            f"{small['wall_seconds']:.0f} s, cell {small['mean_cell_seconds'] or 0:.2f} s",
+            "-", None, small["exit_code"] == 0, small)
+        row("8  map 32 x 32 extrapolated from 8 x 8", f"{mp['extrapolated_32_seconds']:.0f} s",
+            "<= 600 s target", mp["extrapolated_32_seconds"] / TARGETS["map_32_s"],
+            mp["extrapolated_32_seconds"] <= TARGETS["map_32_s"], None)
+        if full := mp.get("full"):
+            row(f"8  map 32 x 32 measured ({full['classes']})", f"{full['wall_seconds']:.0f} s",
+                "<= 600 s target", full["wall_seconds"] / TARGETS["map_32_s"],
+                full["exit_code"] == 0 and full["wall_seconds"] <= TARGETS["map_32_s"], full)
     return out
 
 
@@ -991,7 +1120,7 @@ def main(argv=None) -> int:
                              "subset)")
     parser.add_argument("--only", nargs="+", metavar="FIGURE",
                         choices=["lockstep", "limits", "realtime", "compute", "inprocess",
-                                 "campaign", "recorder", "profile"],
+                                 "campaign", "recorder", "engines", "map", "profile"],
                         help="run only these figures (profile: only the py-spy profile)")
     parser.add_argument("--profile", metavar="DIR",
                         help="also profile a lockstep run with py-spy (pip install py-spy): "
@@ -1002,7 +1131,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     quick = args.quick
     wanted = set(args.only or ["lockstep", "limits", "realtime", "compute", "inprocess",
-                               "campaign", "recorder"])
+                               "campaign", "recorder", "engines", "map"])
     if args.skip_campaign:
         wanted.discard("campaign")
     work = Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="puma_bench_"))
@@ -1027,11 +1156,13 @@ def main(argv=None) -> int:
         "realtime": lambda: bench_realtime(work, 5.0 if quick else 30.0),
         "recorder": lambda: bench_recorder(work, [1000.0, 2000.0, 4000.0], 2.0 if quick else 5.0),
         "campaign": lambda: bench_campaign(work, not quick, args.full_campaign_jobs, [1, 2]),
+        "engines": lambda: bench_engines(work, quick),
+        "map": lambda: bench_map(work, quick),
     }
     started = time.perf_counter()
     try:
         for name in ("limits", "compute", "inprocess", "lockstep", "realtime", "recorder",
-                     "campaign"):
+                     "campaign", "engines", "map"):
             if name not in wanted:
                 continue
             print(f"[{time.perf_counter() - started:6.0f} s] {name} (load {load()[0]})",

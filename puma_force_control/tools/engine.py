@@ -160,8 +160,7 @@ class Progress:
                   file=self.stream, flush=True)
         if total and getattr(self.stream, "isatty", lambda: False)():
             from tqdm import tqdm
-            self.bar = tqdm(total=total, file=self.stream, unit="run", dynamic_ncols=True,
-                            smoothing=0.1)
+            self.bar = tqdm(total=total, file=self.stream, unit="run", smoothing=0.1)
 
     def eta(self) -> float:
         elapsed = time.monotonic() - self.started
