@@ -627,20 +627,8 @@ def campaign(work: Path, jobs: int, only=None, timeout=3600.0) -> dict:
     out = work / f"campaign_{'_'.join(only) if only else 'full'}_j{jobs}"
     argv = ["reproduce", "-o", str(out), "--jobs", str(jobs),
             "--domain-base", str(DOMAINS["campaign"])] + (["--only", *only] if only else [])
-    env = ros_env(DOMAINS["campaign"])
     before = load()
-    started = time.perf_counter()
-    log = work / (out.name + ".log")
-    with open(log, "w", encoding="utf-8") as f:
-        proc = start([tool("puma_experiment"), *argv], env, stdout=f, stderr=subprocess.STDOUT,
-                     cwd=str(work))
-        try:
-            code = proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            stop(proc)
-            code = -1
-    wall = time.perf_counter() - started
-    text = log.read_text(errors="replace")
+    code, wall, text, log = run_experiment(work, out.name, argv, DOMAINS["campaign"], timeout)
     m = re.search(r"(\d+) runs in ([\d.]+) s with (\d+) parallel", text)
     run_times = [float(x) for x in re.findall(r"\]\s.*?: ([\d.]+) s, ", text)]
     failed = re.findall(r"^\s+(\S+/\S+): (.*)$", text, re.M)
@@ -653,6 +641,22 @@ def campaign(work: Path, jobs: int, only=None, timeout=3600.0) -> dict:
     print(f"  campaign {' '.join(only) if only else 'full'} --jobs {jobs}: {wall:.1f} s, exit "
           f"{code}, {result['runs']} runs, {len(failed)} failed, load {load()[0]}", flush=True)
     return result
+
+
+def run_experiment(work: Path, name: str, argv, domain: int, timeout: float):
+    """`puma_experiment ARGV` in WORK, its output to WORK/NAME.log: (exit code, wall seconds,
+    output, log path); -1 on timeout."""
+    started = time.perf_counter()
+    log = work / (name + ".log")
+    with open(log, "w", encoding="utf-8") as f:
+        proc = start([tool("puma_experiment"), *argv], ros_env(domain), stdout=f,
+                     stderr=subprocess.STDOUT, cwd=str(work))
+        try:
+            code = proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            stop(proc)
+            code = -1
+    return code, time.perf_counter() - started, log.read_text(errors="replace"), log
 
 
 def bench_campaign(work: Path, full: bool, full_jobs, subset_jobs) -> dict:
@@ -875,18 +879,7 @@ def map_run(work: Path, n: int, jobs=2, timeout=3600.0) -> dict:
     argv = ["map", MAP_SCENARIO, "--grid", MAP_GRID[0].format(n=n), "--grid",
             MAP_GRID[1].format(n=n), "--jobs", str(jobs), "-o", str(out)]
     before = load()
-    started = time.perf_counter()
-    log = work / (out.name + ".log")
-    with open(log, "w", encoding="utf-8") as f:
-        proc = start([tool("puma_experiment"), *argv], ros_env(DOMAINS["engines"]), stdout=f,
-                     stderr=subprocess.STDOUT, cwd=str(work))
-        try:
-            code = proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            stop(proc)
-            code = -1
-    wall = time.perf_counter() - started
-    text = log.read_text(errors="replace")
+    code, wall, text, log = run_experiment(work, out.name, argv, DOMAINS["engines"], timeout)
     cells = [float(x) for x in re.findall(r"^\[\s*\d+/\d+\] map / .*?: ([\d.]+) s, ", text, re.M)]
     counts = re.search(r"map: \S+\s+\((.*?);", text)
     print(f"  map {n}x{n}: {wall:.1f} s, exit {code}, load {load()[0]}", flush=True)
