@@ -61,8 +61,8 @@ TARGETS = {"lockstep_rtf": 2.5, "fresh_share": 0.999, "latency_p99_us": 1000.0,
            "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0,
            "map_32_s": 600.0}
 MAP_SCENARIO = "scenarios/line_stiffness.yaml"
-MAP_GRID = ("force_controller:stiffness.k_f=0.001:0.1:{n}:log",
-            "puma_sim:control_period=0.0005:0.004:{n}")
+MAP_GRID = ("force_controller:stiffness.k_f=0.0001:0.2:{n}:log",
+            "puma_sim:environment_stiffness=1000:1000000:{n}:log")
 BIN = Path(sys.executable).parent
 STAT_RE = re.compile(r"statistics: (.*)$")
 _STARTED = []   # every process this script started (killed by process group on exit)
@@ -874,7 +874,7 @@ def bench_engines(work: Path, quick: bool, jobs=2) -> dict:
 # -- 8. stability maps ---------------------------------------------------------------------------
 
 def map_run(work: Path, n: int, jobs=2, timeout=3600.0) -> dict:
-    """`puma_experiment map line_stiffness K_F x control_period` with n x n cells."""
+    """`puma_experiment map line_stiffness K_F x k_E` with n x n cells."""
     out = work / f"map_{n}x{n}"
     argv = ["map", MAP_SCENARIO, "--grid", MAP_GRID[0].format(n=n), "--grid",
             MAP_GRID[1].format(n=n), "--jobs", str(jobs), "-o", str(out)]

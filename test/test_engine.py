@@ -282,6 +282,9 @@ def test_map_arguments_are_checked_before_any_run(tmp_path, capsys):
     assert main(["map", "scenarios/line_stiffness.yaml", "--grid", f"{KF}=0.001:0.1:2",
                  "--duration", "1.0", "-o", str(tmp_path)]) == 2
     assert "ends before the path does" in capsys.readouterr().err
+    assert main(["map", "scenarios/line_stiffness.yaml", "--grid",
+                 "puma_sim:control_period=0.0005:0.002:4", "-o", str(tmp_path)]) == 2
+    assert "whole number of physics steps" in capsys.readouterr().err
     assert not (tmp_path / FILE_NAME).exists()
 
 

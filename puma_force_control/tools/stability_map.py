@@ -132,6 +132,17 @@ def declared_parameters():
                            for f in fields(cls)} | common}
 
 
+def check_axes(axes, flat: dict):
+    """Refuse, before any run, values a node refuses at start-up that a grid easily produces:
+    a control period that is not a whole number of physics steps."""
+    from puma_sim.world import steps_per_control
+    rate = float(flat["puma_sim"].get("rate_hz", 1000.0))
+    for axis in axes:
+        if axis.name == "puma_sim:control_period":
+            for value in axis.values:
+                steps_per_control(value, rate)   # ValueError with the reason
+
+
 # -- cells ---------------------------------------------------------------------------------------
 
 def cell_indices(axes) -> list:
@@ -458,6 +469,7 @@ def main(args, argv=None) -> int:
         axes = [parse_grid(g, known) for g in args.grid]
         if len(axes) == 2 and axes[0].name == axes[1].name:
             raise ValueError(f"--grid {axes[0].name} twice")
+        check_axes(axes, inprocess.merged(raw))
         duration = args.duration if args.duration is not None else default_duration(raw)
         if duration <= 0.0:
             raise ValueError(f"--duration {duration}: must be > 0")
