@@ -61,7 +61,7 @@ TARGETS = {"lockstep_rtf": 2.5, "fresh_share": 0.999, "latency_p99_us": 1000.0,
            "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0,
            "map_32_s": 600.0}
 MAP_SCENARIO = "scenarios/line_stiffness.yaml"
-MAP_GRID = ("force_controller:stiffness.k_f=0.0001:0.2:{n}:log",
+MAP_GRID = ("force_controller:stiffness.k_f=0.0001:0.1:{n}:log",
             "puma_sim:environment_stiffness=1000:1000000:{n}:log")
 BIN = Path(sys.executable).parent
 STAT_RE = re.compile(r"statistics: (.*)$")

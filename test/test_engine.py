@@ -285,6 +285,9 @@ def test_map_arguments_are_checked_before_any_run(tmp_path, capsys):
     assert main(["map", "scenarios/line_stiffness.yaml", "--grid",
                  "puma_sim:control_period=0.0005:0.002:4", "-o", str(tmp_path)]) == 2
     assert "whole number of physics steps" in capsys.readouterr().err
+    assert main(["map", "scenarios/line_stiffness.yaml", "--grid", f"{KF}=0.001:0.2:4:log",
+                 "-o", str(tmp_path)]) == 2
+    assert "stiffness.k_f: 0.2 is outside [0.0, 0.1]" in capsys.readouterr().err
     assert not (tmp_path / FILE_NAME).exists()
 
 

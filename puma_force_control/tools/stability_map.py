@@ -133,14 +133,24 @@ def declared_parameters():
 
 
 def check_axes(axes, flat: dict):
-    """Refuse, before any run, values a node refuses at start-up that a grid easily produces:
-    a control period that is not a whole number of physics steps."""
+    """Refuse, before any run, values the nodes would refuse that a grid easily produces: a
+    control period that is not a whole number of physics steps, a gain outside its law's range
+    (or the inner loop's)."""
+    from puma_force_control.control import ALGORITHMS
+    from puma_force_control.control.base import INNER_LOOP_GAINS
     from puma_sim.world import steps_per_control
     rate = float(flat["puma_sim"].get("rate_hz", 1000.0))
+    gains = {f"{law}.{key}": spec for law, cls in ALGORITHMS.items()
+             for key, spec in cls.GAINS.items() if not spec.per_axis}
+    gains.update({f"inner_loop.{key}": spec for key, spec in INNER_LOOP_GAINS.items()})
     for axis in axes:
-        if axis.name == "puma_sim:control_period":
-            for value in axis.values:
+        for value in axis.values:
+            if axis.name == "puma_sim:control_period":
                 steps_per_control(value, rate)   # ValueError with the reason
+            spec = gains.get(axis.parameter) if axis.node == "force_controller" else None
+            reason = spec.check(value) if spec is not None else None
+            if reason:
+                raise ValueError(f"--grid {axis.name}: {reason}")
 
 
 # -- cells ---------------------------------------------------------------------------------------
