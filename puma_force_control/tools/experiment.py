@@ -44,6 +44,7 @@ DOMAIN_BASE = 102          # experiment domains start above the test suite's (1.
 # the bag holds every step from t = 0
 RECORDED_START = {"lockstep_wait_for": ["force_controller", "trajectory", "recorder"]}
 RUN_TIMEOUT = 180.0        # s of wall time for one run
+LAUNCH_GRACE = 60.0        # s past RUN_TIMEOUT before a launcher that has not exited is killed
 BACKENDS = ("nodes", "inprocess")
 
 
@@ -211,9 +212,15 @@ def execute(spec: RunSpec, domain_id: int) -> RunResult:
                PYTHONUNBUFFERED="1")
     start = time.monotonic()
     with open(spec.directory / "launch.log", "w", encoding="utf-8") as log:
-        code = subprocess.run(
+        # (in the terminal's process group: Ctrl-C reaches the launcher, which stops its nodes)
+        proc = subprocess.Popen(
             _launcher() + [str(params_file), "--record", str(bag), "--timeout", str(RUN_TIMEOUT)],
-            env=env, stdout=log, stderr=subprocess.STDOUT).returncode
+            env=env, stdout=log, stderr=subprocess.STDOUT)
+        try:
+            code = proc.wait(RUN_TIMEOUT + LAUNCH_GRACE)
+        except subprocess.TimeoutExpired:   # stuck after its own --timeout (seen: in its
+            proc.kill()                     # node's destroy after "task done")
+            code = proc.wait()
     result = RunResult(spec, code, time.monotonic() - start)
     if code != 0:
         result.error = f"puma_launch exited {code} (see {spec.directory / 'launch.log'})"
