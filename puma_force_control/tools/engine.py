@@ -220,6 +220,11 @@ def run_specs(specs, out_dir, engine: Engine, backend="nodes", from_bags=False, 
                 result.series = None
             results[result.spec.key] = result
             progress.update(result, note)
+    except KeyboardInterrupt:
+        if log:
+            print(f"\ninterrupted: {len(results)} of {len(specs)} run(s) in {log.path}; the same "
+                  "command with --resume goes on from there", file=sys.stderr, flush=True)
+        raise
     finally:
         progress.close()
     return [results[spec.key] for spec in specs], time.monotonic() - started

@@ -495,8 +495,11 @@ def main(args, argv=None) -> int:
     started = time.monotonic()
     print(f"map of {args.scenario}: {len(specs)} cells of {duration:g} s, backend {backend}, "
           f"engine {engine.kind}, {engine.jobs} job(s)", flush=True)
-    results, seconds = run_specs(specs, out_dir, engine, backend, resume=args.resume,
-                                 annotate=cell_details, save_series=False, keep_series=False)
+    try:
+        results, seconds = run_specs(specs, out_dir, engine, backend, resume=args.resume,
+                                     annotate=cell_details, save_series=False, keep_series=False)
+    except KeyboardInterrupt:
+        return 130
     resumed = sum(1 for r in results if r.details.get("resumed"))
     flat = inprocess.merged(raw)
     force = args.start_force if args.start_force is not None else \
