@@ -217,8 +217,10 @@ def plot_map(axes, grid, path, title, labels, curves=(), categories=None, colorb
         ax.set_yticks([])
     ax.set_xlabel(labels[0])
     ax.set_title(title, fontsize=10)
-    if handles:
+    if handles and categories:
         ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    elif handles:   # the colour bar stands to the right
+        ax.legend(handles=handles, fontsize=8, loc="lower left", framealpha=0.8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
