@@ -845,29 +845,37 @@ def engine_run(work: Path, kind: str, backend: str, n: int, jobs: int) -> dict:
             "load_before": before, "load": load()}
 
 
-def bench_engines(work: Path, quick: bool, jobs=2) -> dict:
-    """The same runs on the process pool, then on a local Ray (started here, after the pool's
-    runs: no fork of a process that runs Ray)."""
+def bench_engines(work: Path, quick: bool, jobs=2, rounds=None) -> dict:
+    """The same runs on the process pool, then on a local Ray started for them (after the
+    pool's runs: no fork of a process that runs Ray), ``rounds`` times in turn (the machine is
+    shared: each figure is the best round, every round is kept)."""
     import ray
-    n_inprocess, n_nodes = (4, 2) if quick else (8, 4)
-    out = {"pool_inprocess": engine_run(work, "local", "inprocess", n_inprocess, jobs),
-           "pool_nodes": engine_run(work, "local", "nodes", n_nodes, jobs)}
     from puma_force_control.tools.engine import RAY_OBJECT_STORE_BYTES
-    started = time.perf_counter()
-    ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False,
-             object_store_memory=RAY_OBJECT_STORE_BYTES)
-    out["ray_start_seconds"] = time.perf_counter() - started
-    try:
-        out["ray_inprocess"] = engine_run(work, "ray", "inprocess", n_inprocess, jobs)
-        out["ray_nodes"] = engine_run(work, "ray", "nodes", n_nodes, jobs)
-    finally:
-        ray.shutdown()
+    n_inprocess, n_nodes = (4, 2) if quick else (8, 4)
+    rounds = rounds or (1 if quick else 2)
+    out = {"rounds": [], "ray_start_seconds": []}
+    for k in range(rounds):
+        done = {f"pool_{b}": engine_run(work / f"round{k}", "local", b, n, jobs)
+                for b, n in (("inprocess", n_inprocess), ("nodes", n_nodes))}
+        started = time.perf_counter()
+        ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False,
+                 object_store_memory=RAY_OBJECT_STORE_BYTES)
+        out["ray_start_seconds"].append(time.perf_counter() - started)
+        try:
+            done.update({f"ray_{b}": engine_run(work / f"round{k}", "ray", b, n, jobs)
+                         for b, n in (("inprocess", n_inprocess), ("nodes", n_nodes))})
+        finally:
+            ray.shutdown()
+        out["rounds"].append(done)
+    for name in out["rounds"][0]:
+        out[name] = min((r[name] for r in out["rounds"]), key=lambda x: x["wall_seconds"])
     # node runs: the metrics but path_rmse, whose reference comes from the recorded horizons
     # and varies with when the recorder joined /reference/trajectory
     for backend, skip in (("inprocess", ()), ("nodes", ("path_rmse",))):
-        pool, ray_ = ([{k: v for k, v in (m or {}).items() if k not in skip}
-                       for m in out[f"{kind}_{backend}"]["metrics"]] for kind in ("pool", "ray"))
-        out[f"identical_{backend}"] = json.dumps(pool) == json.dumps(ray_)
+        out[f"identical_{backend}"] = len({json.dumps([{k: v for k, v in (m or {}).items()
+                                                         if k not in skip} for m in r[name]["metrics"]])
+                                           for r in out["rounds"] for name in
+                                           (f"pool_{backend}", f"ray_{backend}")}) == 1
     return out
 
 
@@ -1039,15 +1047,16 @@ def rows(results: dict) -> list:
     if en:
         for backend in ("inprocess", "nodes"):
             pool, ray_ = en[f"pool_{backend}"], en[f"ray_{backend}"]
-            row(f"7 process pool, {backend} ({pool['runs']} runs, {pool['jobs']} jobs)",
+            row(f"7 process pool, {backend} ({pool['runs']} runs, {pool['jobs']} jobs, best of "
+                f"{len(en['rounds'])})",
                 f"{pool['wall_seconds']:.1f} s, {pool['runs_per_hour_per_core']:.0f} runs/h/core",
                 f"mean run {pool['mean_run_seconds']:.1f} s", None, pool["failed"] == 0, pool)
             row(f"7  Ray local, {backend} (same runs)",
                 f"{ray_['wall_seconds']:.1f} s, {ray_['runs_per_hour_per_core']:.0f} runs/h/core",
                 f"pool {pool['wall_seconds']:.1f} s", ray_["wall_seconds"] / pool["wall_seconds"],
                 ray_["failed"] == 0 and en[f"identical_{backend}"], ray_)
-        row("7  Ray local start-up (ray.init)", f"{en['ray_start_seconds']:.1f} s", "-", None,
-            None, None)
+        row("7  Ray local start-up (ray.init)",
+            " / ".join(f"{v:.1f}" for v in en["ray_start_seconds"]) + " s", "-", None, None, None)
     mp = results.get("map")
     if mp:
         small = mp["small"]
