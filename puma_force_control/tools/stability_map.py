@@ -46,7 +46,7 @@ CLASSES = (STABLE, BOUNCING, DIVERGED, NO_CONTACT, FAILED)
 CODES = {STABLE: "S", BOUNCING: "B", DIVERGED: "D", NO_CONTACT: "-", FAILED: "F"}
 COLOURS = {STABLE: "#4daf4a", BOUNCING: "#ff7f00", DIVERGED: "#e41a1c", NO_CONTACT: "#bdbdbd",
            FAILED: "#404040"}
-DEFAULT_DURATION = 2.5    # s: a cell's cost ~0.6 s in-process here (docs/benchmarks.md)
+DEFAULT_DURATION = 2.5    # s: 0.35 s of CPU a cell in-process, the full line 2.4x that
 DEFAULT_METRIC = "steady_error_percent"
 # a cell's own figures, beside RunMetrics' fields
 DETAILS = ("steady_error_percent", "bounces", "ik_failures", "divergences")
