@@ -208,7 +208,7 @@ def run_specs(specs, out_dir, engine: Engine, backend="nodes", from_bags=False, 
     started = time.monotonic()
     progress = Progress(len(todo), len(specs) - len(todo))
     try:
-        for result in RUNNERS[engine.kind](todo, engine, backend, from_bags):
+        for result in (RUNNERS[engine.kind](todo, engine, backend, from_bags) if todo else ()):
             note = ""
             if annotate is not None:
                 result.details = {**(getattr(result, "details", None) or {}),
