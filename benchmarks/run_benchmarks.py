@@ -12,7 +12,12 @@
    p50/p99, against the cost of the model calls alone;
 4. the same task in-process (core classes wired to SimWorld, no DDS, benchmarks/inprocess.py);
 5. the `reproduce` campaign: wall time, and its scaling with the parallel workers;
-6. the recorder: messages/s recorded with zero loss, against the publication rate.
+6. the recorder: messages/s recorded with zero loss, against the publication rate;
+7. the engines (puma_force_control/tools/engine.py): the same runs on the local process pool
+   and on a local Ray, in-process and through the nodes: wall time, runs per hour per core, Ray's
+   start-up, and whether the results are identical;
+8. stability maps: an 8 x 8 map in-process (per-cell cost, extrapolated to 32 x 32) and, without
+   --quick, a measured 32 x 32 map.
 
 It prints a table (figure | measured | limit/target | ratio | met? | load) and writes every raw
 number, the date, the load average and the command to JSON (default benchmarks/results.json).
@@ -49,9 +54,14 @@ SCENARIO = "scenarios/circle.yaml"
 RATE_HZ = 1000.0
 # one ROS_DOMAIN_ID per measurement, all within 110..130 (tests: 1..90, experiments: 102..109)
 DOMAINS = {"lockstep": 111, "realtime": 112, "ping_pong": 113, "recorder": 114, "profile": 118,
-           "campaign": 120}   # the campaign uses 120 .. 120 + jobs - 1
+           "campaign": 120,   # the campaign uses 120 .. 120 + jobs - 1
+           "engines": 124}    # 124 .. 124 + jobs - 1
 TARGETS = {"lockstep_rtf": 2.5, "fresh_share": 0.999, "latency_p99_us": 1000.0,
-           "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0}
+           "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0,
+           "map_32_s": 600.0}
+MAP_SCENARIO = ("scenarios/line.yaml", "--algorithm", "stiffness")
+MAP_GRID = ("force_controller:stiffness.k_f=0.0001:0.1:{n}:log",
+            "puma_sim:environment_stiffness=1000:1000000:{n}:log")
 BIN = Path(sys.executable).parent
 STAT_RE = re.compile(r"statistics: (.*)$")
 _STARTED = []   # every process this script started (killed by process group on exit)
@@ -621,20 +631,8 @@ def campaign(work: Path, jobs: int, only=None, timeout=3600.0) -> dict:
     out = work / f"campaign_{'_'.join(only) if only else 'full'}_j{jobs}"
     argv = ["reproduce", "-o", str(out), "--jobs", str(jobs),
             "--domain-base", str(DOMAINS["campaign"])] + (["--only", *only] if only else [])
-    env = ros_env(DOMAINS["campaign"])
     before = load()
-    started = time.perf_counter()
-    log = work / (out.name + ".log")
-    with open(log, "w", encoding="utf-8") as f:
-        proc = start([tool("puma_experiment"), *argv], env, stdout=f, stderr=subprocess.STDOUT,
-                     cwd=str(work))
-        try:
-            code = proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            stop(proc)
-            code = -1
-    wall = time.perf_counter() - started
-    text = log.read_text(errors="replace")
+    code, wall, text, log = run_experiment(work, out.name, argv, DOMAINS["campaign"], timeout)
     m = re.search(r"(\d+) runs in ([\d.]+) s with (\d+) parallel", text)
     run_times = [float(x) for x in re.findall(r"\]\s.*?: ([\d.]+) s, ", text)]
     failed = re.findall(r"^\s+(\S+/\S+): (.*)$", text, re.M)
@@ -647,6 +645,22 @@ def campaign(work: Path, jobs: int, only=None, timeout=3600.0) -> dict:
     print(f"  campaign {' '.join(only) if only else 'full'} --jobs {jobs}: {wall:.1f} s, exit "
           f"{code}, {result['runs']} runs, {len(failed)} failed, load {load()[0]}", flush=True)
     return result
+
+
+def run_experiment(work: Path, name: str, argv, domain: int, timeout: float):
+    """`puma_experiment ARGV` in WORK, its output to WORK/NAME.log: (exit code, wall seconds,
+    output, log path); -1 on timeout."""
+    started = time.perf_counter()
+    log = work / (name + ".log")
+    with open(log, "w", encoding="utf-8") as f:
+        proc = start([tool("puma_experiment"), *argv], ros_env(domain), stdout=f,
+                     stderr=subprocess.STDOUT, cwd=str(work))
+        try:
+            code = proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            stop(proc)
+            code = -1
+    return code, time.perf_counter() - started, log.read_text(errors="replace"), log
 
 
 def bench_campaign(work: Path, full: bool, full_jobs, subset_jobs) -> dict:
@@ -806,6 +820,97 @@ def bench_profile(out_dir: Path, rate=250, seconds=8) -> dict:
     return result
 
 
+# -- 7. engines ----------------------------------------------------------------------------------
+
+def _engine_specs(work: Path, name: str, n: int):
+    """n distinct full runs of the line with admittance (desired force 10, 11, ... N)."""
+    from puma_force_control.tools.experiment import _slug, load_scenario, sweep_runs
+    specs = sweep_runs(name, load_scenario("scenarios/line.yaml", "admittance"), "trajectory",
+                       "desired_force", [10.0 + k for k in range(n)])
+    for spec in specs:
+        spec.directory = work / "engines" / name / _slug(spec.label)
+    return specs
+
+
+def engine_run(work: Path, kind: str, backend: str, n: int, jobs: int) -> dict:
+    from puma_force_control.tools.engine import Engine, run_specs
+    name = f"{kind}_{backend}"
+    before = load()
+    started = time.perf_counter()
+    results, _ = run_specs(_engine_specs(work, name, n), work / "engines" / name,
+                           Engine(kind, jobs, DOMAINS["engines"]), backend)
+    wall = time.perf_counter() - started
+    print(f"  {kind} {backend}: {n} runs in {wall:.1f} s, load {load()[0]}", flush=True)
+    return {"engine": kind, "backend": backend, "runs": n, "jobs": jobs, "wall_seconds": wall,
+            "failed": sum(1 for r in results if r.error),
+            "mean_run_seconds": float(np.mean([r.wall_time for r in results])),
+            "runs_per_hour_per_core": n / wall * 3600.0 / jobs,
+            "metrics": [r.metrics.as_dict() if r.metrics else None for r in results],
+            "load_before": before, "load": load()}
+
+
+def bench_engines(work: Path, quick: bool, jobs=2, rounds=None) -> dict:
+    """The same runs on the process pool, then on a local Ray started for them (after the
+    pool's runs: no fork of a process that runs Ray), ``rounds`` times in turn (the machine is
+    shared: each figure is the best round, every round is kept)."""
+    import ray
+
+    from puma_force_control.tools.engine import RAY_OBJECT_STORE_BYTES
+    n_inprocess, n_nodes = (4, 2) if quick else (8, 4)
+    rounds = rounds or (1 if quick else 2)
+    out = {"rounds": [], "ray_start_seconds": []}
+    for k in range(rounds):
+        done = {f"pool_{b}": engine_run(work / f"round{k}", "local", b, n, jobs)
+                for b, n in (("inprocess", n_inprocess), ("nodes", n_nodes))}
+        started = time.perf_counter()
+        ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False,
+                 object_store_memory=RAY_OBJECT_STORE_BYTES)
+        out["ray_start_seconds"].append(time.perf_counter() - started)
+        try:
+            done.update({f"ray_{b}": engine_run(work / f"round{k}", "ray", b, n, jobs)
+                         for b, n in (("inprocess", n_inprocess), ("nodes", n_nodes))})
+        finally:
+            ray.shutdown()
+        out["rounds"].append(done)
+    for name in out["rounds"][0]:
+        out[name] = min((r[name] for r in out["rounds"]), key=lambda x: x["wall_seconds"])
+    # node runs: the metrics but path_rmse, whose reference comes from the recorded horizons
+    # and varies with when the recorder joined /reference/trajectory
+    for backend, skip in (("inprocess", ()), ("nodes", ("path_rmse",))):
+        out[f"identical_{backend}"] = len({json.dumps([{k: v for k, v in (m or {}).items()
+                                                         if k not in skip} for m in r[name]["metrics"]])
+                                           for r in out["rounds"] for name in
+                                           (f"pool_{backend}", f"ray_{backend}")}) == 1
+    return out
+
+
+# -- 8. stability maps ---------------------------------------------------------------------------
+
+def map_run(work: Path, n: int, jobs=2, timeout=3600.0) -> dict:
+    """`puma_experiment map line_stiffness K_F x k_E` with n x n cells."""
+    out = work / f"map_{n}x{n}"
+    argv = ["map", *MAP_SCENARIO, "--grid", MAP_GRID[0].format(n=n), "--grid",
+            MAP_GRID[1].format(n=n), "--jobs", str(jobs), "-o", str(out)]
+    before = load()
+    code, wall, text, log = run_experiment(work, out.name, argv, DOMAINS["engines"], timeout)
+    cells = [float(x) for x in re.findall(r"^\[\s*\d+/\d+\] map / .*?: ([\d.]+) s, ", text, re.M)]
+    counts = re.search(r"map: \S+\s+\((.*?);", text)
+    print(f"  map {n}x{n}: {wall:.1f} s, exit {code}, load {load()[0]}", flush=True)
+    return {"command": "puma_experiment " + " ".join(argv), "cells": n * n, "jobs": jobs,
+            "exit_code": code, "wall_seconds": wall,
+            "mean_cell_seconds": float(np.mean(cells)) if cells else None,
+            "classes": counts.group(1) if counts else "", "log": str(log),
+            "load_before": before, "load": load()}
+
+
+def bench_map(work: Path, quick: bool) -> dict:
+    small = map_run(work, 8)
+    out = {"small": small, "extrapolated_32_seconds": small["wall_seconds"] / 64 * 1024}
+    if not quick:
+        out["full"] = map_run(work, 32)
+    return out
+
+
 # -- report --------------------------------------------------------------------------------------
 
 def rows(results: dict) -> list:
@@ -955,6 +1060,33 @@ def rows(results: dict) -> list:
             f"offered up to {max(r['achieved_msgs_per_s'] for r in rc['runs']):.0f} msg/s",
             (best["achieved_msgs_per_s"] / max(r["achieved_msgs_per_s"] for r in rc["runs"]))
             if best else 0.0, None, rc)
+    en = results.get("engines")
+    if en:
+        for backend in ("inprocess", "nodes"):
+            pool, ray_ = en[f"pool_{backend}"], en[f"ray_{backend}"]
+            row(f"7 process pool, {backend} ({pool['runs']} runs, {pool['jobs']} jobs, best of "
+                f"{len(en['rounds'])})",
+                f"{pool['wall_seconds']:.1f} s, {pool['runs_per_hour_per_core']:.0f} runs/h/core",
+                f"mean run {pool['mean_run_seconds']:.1f} s", None, pool["failed"] == 0, pool)
+            row(f"7  Ray local, {backend} (same runs)",
+                f"{ray_['wall_seconds']:.1f} s, {ray_['runs_per_hour_per_core']:.0f} runs/h/core",
+                f"pool {pool['wall_seconds']:.1f} s", ray_["wall_seconds"] / pool["wall_seconds"],
+                ray_["failed"] == 0 and en[f"identical_{backend}"], ray_)
+        row("7  Ray local start-up (ray.init)",
+            " / ".join(f"{v:.1f}" for v in en["ray_start_seconds"]) + " s", "-", None, None, None)
+    mp = results.get("map")
+    if mp:
+        small = mp["small"]
+        row(f"8 map 8 x 8 in-process ({small['classes']})",
+            f"{small['wall_seconds']:.0f} s, cell {small['mean_cell_seconds'] or 0:.2f} s",
+            "-", None, small["exit_code"] == 0, small)
+        row("8  map 32 x 32 extrapolated from 8 x 8", f"{mp['extrapolated_32_seconds']:.0f} s",
+            "<= 600 s target", mp["extrapolated_32_seconds"] / TARGETS["map_32_s"],
+            mp["extrapolated_32_seconds"] <= TARGETS["map_32_s"], None)
+        if full := mp.get("full"):
+            row(f"8  map 32 x 32 measured ({full['classes']})", f"{full['wall_seconds']:.0f} s",
+                "<= 600 s target", full["wall_seconds"] / TARGETS["map_32_s"],
+                full["exit_code"] == 0 and full["wall_seconds"] <= TARGETS["map_32_s"], full)
     return out
 
 
@@ -1008,7 +1140,7 @@ def main(argv=None) -> int:
     parser.add_argument("--only", nargs="+", metavar="FIGURE",
                         choices=["lockstep", "lockstep_composed", "limits", "realtime",
                                  "realtime_composed", "compute", "inprocess", "campaign",
-                                 "recorder", "profile"],
+                                 "recorder", "engines", "map", "profile"],
                         help="run only these figures (profile: only the py-spy profile)")
     parser.add_argument("--profile", metavar="DIR",
                         help="also profile a lockstep run with py-spy (pip install py-spy): "
@@ -1020,7 +1152,7 @@ def main(argv=None) -> int:
     quick = args.quick
     wanted = set(args.only or ["lockstep", "lockstep_composed", "limits", "realtime",
                                "realtime_composed", "compute", "inprocess", "campaign",
-                               "recorder"])
+                               "recorder", "engines", "map"])
     if args.skip_campaign:
         wanted.discard("campaign")
     work = Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="puma_bench_"))
@@ -1047,11 +1179,13 @@ def main(argv=None) -> int:
         "realtime_composed": lambda: bench_realtime(work, 5.0 if quick else 30.0, compose=True),
         "recorder": lambda: bench_recorder(work, [1000.0, 2000.0, 4000.0], 2.0 if quick else 5.0),
         "campaign": lambda: bench_campaign(work, not quick, args.full_campaign_jobs, [1, 2]),
+        "engines": lambda: bench_engines(work, quick),
+        "map": lambda: bench_map(work, quick),
     }
     started = time.perf_counter()
     try:
         for name in ("limits", "compute", "inprocess", "lockstep", "lockstep_composed",
-                     "realtime", "realtime_composed", "recorder", "campaign"):
+                     "realtime", "realtime_composed", "recorder", "campaign", "engines", "map"):
             if name not in wanted:
                 continue
             print(f"[{time.perf_counter() - started:6.0f} s] {name} (load {load()[0]})",
