@@ -11,7 +11,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
 from puma_force_control.analysis import SETTLING_BAND, has_force_set_point  # noqa: E402
-from puma_force_control.geometry import SEAM_Y, WALL_X  # noqa: E402
+from puma_force_control.geometry import TaskPlacement  # noqa: E402
 
 AXIS_LABELS = ("u1", "u2", "u3")
 
@@ -26,6 +26,24 @@ def _set_point_run(runs):
     return next((run for _, run in runs if has_force_set_point(run)), None)
 
 
+def placement_of(run) -> TaskPlacement:
+    """Where the run's surfaces were: its simulator's wall and seam (its robot's task placement
+    unless the run set them), from the run's recorded parameters; the thesis' without them."""
+    params = (run.labels or {}).get("parameters")
+    if not params:
+        return THESIS_PLACEMENT
+    from puma_force_control.robots import load_robot
+    from puma_force_control.tools.inprocess import node_configs, robot_of
+    from puma_sim.config import placement
+    robot = robot_of(params)
+    if robot not in _MODELS:   # a report draws many runs of one robot
+        _MODELS[robot] = load_robot(robot)
+    return placement(node_configs(params, _MODELS[robot])[1]["puma_sim"])
+
+
+_MODELS = {}
+
+
 def plot_positions(runs, path, title):
     """Tip position along u1, u2, u3 against time, one curve per run; reference dashed."""
     fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
@@ -37,8 +55,9 @@ def plot_positions(runs, path, title):
         ax.plot(first.t, first.reference[:, k], "k--", linewidth=0.8, label="reference")
         ax.set_ylabel(f"tip along {AXIS_LABELS[k]} (m)")
         ax.grid(True, alpha=0.3)
-    axes[0].axhline(WALL_X, color="0.5", linewidth=0.8, linestyle=":",
-                    label=f"wall (u1 = {WALL_X:g} m)")
+    wall_x = placement_of(first).wall_x
+    axes[0].axhline(wall_x, color="0.5", linewidth=0.8, linestyle=":",
+                    label=f"wall (u1 = {wall_x:g} m)")
     axes[-1].set_xlabel("time (s)")
     axes[0].set_title(title)
     _legend(axes[0], len(runs) + 2)
@@ -73,13 +92,16 @@ def plot_forces(runs, path, title, axes_to_plot=(0,)):
     plt.close(fig)
 
 
-def surface_coordinates(tip, discontinuous):
+THESIS_PLACEMENT = TaskPlacement()
+
+
+def surface_coordinates(tip, discontinuous, place=THESIS_PLACEMENT):
     """Coordinates in the (unfolded) surface: planar wall (u2, u3); the corner wall continues the
     horizontal coordinate past the seam by the distance from the seam along -u1."""
     horizontal = tip[:, 1].copy()
     if discontinuous:
-        on_corner = tip[:, 1] >= SEAM_Y - 1e-3
-        horizontal[on_corner] = SEAM_Y + (WALL_X - tip[on_corner, 0])
+        on_corner = tip[:, 1] >= place.seam_y - 1e-3
+        horizontal[on_corner] = place.seam_y + (place.wall_x - tip[on_corner, 0])
     return horizontal, tip[:, 2]
 
 
@@ -87,8 +109,9 @@ def plot_drawn_path(run, path, title, discontinuous=False, max_width=6.0):
     """The path 'drawn' by the tip: width proportional to the contact force, only where in contact,
     and coloured by it (the colour bar is the scale)."""
     fig, ax = plt.subplots(figsize=(6.8, 6))
-    h, v = surface_coordinates(run.tip, discontinuous)
-    h_ref, v_ref = surface_coordinates(run.reference, discontinuous)
+    place = placement_of(run)
+    h, v = surface_coordinates(run.tip, discontinuous, place)
+    h_ref, v_ref = surface_coordinates(run.reference, discontinuous, place)
     ax.plot(h_ref, v_ref, "k--", linewidth=0.6, label="reference")
     force = np.linalg.norm(run.force, axis=1)
     peak = max(float(np.nanmax(force)), 1e-9)
@@ -101,7 +124,7 @@ def plot_drawn_path(run, path, title, discontinuous=False, max_width=6.0):
     ax.add_collection(drawn)
     fig.colorbar(drawn, ax=ax, fraction=0.046, pad=0.04, label="contact force |F| (N)")
     if discontinuous:
-        ax.axvline(SEAM_Y, color="0.5", linestyle=":", linewidth=0.8, label="seam")
+        ax.axvline(place.seam_y, color="0.5", linestyle=":", linewidth=0.8, label="seam")
     ax.set_xlabel("along the surface, u2 (m)" + (" / unfolded past the seam" if discontinuous else ""))
     ax.set_ylabel("u3 (m)")
     ax.set_aspect("equal", adjustable="datalim")
