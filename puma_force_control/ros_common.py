@@ -2,13 +2,14 @@
 
 QoS choice (see docs/architecture.md): one reliable profile for all loop topics, in both sim modes.
 """
+import json
 import os
 import threading
 
 import numpy as np
 import rclpy
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Pose, Wrench, WrenchStamped
+from geometry_msgs.msg import Pose, Transform, Wrench, WrenchStamped
 from rclpy.callback_groups import CallbackGroup
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -17,6 +18,7 @@ from rclpy.parameter import Parameter
 from rclpy.signals import SignalHandlerOptions
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
 from puma_force_control import model
 from puma_force_control.rotations import matrix_to_quaternion, quaternion_to_matrix
@@ -72,6 +74,20 @@ def fill_pose(msg: Pose, position, rotation) -> Pose:
     msg.position.x, msg.position.y, msg.position.z = (float(v) for v in position)
     qx, qy, qz, qw = matrix_to_quaternion(rotation)
     msg.orientation.x, msg.orientation.y, msg.orientation.z, msg.orientation.w = qx, qy, qz, qw
+    return msg
+
+
+def hold_trajectory(position, rotation, t: float = 0.0) -> MultiDOFJointTrajectory:
+    """A /reference/trajectory message of a single point: hold this tip pose from t on."""
+    transform = Transform()
+    transform.translation.x, transform.translation.y, transform.translation.z = (
+        float(v) for v in position)
+    o = transform.rotation
+    o.x, o.y, o.z, o.w = (float(v) for v in matrix_to_quaternion(rotation))
+    msg = MultiDOFJointTrajectory(joint_names=["tool_tip"],
+                                  points=[MultiDOFJointTrajectoryPoint(transforms=[transform])])
+    msg.header.stamp = seconds_to_stamp(t)
+    msg.header.frame_id = "world"
     return msg
 
 
@@ -147,20 +163,33 @@ class SubscriptionPoller:
             raise ExternalShutdownException()
 
 
-# ~/ready (std_msgs/String, latched): the topics a node subscribes to, one per subscription,
-# published once they all exist. A lockstep puma_sim names the nodes it waits for
-# (lockstep_wait_for) and holds state 0 until each has announced itself and its subscriptions to
-# the simulator's topics are matched: no subscriber counts to keep in step with the nodes' code.
+# ~/ready (std_msgs/String, latched): a node's topics, {"subscriptions": [...], "publications":
+# [...]} in JSON (one entry per entity, sorted), published once they all exist. A lockstep
+# puma_sim names the nodes it waits for (lockstep_wait_for) and holds state 0 until each has
+# announced itself and its subscriptions to the simulator's topics are matched: no subscriber
+# counts to keep in step with the nodes' code. A recorder reads the simulator's publications
+# from it (BagRecorder ready_for).
 READY_TOPIC = "~/ready"
 
 
 def announce_ready(node, publisher=None):
-    """Publish the ``~/ready`` announcement of ``node`` (its subscriptions' topics, sorted, one per
-    subscription) and return the publisher (pass it again to announce a change)."""
+    """Publish the ``~/ready`` announcement of ``node`` and return the publisher (pass it again
+    to announce a change)."""
     if publisher is None:
         publisher = node.create_publisher(String, READY_TOPIC, LATCHED_QOS)
-    publisher.publish(String(data=" ".join(sorted(sub.topic_name for sub in node.subscriptions))))
+    topics = {"subscriptions": sorted(sub.topic_name for sub in node.subscriptions),
+              "publications": sorted(pub.topic_name for pub in node.publishers)}
+    publisher.publish(String(data=json.dumps(topics)))
     return publisher
+
+
+def ready_topics(data: str) -> dict:
+    """A ``~/ready`` announcement as {"subscriptions": [...], "publications": [...]}."""
+    try:
+        topics = json.loads(data)
+    except ValueError:
+        return {"subscriptions": [], "publications": []}
+    return {key: list(topics.get(key, [])) for key in ("subscriptions", "publications")}
 
 
 def integer_overrides_as_doubles(node, defaults):
@@ -182,10 +211,15 @@ def integer_overrides_as_doubles(node, defaults):
                                         [float(v) for v in override.value])
 
 
-def set_thread_priority(priority: int, logger) -> bool:
+def set_thread_priority(priority: int, logger, whole_process=False) -> bool:
     """Run the calling thread under SCHED_FIFO at ``priority`` (1-99; 0 leaves it as it is), as
     ros2_control's controller_manager does with its thread_priority; without the permission
-    (root, CAP_SYS_NICE or an rtprio limit) warn and carry on at normal priority."""
+    (root, CAP_SYS_NICE or an rtprio limit) warn and carry on at normal priority.
+
+    ``whole_process``: every thread of the process too, the middleware's receive and event
+    threads above all: a loop thread at real-time priority still waits for its messages, and
+    under a CPU hog those threads, at normal priority, delay each one by tens of milliseconds.
+    Threads started later inherit the policy of the thread that starts them."""
     if priority <= 0:
         return False
     try:
@@ -194,7 +228,17 @@ def set_thread_priority(priority: int, logger) -> bool:
         logger.warning(f"thread_priority {priority}: SCHED_FIFO refused ({exc}); running at "
                        "normal priority (grant CAP_SYS_NICE or an rtprio limit to use it)")
         return False
-    logger.info(f"loop thread runs SCHED_FIFO at priority {priority}")
+    others = 0
+    if whole_process:
+        for task in os.listdir("/proc/self/task"):
+            try:
+                os.sched_setscheduler(int(task), os.SCHED_FIFO, os.sched_param(priority))
+                others += 1
+            except OSError:  # a thread that ended meanwhile
+                pass
+        others -= 1  # the calling thread was counted again
+    suffix = f", and the process's {others} other threads" if whole_process else ""
+    logger.info(f"loop thread runs SCHED_FIFO at priority {priority}{suffix}")
     return True
 
 

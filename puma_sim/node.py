@@ -92,7 +92,8 @@ from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
                                            SubscriptionPoller, fill_pose, fill_wrench,
-                                           integer_overrides_as_doubles, polled_callback,
+                                           announce_ready, integer_overrides_as_doubles,
+                                           polled_callback, ready_topics,
                                            run_with_spinner, seconds_to_stamp,
                                            set_thread_priority)
 from puma_sim.world import (ContactParameters, PhysicsDivergence, SensorParameters, SimWorld,
@@ -227,6 +228,7 @@ class SimNode(Node):
         self.create_subscription(DiagnosticStatus, "~/statistics", self._on_statistics,
                                  LATCHED_QOS)
         self.publish_statistics()        # latched at once: the name and start of this instance
+        self._ready_pub = announce_ready(self)  # its topics, for a recorder (BagRecorder)
 
     # -- set-up ---------------------------------------------------------------------------------
 
@@ -320,7 +322,8 @@ class SimNode(Node):
             f"{self.config['mode']} at {self.world.rate_hz:g} Hz, control period "
             f"{self.world.control_period * 1e3:g} ms, surface "
             f"{self.config['surface']}, k_SE = {self.world.contact.stiffness:.1f} N/m")
-        set_thread_priority(self.config["thread_priority"], self.get_logger())
+        set_thread_priority(self.config["thread_priority"], self.get_logger(),
+                            whole_process=True)
         if lockstep and not self._wait_for_peers():
             return 1 if self._older else 0
         self._start_wall = time.perf_counter()
@@ -358,7 +361,8 @@ class SimNode(Node):
         announced = {}  # node name -> the topics of its subscriptions
         readers = [self.create_subscription(
             String, f"{name}/ready", lambda msg, name=name: announced.__setitem__(
-                name, msg.data.split()), LATCHED_QOS) for name in self.config["lockstep_wait_for"]]
+                name, ready_topics(msg.data)["subscriptions"]), LATCHED_QOS)
+            for name in self.config["lockstep_wait_for"]]
         try:
             while rclpy.ok(context=self.context):
                 self._report_another_simulator()
@@ -417,7 +421,8 @@ class SimNode(Node):
         infos = self.get_publishers_info_by_topic("/joint_states")
         if len(infos) <= (1 if self._started_publishing() else 0):
             return ""
-        names = sorted({_full_name(i) for i in infos})
+        names = sorted({"a node not named in the graph yet" if "_NODE_NAME_UNKNOWN_" in
+                        i.node_name else _full_name(i) for i in infos})
         return ", ".join(names)
 
     def _started_publishing(self) -> bool:

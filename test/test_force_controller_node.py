@@ -28,7 +28,8 @@ from puma_force_control.control import ALGORITHMS
 from puma_force_control.geometry import DESIRED_FORCE, WALL_X
 from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, REFERENCE_QOS,
-                                           announce_ready, make_wrench_stamped, seconds_to_stamp)
+                                           announce_ready, hold_trajectory, make_wrench_stamped,
+                                           seconds_to_stamp)
 from puma_force_control.rotations import matrix_to_quaternion
 
 REPO = Path(__file__).resolve().parent.parent
@@ -121,7 +122,7 @@ class LockstepProbe(Probe):
 
     def hold_reference(self, position, rotation, force=(0.0, 0.0, 0.0)):
         """A single-point (hold) reference from t = 0 and a 'from now on' desired force."""
-        self.trajectory_pub.publish(hold_message(position, rotation))
+        self.trajectory_pub.publish(hold_trajectory(position, rotation))
         self.wrench_pub.publish(make_wrench_stamped(0.0, "world", force))
 
     def set(self, name, value):
@@ -133,18 +134,6 @@ class LockstepProbe(Probe):
         future = self.params.get_parameters([name])
         assert self.wait_for(future.done, 10.0)
         return future.result().values[0]
-
-
-def hold_message(position, rotation) -> MultiDOFJointTrajectory:
-    """A single-point trajectory: hold this pose from t = 0 on."""
-    tf = Transform()
-    tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in position)
-    q = tf.rotation
-    q.x, q.y, q.z, q.w = (float(v) for v in matrix_to_quaternion(rotation))
-    msg = MultiDOFJointTrajectory(
-        joint_names=["tool_tip"], points=[MultiDOFJointTrajectoryPoint(transforms=[tf])])
-    msg.header.frame_id = "world"
-    return msg
 
 
 @pytest.fixture
@@ -597,7 +586,7 @@ def test_a_set_point_sequence_is_clamped_and_settles_through_the_nodes(ros_env, 
             ros_env, "force_controller"))
         assert probe.wait_for(lambda: trajectory.get_subscription_count()
                               and wrench.get_subscription_count(), 20.0)
-        trajectory.publish(hold_message(target, rotation))
+        trajectory.publish(hold_trajectory(target, rotation))
         for t, force in ((0.0, 15.0), (2.0, 200.0), (4.0, 5.0)):
             wrench.publish(make_wrench_stamped(t, "world", (force, 0.0, 0.0)))
         procs[0].wait(60)

@@ -45,3 +45,32 @@ def test_a_priority_is_applied_or_refused_with_a_warning():
         assert policy == os.SCHED_OTHER
         assert lines[0][0] == "warning" and "CAP_SYS_NICE" in lines[0][1]
     assert os.sched_getscheduler(0) == os.SCHED_OTHER  # this thread was never touched
+
+
+def test_the_whole_process_gets_the_priority_when_asked():
+    """whole_process: the middleware's threads as well (they deliver the loop's messages); run in
+    a child process, which it changes for good."""
+    import subprocess
+    import sys
+    code = """
+import os, threading, time
+from puma_force_control.ros_common import set_thread_priority
+class Log:
+    def info(self, text): print("INFO", text)
+    def warning(self, text): print("WARNING", text)
+stop = threading.Event()
+others = [threading.Thread(target=stop.wait) for _ in range(3)]
+for thread in others: thread.start()
+applied = set_thread_priority(1, Log(), whole_process=True)
+policies = {os.sched_getscheduler(int(t)) for t in os.listdir("/proc/self/task")}
+print("RESULT", applied, sorted(policies))
+stop.set()
+"""
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60).stdout
+    result = next(line for line in out.splitlines() if line.startswith("RESULT"))
+    if "RESULT True" in result:
+        assert result == f"RESULT True [{os.SCHED_FIFO}]"
+        assert "and the process's" in out and "other threads" in out  # the 3 and rclpy's
+    else:
+        assert "WARNING" in out and "CAP_SYS_NICE" in out

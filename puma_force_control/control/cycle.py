@@ -20,7 +20,10 @@ Each step: ``inner.observe(q, qd)`` -> tool centre-of-mass acceleration -> F
 * discontinuity (e.g. a simulator reset, which moves the clock by just one step, so a time gap
   never shows it): time does not advance, or some joint moved more than its velocity explains,
   ``|wrap(q_k - q_k-1)| > max|qd| dt 10 + 1e-3`` rad; also a sim-time gap above ``stale_timeout``.
-  The cycle restarts afresh and logs a warning (once per event).
+  The cycle restarts afresh and logs a warning (once per event). After a gap (a controller
+  starved in real time, while the simulator's watchdog held the arm and the reference moved on)
+  the restarted law is blended in over ``RESUME_TIME`` from a hold at the joint angles where the
+  gap ended: its full command at once would jerk the arm after the reference.
 * desired force: |F_D| above ``max_contact_force`` is clamped to it (same direction), with a
   warning when the clamp starts and a line when it ends; the laws see the clamped F_D.
 * over-force: |F| > ``max_contact_force``: the inner loop aims ``BACKOFF_DISTANCE`` behind the tip
@@ -99,7 +102,8 @@ class ControlCycle:
         self.force_error = np.zeros(3)
         self.backing_off = False
         self.force_clamped = False
-        self._resume = None        # (t, F direction, depth) of the end of a back-off
+        self._resume = None        # (t, hold) of a blend-in: after a back-off or a gap
+        self._gap = False          # the discontinuity found was a gap in time
         self.last_torque = None
         self.restarts = 0          # restarts caused by discontinuities and gaps
         self._started = False
@@ -169,6 +173,9 @@ class ControlCycle:
             self._started, self._restart, self._hold_q = True, None, None
             if restart == "fresh":
                 self.backing_off, self._resume = False, None
+                if self._gap:
+                    self._resume = (t, ("joints", q.copy()))
+            self._gap = False
         torque = self._finite(t, q, qd, self._backoff_or_step(t, state, measurement, reference,
                                                               force, dt))
         self.last_torque = torque
@@ -237,6 +244,7 @@ class ControlCycle:
             reason = f"time did not advance ({t_last:.6f} s -> {t:.6f} s)"
         elif dt > self.stale_timeout:
             reason = f"a {dt:.3f} s gap in the joint states"
+            self._gap = True
         else:
             speed = max(float(np.max(np.abs(qd))), float(np.max(np.abs(qd_last))))
             jump = float(np.max(np.abs(wrap_angles(q - q_last))))
@@ -271,8 +279,8 @@ class ControlCycle:
                              f"over {RESUME_TIME} s")
             self.law.reset(measurement, reference, self.last_torque)
             direction = force / magnitude if magnitude > 0.0 else np.zeros(3)
-            self._resume = (t, direction, float(direction @ (state.position - reference.position))
-                            - BACKOFF_DISTANCE)
+            depth = float(direction @ (state.position - reference.position)) - BACKOFF_DISTANCE
+            self._resume = (t, ("depth", (direction, depth)))
         self.law.set_point_clamped = self.force_clamped
         torque = self.law.step(measurement, reference, dt, state)
         self.modified_position = self.law.modified_position
@@ -282,14 +290,19 @@ class ControlCycle:
         return torque
 
     def _resuming(self, t, state, reference, torque):
-        """After a back-off: the law's command blended in over RESUME_TIME, from the hold at the
-        depth (along F) where the back-off ended, which follows X_D across F."""
-        since, direction, depth = self._resume
+        """The law's command blended in over RESUME_TIME from a hold: after a back-off, at the
+        depth (along F) where it ended, following X_D across F; after a gap, at the joint
+        angles where it ended."""
+        since, (kind, where) = self._resume
         share = (t - since) / RESUME_TIME
         if share >= 1.0:
             self._resume = None
             return torque
-        hold = reference.position + depth * direction
-        held = self.inner.torque(state, hold, reference.rotation)
-        self.modified_position = hold + share * (self.modified_position - hold)
+        if kind == "depth":
+            direction, depth = where
+            hold = reference.position + depth * direction
+            held = self.inner.torque(state, hold, reference.rotation)
+            self.modified_position = hold + share * (self.modified_position - hold)
+        else:
+            held = self.inner.hold_torque(state, where)
         return held + share * (torque - held)

@@ -316,7 +316,7 @@ class ForceController(Node):
     # -- the input loop --------------------------------------------------------------------------
     def run(self):
         """Take inputs and answer joint states until shutdown (the node's main thread)."""
-        set_thread_priority(self._thread_priority, self.get_logger())
+        set_thread_priority(self._thread_priority, self.get_logger(), whole_process=True)
         poller = self._poller
         while rclpy.ok(context=self.context):
             # wall time on purpose: in lockstep, sim time stands still while an answer waits

@@ -15,9 +15,10 @@ takes well under a second whatever the traffic. The writer closes an MCAP chunk 
 file) every CHUNK_PERIOD, so a SIGKILL loses at most that much besides the summary and
 metadata.yaml; `reindex()` (`puma_ros bag reindex`) rewrites those from the readable messages.
 
-Readiness: with ``ready_for`` (node names) the recorder announces its subscriptions on its latched
-~/ready (ros_common.announce_ready) once it records every topic those nodes publish, so that a
-lockstep puma_sim naming it in lockstep_wait_for holds state 0 until the bag can get it.
+Readiness: with ``ready_for`` (node names) the recorder reads those nodes' latched ~/ready (their
+publications) and announces its own (ros_common.announce_ready) once it records every one of
+those topics that it wants, so that a lockstep puma_sim naming it in lockstep_wait_for holds
+state 0 until the bag can get it.
 
     with BagRecorder("run1_bag", ["/joint_states", "/contact/wrench"]) as recorder:
         ...                      # recording in background threads
@@ -49,9 +50,10 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import TypesysError
+from std_msgs.msg import String
 
-from puma_force_control.ros_common import (CallerPolled, SubscriptionPoller, announce_ready,
-                                           polled_callback)
+from puma_force_control.ros_common import (LATCHED_QOS, CallerPolled, SubscriptionPoller,
+                                           announce_ready, polled_callback, ready_topics)
 from puma_force_control.tools.introspection import import_message_type, matching_qos, offered_qos
 
 QUEUE_DEPTH = 1000  # per subscription (KEEP_LAST): 1 s of 1 kHz joint states in the reader
@@ -82,6 +84,7 @@ class BagRecorder:
         self._node_name = node_name or f"puma_recorder_{os.getpid()}"
         self._ready_for = [n if n.startswith("/") else "/" + n for n in ready_for]
         self._ready_pub = None
+        self._announced = {}  # node of ready_for -> its publications (its ~/ready)
         self._log = log
         self._typestore = get_typestore(Stores.ROS2_KILTED)
         self._pending = deque()  # (connection, log time ns, serialized message)
@@ -115,6 +118,10 @@ class BagRecorder:
         self._poller = None
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
+        self._ready_readers = [(name, self._node.create_subscription(
+            String, f"{name}/ready", polled_callback, LATCHED_QOS,
+            callback_group=self._group)) for name in self._ready_for]
+        self._ready_poller = SubscriptionPoller(self._node, [s for _, s in self._ready_readers])
         self._scan()
         self._threads = [threading.Thread(target=self._take_loop, daemon=True),
                          threading.Thread(target=self._write, daemon=True)]
@@ -206,18 +213,14 @@ class BagRecorder:
             self._log(f"Recording every topic of {', '.join(self._ready_for)}")
 
     def _records_them(self) -> bool:
-        """Whether every node of ready_for is in the graph and each of its topics this recorder
-        wants is subscribed."""
-        nodes = {f"{ns.rstrip('/')}/{name}" for name, ns in
-                 self._node.get_node_names_and_namespaces()}
-        for full in self._ready_for:
-            if full not in nodes:
-                return False
-            namespace, _, name = full.rpartition("/")
-            topics = self._node.get_publisher_names_and_types_by_node(name, namespace or "/")
-            if not topics or any(t not in self._handled for t, _ in topics if self._wants(t)):
-                return False
-        return True
+        """Whether every node of ready_for has announced its publications and each of them that
+        this recorder wants is subscribed."""
+        for name, reader in self._ready_readers:
+            while (msg := self._ready_poller.take(reader)) is not None:
+                self._announced[name] = ready_topics(msg.data)["publications"]
+        return all(name in self._announced and all(
+            t in self._handled for t in self._announced[name] if self._wants(t))
+            for name in self._ready_for)
 
     def _wants(self, topic) -> bool:
         return topic in self._wanted or (self._all_topics and not topic_or_service_is_hidden(topic))

@@ -1,0 +1,616 @@
+"""Fault injection: every attack of issue 12 in turn, against the real nodes, in bounded time.
+
+    python benchmarks/fault_injection.py [--launches 10] [--hog-runs 3] [--only NAME ...]
+                                         [--domain 65] [--work DIR]
+
+Each attack starts its own processes (puma_sim, force_controller, trajectory, puma_launch,
+puma_ros, a 1 kHz publisher) and in-script probes, does one bad thing, and looks at what came
+out. It prints one block per attack (attack | expected | observed | held) and a summary line,
+and exits 1 unless every attack held. ``--launches 50`` is the stall benchmark of the lockstep
+start-up (50 recorded launches in a row). Every ROS process runs with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST on ``--domain``; the in-process attacks (set-point
+sequences, back-off per law) use the nodes' core objects (tools.inprocess), the same code.
+Timings depend on the machine and its load: this is a benchmark, not a test.
+"""
+import argparse
+import json
+import math
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(REPO))
+
+from geometry_msgs.msg import WrenchStamped  # noqa: E402
+from rosbags.rosbag2 import Reader  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Float64MultiArray  # noqa: E402
+from trajectory_msgs.msg import MultiDOFJointTrajectory  # noqa: E402
+
+from puma_force_control.control import ALGORITHMS  # noqa: E402
+from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel  # noqa: E402
+from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES,  # noqa: E402
+                                           REFERENCE_QOS, BackgroundNode, hold_trajectory,
+                                           make_wrench_stamped, seconds_to_stamp,
+                                           stamp_to_seconds)
+from puma_force_control.tools.experiment import load_scenario, with_overrides  # noqa: E402
+
+BIN = Path(sys.executable).parent
+MODEL = PumaModel()
+
+
+@dataclass
+class Outcome:
+    expected: str
+    observed: str
+    held: bool
+
+
+# -- processes ------------------------------------------------------------------------------------
+
+class Runner:
+    """Starts processes on the attack domain (own process groups, output to files) and stops
+    exactly those."""
+
+    def __init__(self, domain: int, work: Path):
+        self.domain = domain
+        self.work = work
+        self.env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+                        ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
+        self.procs = []
+        self._count = 0
+
+    def start(self, argv, name):
+        self._count += 1
+        log = self.work / f"{self._count:03d}_{name}.log"
+        handle = open(log, "w")
+        proc = subprocess.Popen([str(a) for a in argv], env=self.env, stdout=handle,
+                                stderr=subprocess.STDOUT, start_new_session=True)
+        proc.log, proc.handle, proc.name = log, handle, name
+        self.procs.append(proc)
+        return proc
+
+    def node(self, executable, *ros_args, name=None):
+        argv = [BIN / executable]
+        if ros_args:
+            argv += ["--ros-args", *ros_args]
+        return self.start(argv, name or executable)
+
+    @staticmethod
+    def output(proc) -> str:
+        proc.handle.flush()
+        return proc.log.read_text(errors="replace")
+
+    def wait_for_output(self, proc, text, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if text in self.output(proc):
+                return True
+            if proc.poll() is not None:
+                return text in self.output(proc)
+            time.sleep(0.05)
+        return False
+
+    def stop(self, proc, sig=signal.SIGINT, timeout=10.0):
+        """Signal ``proc``'s group; SIGKILL after ``timeout``; (exit code, output)."""
+        if proc.poll() is None:
+            try:
+                os.killpg(proc.pid, sig)
+                proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait(5)
+            except ProcessLookupError:
+                pass
+        proc.handle.close()
+        return proc.returncode, proc.log.read_text(errors="replace")
+
+    def stop_all(self):
+        for proc in self.procs:
+            if proc.poll() is None:
+                self.stop(proc, signal.SIGKILL, 5.0)
+        self.procs = []
+
+
+class Listener(BackgroundNode):
+    """In-script probe: keeps what comes on a few topics, stamped."""
+
+    def __init__(self, domain, topics, name="fault_probe"):
+        super().__init__(name, domain, spin_period=0.02)
+        self.messages = {topic: [] for topic in topics}
+        for topic, msg_type in topics.items():
+            self.node.create_subscription(msg_type, topic, self.messages[topic].append,
+                                          CONTROL_QOS)
+
+    def wait_for(self, predicate, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            time.sleep(0.02)
+        return predicate()
+
+    def forces(self):
+        return np.array([(stamp_to_seconds(m.header.stamp), m.wrench.force.x,
+                          m.wrench.force.y, m.wrench.force.z)
+                         for m in list(self.messages["/contact/wrench"])]).reshape(-1, 4)
+
+
+def scenario_file(runner, name, overrides, base="scenarios/line_admittance.yaml"):
+    path = runner.work / f"{name}.yaml"
+    path.write_text(yaml.safe_dump(with_overrides(load_scenario(base), overrides),
+                                   sort_keys=False))
+    return path
+
+
+SHORT_LINE = {"trajectory": {"approach_time": 0.3, "line_length": 0.03, "speed": 0.1,
+                             "duration": 1.0},
+              "puma_sim": {"duration": 2.0}}
+
+
+# -- the attacks ----------------------------------------------------------------------------------
+
+def overflowing_command(runner):
+    """[1e308, 1e308, 0, 0, 0, 0] answers one lockstep state."""
+    probe = Listener(runner.domain, {}, "fault_controller")
+    pub = probe.node.create_publisher(Float64MultiArray, "/effort_controller/commands",
+                                      CONTROL_QOS)
+    efforts = {}
+
+    def answer(msg):
+        t = round(stamp_to_seconds(msg.header.stamp), 6)
+        efforts[t] = np.array(msg.effort)
+        tau = [1e308, 1e308, 0.0, 0.0, 0.0, 0.0] if t == 0.01 else MODEL.gravity_torque(
+            msg.position)
+        probe.wait_for(lambda: pub.get_subscription_count() > 0, 5.0)
+        pub.publish(Float64MultiArray(data=[float(v) for v in tau]))
+
+    probe.node.create_subscription(JointState, "/joint_states", answer, CONTROL_QOS)
+    sim = runner.node("puma_sim", "-p", "mode:=lockstep", "-p", "duration:=0.05")
+    try:
+        sim.wait(60)
+    except subprocess.TimeoutExpired:
+        pass
+    code, out = runner.stop(sim)
+    probe.close()
+    clamped = efforts.get(0.011)
+    ok = code == 0 and clamped is not None and np.allclose(clamped[:2], MODEL.torque_limits[:2])
+    return Outcome("the sim clamps it, runs on, exits 0",
+                   f"exit {code}; the torque applied after it: "
+                   f"{None if clamped is None else np.round(clamped, 1).tolist()}", ok)
+
+
+def absurd_joint_state(runner):
+    """A joint state with qd = 1e200 (finite) to the controller."""
+    probe = Listener(runner.domain, {}, "fault_sim")
+    n = probe.node
+    states = n.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+    ft = n.create_publisher(WrenchStamped, "/ft_sensor/wrench", CONTROL_QOS)
+    trajectory = n.create_publisher(MultiDOFJointTrajectory, "/reference/trajectory",
+                                    REFERENCE_QOS)
+    wrench = n.create_publisher(WrenchStamped, "/reference/wrench", REFERENCE_QOS)
+    commands = []
+    n.create_subscription(Float64MultiArray, "/effort_controller/commands",
+                          lambda m: commands.append(np.array(m.data)), CONTROL_QOS)
+    controller = runner.node("force_controller")
+    try:
+        connected = probe.wait_for(lambda: all(p.get_subscription_count() for p in (
+            states, ft, trajectory, wrench)) and n.count_publishers(
+            "/effort_controller/commands"), 20.0)
+        if not connected:
+            return Outcome("a finite command", "the controller did not connect", False)
+        p, R = MODEL.fk(DEFAULT_INITIAL_JOINT_POSITIONS)
+        trajectory.publish(hold_trajectory(p, R))
+        wrench.publish(make_wrench_stamped(0.0, "world", (0.0, 0.0, 0.0)))
+        q = DEFAULT_INITIAL_JOINT_POSITIONS
+        for k, qd in enumerate(([0.0] * 6, [1e200] * 6)):
+            js = JointState(name=JOINT_NAMES, position=list(map(float, q)), velocity=qd)
+            js.header.stamp = seconds_to_stamp(k * 0.001)
+            ft.publish(make_wrench_stamped(k * 0.001, "ft_sensor", MODEL.fk(q)[1].T
+                                           @ (MODEL.tool_mass * MODEL.gravity)))
+            states.publish(js)
+            probe.wait_for(lambda: len(commands) > k, 5.0)
+    finally:
+        code, out = runner.stop(controller)
+        probe.close()
+    last = commands[-1] if len(commands) == 2 else None
+    ok = last is not None and np.all(np.isfinite(last)) and "non-finite torque" in out
+    line = next((x for x in out.splitlines() if "non-finite torque" in x), "")
+    return Outcome("a finite command (the gravity hold) and the reason",
+                   f"{len(commands)} answers, the second finite: "
+                   f"{bool(last is not None and np.all(np.isfinite(last)))}; "
+                   f"'{line.split(']: ')[-1][:90]}'", ok)
+
+
+def huge_desired_force(runner):
+    """desired_force 1e6 N on the line task (explicit force, max_contact_force 100 N)."""
+    path = scenario_file(runner, "huge_force", {
+        **SHORT_LINE, "trajectory": {**SHORT_LINE["trajectory"], "desired_force": 1e6,
+                                     "duration": 2.5},
+        "puma_sim": {"duration": 3.0}, "force_controller": {"algorithm": "explicit_force"}},
+        "scenarios/line_explicit_force.yaml")
+    probe = Listener(runner.domain, {"/contact/wrench": WrenchStamped})
+    launch = runner.start([BIN / "puma_launch", path, "--timeout", "90"], "launch_huge")
+    try:
+        launch.wait(120)
+    except subprocess.TimeoutExpired:
+        pass
+    code, out = runner.stop(launch)
+    forces = probe.forces()
+    probe.close()
+    peak = float(np.linalg.norm(forces[:, 1:], axis=1).max()) if len(forces) else math.nan
+    clamped = "exceeds max_contact_force 100.0 N" in out and "clamped to it" in out
+    return Outcome("clamped to 100 N with a warning; peak < 105 N",
+                   f"exit {code}, clamp warning {clamped}, peak {peak:.1f} N", code == 0
+                   and clamped and peak < 105.0)
+
+
+def backoff_every_law(_runner):
+    """F_D 1e6 N, path 50 mm inside the wall (5 mm for admittance), each law (in-process)."""
+    from puma_force_control.tools.inprocess import load_params, run_scenario
+    peaks = {}
+    for law in ALGORITHMS:
+        offset = 0.005 if law == "admittance" else 0.05
+        run = run_scenario(load_params(f"scenarios/line_{law}.yaml"),
+                           {"trajectory": {"desired_force": 1e6, "surface_offset": offset}},
+                           duration=2.0)
+        force = np.linalg.norm(run.series.force, axis=1)
+        over = np.flatnonzero(force > 100.0)
+        released = 0 if not over.size else over[0] + np.flatnonzero(force[over[0]:] < 90.0)[0]
+        peaks[law] = float(force[released:].max())
+    held = all(p < 105.0 for p in peaks.values())
+    return Outcome("after the first back-off every law stays below 105 N",
+                   ", ".join(f"{k} {v:.1f}" for k, v in peaks.items()), held)
+
+
+def set_point_windup(_runner):
+    """F_D 15 -> 200 N (2 s) -> 5 N on the line task, each integrating law (in-process)."""
+    from puma_force_control.reference_buffer import ReferenceBuffer
+    from puma_force_control.tools.inprocess import (feed, load_params, make_cycle, make_world,
+                                                    stream_settings, task_parameters)
+    from puma_force_control.trajectory import ReferenceStream, task_from_parameters
+    observed, held = [], True
+    for law in ("admittance", "hybrid", "explicit_force", "hybrid_impedance"):
+        params = load_params(f"scenarios/line_{law}.yaml")
+        trajectory = dict(params["trajectory"], duration=5.6)
+        stream = ReferenceStream(task_from_parameters(task_parameters(trajectory)),
+                                 stream_settings(trajectory))
+        buffer, cycle = ReferenceBuffer(), make_cycle(params["force_controller"])
+        world = make_world(params["puma_sim"])
+        rows = []
+        state = world.state
+        while state.time < 5.6 - 1e-9:
+            if state.step % 10 == 0:
+                feed(buffer, stream.tick(round(state.time * 1e9)))
+            reference = buffer.sample(state.time)
+            scale = 1.0 if state.time < 2.0 else (200.0 / 15.0 if state.time < 4.0 else 1 / 3)
+            tau = cycle.step(state.time, state.q, state.qd, state.ft_force,
+                             replace(reference, force=reference.force * scale))
+            rows.append((state.time, state.contact_force[0]))
+            buffer.prune(state.time)
+            state = world.step_control(tau)
+        world.close()
+        t, f = np.array(rows).T
+        after = f[t >= 4.0]
+        out = np.flatnonzero(np.abs(after - 5.0) >= 1.0)
+        settle = (t[t >= 4.0][out[-1]] - 4.0 + 0.002) if out.size else 0.0
+        held &= settle <= 1.0
+        observed.append(f"{law} {settle:.2f} s")
+    return Outcome("within 1 N of 5 N at most 1 s after the last change",
+                   "settled after " + ", ".join(observed), held)
+
+
+def lockstep_startup(runner, launches):
+    """``launches`` recorded lockstep launches of a short line task in a row."""
+    path = scenario_file(runner, "startup", {
+        **SHORT_LINE, "puma_sim": {**SHORT_LINE["puma_sim"],
+                                   "lockstep_wait_for": ["force_controller", "trajectory",
+                                                         "recorder"]}})
+    results, republished, walls = [], 0, []
+    for k in range(launches):
+        bag = runner.work / f"startup_bag_{k}"
+        start = time.monotonic()
+        launch = runner.start([BIN / "puma_launch", path, "--record", bag, "--timeout", "60"],
+                              f"launch_startup_{k}")
+        try:
+            launch.wait(90)
+        except subprocess.TimeoutExpired:
+            pass
+        code, out = runner.stop(launch)
+        walls.append(time.monotonic() - start)
+        republished += out.count("published it again")
+        stalled = code == 124 or "no command answers the joint state of t = 0.000 s" in out \
+            and code != 0
+        first = _first_joint_state(bag)
+        results.append((code, stalled, first))
+        shutil.rmtree(bag, ignore_errors=True)
+    stalls = sum(s for _, s, _ in results)
+    failed = sum(c != 0 for c, _, _ in results)
+    from_zero = sum(f == 0.0 for _, _, f in results)
+    return Outcome(f"{launches} launches, none stalls, each bag from t = 0",
+                   f"{launches - failed} done, {stalls} stalled, {from_zero} bags from t = 0, "
+                   f"{republished} states published again; wall {np.mean(walls):.1f} s mean, "
+                   f"{max(walls):.1f} s max", stalls == 0 and failed == 0
+                   and from_zero == launches)
+
+
+def _first_joint_state(bag):
+    try:
+        with Reader(bag) as reader:
+            from rosbags.typesys import Stores, get_typestore
+            store = get_typestore(Stores.ROS2_KILTED)
+            for connection, _, data in reader.messages(
+                    connections=[c for c in reader.connections if c.topic == "/joint_states"]):
+                msg = store.deserialize_cdr(data, connection.msgtype)
+                return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    except Exception:  # a broken bag counts as not from t = 0
+        return None
+    return None
+
+
+def realtime_cpu_hog(runner, runs):
+    """Real time, sim and controller at thread_priority 50 (the README's advice), two busy
+    processes for the whole run, the line task with admittance; ``runs`` times."""
+    path = scenario_file(runner, "realtime", {
+        "puma_sim": {"mode": "realtime", "duration": 5.0, "thread_priority": 50},
+        "force_controller": {"thread_priority": 50, "ft_max_age": 0.005},
+        "trajectory": {"duration": 6.0}})
+    observed, held = [], True
+    for k in range(runs):
+        probe = Listener(runner.domain, {"/contact/wrench": WrenchStamped})
+        hogs = [runner.start([sys.executable, "-c", "while True: pass"], f"hog_{k}_{i}")
+                for i in range(2)]
+        launch = runner.start([BIN / "puma_launch", path, "--timeout", "60"], f"launch_rt_{k}")
+        try:
+            launch.wait(90)
+        except subprocess.TimeoutExpired:
+            pass
+        finally:
+            for hog in hogs:
+                runner.stop(hog, signal.SIGKILL)
+        _, out = runner.stop(launch)
+        forces = probe.forces()
+        probe.close()
+        stats = dict(re.findall(r"(\w+) ([-\d.]+)", (re.findall(r"statistics: (.*)", out)
+                                                     or [""])[-1]))
+        peak = float(np.linalg.norm(forces[:, 1:], axis=1).max()) if len(forces) else math.nan
+        divergences = int(stats.get("divergences", -1))
+        held &= divergences == 0 and peak < 30.0
+        observed.append(f"peak {peak:.1f} N, divergences {divergences}, watchdog steps "
+                        f"{stats.get('watchdog_steps', '?')}, late-input answers "
+                        f"{out.count('inputs late')}")
+    return Outcome("no divergence, peak force < 2 F_D = 30 N", "; ".join(observed), held)
+
+
+def second_simulator(runner):
+    probe = Listener(runner.domain, {"/joint_states": JointState})
+    first = runner.node("puma_sim", name="puma_sim_first")
+    try:
+        probe.wait_for(lambda: len(probe.messages["/joint_states"]) > 200, 20.0)
+        second = runner.node("puma_sim", "-p", "mode:=lockstep", name="puma_sim_second")
+        try:
+            second.wait(20)
+        except subprocess.TimeoutExpired:
+            pass
+        code, out = runner.stop(second)
+        before = len(probe.messages["/joint_states"])
+        alive = probe.wait_for(lambda: len(probe.messages["/joint_states"]) > before + 200, 5.0)
+    finally:
+        runner.stop(first)
+        probe.close()
+    line = next((x for x in out.splitlines() if "refusing" in x), "")
+    return Outcome("the second exits 1 naming the first; the first runs on",
+                   f"exit {code}: '{line.split(']: ')[-1][:100]}'; the first runs on: {alive}",
+                   code == 1 and bool(line) and alive)
+
+
+def _stream(runner, seconds):
+    return runner.start([sys.executable, HERE / "recorder_load.py", "--rate", "1000",
+                         "--duration", str(seconds)], "stream")
+
+
+def _bag_count(bag, topic="/joint_states"):
+    with Reader(bag) as reader:
+        return sum(1 for _ in reader.messages(
+            connections=[c for c in reader.connections if c.topic == topic]))
+
+
+def recorder_stop(runner):
+    """SIGTERM to `puma_ros bag record` 2 s into a steady 1 kHz stream (four topics)."""
+    bag = runner.work / "stop_bag"
+    recorder = runner.start([BIN / "puma_ros", "bag", "record", "-o", bag, "--all"], "recorder")
+    stream = _stream(runner, 20)
+    runner.wait_for_output(stream, "PUBLISHING", 30)
+    started = time.monotonic()
+    time.sleep(2.0)
+    signalled = time.monotonic()
+    os.killpg(recorder.pid, signal.SIGTERM)
+    try:
+        recorder.wait(30)
+    except subprocess.TimeoutExpired:
+        pass
+    stop_time = time.monotonic() - signalled
+    runner.stop(stream)
+    code, out = runner.stop(recorder)
+    recorded = _bag_count(bag)
+    before_stop = int((signalled - started) * 1000)  # published before the signal, about
+    return Outcome("stops within ~1 s (drain <= 0.5 s), complete, readable",
+                   f"exit {code}, stop {stop_time:.2f} s; /joint_states recorded {recorded}, "
+                   f"published before SIGTERM ~{before_stop} (+{recorded - before_stop} taken "
+                   "in the drain)", code == 0 and stop_time < 1.5 and recorded > 0.9 * before_stop)
+
+
+def recorder_kill(runner):
+    """SIGKILL to the recorder 2 s into the stream, then `puma_ros bag reindex`."""
+    bag = runner.work / "kill_bag"
+    recorder = runner.start([BIN / "puma_ros", "bag", "record", "-o", bag, "--all"], "recorder")
+    stream = _stream(runner, 20)
+    runner.wait_for_output(stream, "PUBLISHING", 30)
+    started = time.monotonic()
+    time.sleep(2.0)
+    killed = time.monotonic()
+    runner.stop(recorder, signal.SIGKILL)
+    runner.stop(stream)
+    fix = subprocess.run([BIN / "puma_ros", "bag", "reindex", bag], env=runner.env,
+                         capture_output=True, text=True, timeout=60)
+    recovered = _bag_count(bag) if fix.returncode == 0 else 0
+    before = int((killed - started) * 1000)
+    return Outcome("reindex makes the bag readable, losing at most ~0.5 s",
+                   f"reindex exit {fix.returncode}; /joint_states recovered {recovered} of "
+                   f"~{before} published before the kill", fix.returncode == 0
+                   and recovered >= before - 800)
+
+
+def controller_signals(runner, stops=20):
+    """SIGINT (and SIGTERM) to a controller taking a 1 kHz stream, ``stops`` times."""
+    feeder = Listener(runner.domain, {}, "fault_feeder")
+    states = feeder.node.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+    ft = feeder.node.create_publisher(WrenchStamped, "/ft_sensor/wrench", CONTROL_QOS)
+    running = threading.Event()
+    running.set()
+
+    def feed():
+        k = 0
+        while running.is_set():
+            js = JointState(name=JOINT_NAMES, position=[0.0] * 6, velocity=[0.0] * 6)
+            js.header.stamp = seconds_to_stamp(k * 0.001)
+            ft.publish(make_wrench_stamped(k * 0.001, "ft_sensor", (0.0, 0.0, 0.0)))
+            states.publish(js)
+            k += 1
+            time.sleep(0.001)
+
+    thread = threading.Thread(target=feed, daemon=True)
+    thread.start()
+    bad = []
+    try:
+        for k in range(stops):
+            controller = runner.node("force_controller", name=f"controller_{k}")
+            runner.wait_for_output(controller, "force_controller ready", 20)
+            time.sleep(0.3 + 0.05 * (k % 7))
+            code, out = runner.stop(controller, signal.SIGTERM if k % 4 == 3 else signal.SIGINT)
+            if code not in (0, -signal.SIGINT, -signal.SIGTERM) or "Traceback" in out:
+                bad.append((k, code))
+    finally:
+        running.clear()
+        thread.join(2)
+        feeder.close()
+    return Outcome(f"{stops} clean exits (no traceback)",
+                   f"{stops - len(bad)} clean" + (f", bad: {bad}" if bad else ""), not bad)
+
+
+def clear_errors(runner):
+    """An empty trajectory; `param set` of a wrong type and of an unknown name; integers for
+    doubles at start-up; a misspelled section."""
+    checks = []
+    controller = runner.node("force_controller", "-p", "max_contact_force:=90")
+    started = runner.wait_for_output(controller, "force_controller ready", 20)
+    checks.append(("integer for a double at start-up (-p max_contact_force:=90)", started))
+    probe = Listener(runner.domain, {}, "fault_reference")
+    pub = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference/trajectory",
+                                      REFERENCE_QOS)
+    probe.wait_for(lambda: pub.get_subscription_count() > 0, 10.0)
+    pub.publish(MultiDOFJointTrajectory(joint_names=["tool_tip"]))
+    refused = runner.wait_for_output(controller, "trajectory dropped: no points", 5)
+    checks.append(("empty trajectory refused with a reason", refused))
+    probe.close()
+    for value, text in (("hello", "'admittance.kp' is a double; 'hello' reads as a string"),
+                        ("1e9", "write it as 1000000000.0"), ("nan", "write it as .nan")):
+        result = subprocess.run([BIN / "puma_ros", "param", "set", "/force_controller",
+                                 "admittance.kp", value], env=runner.env, capture_output=True,
+                                text=True, timeout=60)
+        checks.append((f"param set admittance.kp {value}", text in result.stderr))
+    result = subprocess.run([BIN / "puma_ros", "param", "set", "/force_controller", "admitance.kp",
+                             "0.1"], env=runner.env, capture_output=True, text=True, timeout=60)
+    checks.append(("param set of an undeclared name",
+                   "has no parameter 'admitance.kp'" in result.stderr))
+    runner.stop(controller)
+    sim = runner.node("puma_sim", "-p", "rate_hz:=500", "-p", "duration:=1", "-p",
+                      "mode:=lockstep", name="puma_sim_integers")
+    checks.append(("puma_sim -p rate_hz:=500 -p duration:=1",
+                   runner.wait_for_output(sim, "lockstep at 500 Hz", 20)))
+    runner.stop(sim)
+    typo = runner.work / "typo.yaml"
+    typo.write_text("puma_sim:\n  ros__parameters: {}\nforce_controller:\n  ros__parameters: {}\n"
+                    "trajectory:\n  ros__parameters: {}\npuma_simm:\n  ros__parameters: {}\n"
+                    "recorder: null\n")
+    result = subprocess.run([BIN / "puma_launch", typo], env=runner.env, capture_output=True,
+                            text=True, timeout=60)
+    checks.append(("misspelled section refused before anything starts", result.returncode == 1
+                   and "section 'puma_simm' names no node" in result.stderr
+                   and "started" not in result.stdout))
+    return Outcome("each refused or accepted with a clear message",
+                   "; ".join(f"{name}: {'ok' if ok else 'NO'}" for name, ok in checks),
+                   all(ok for _, ok in checks))
+
+
+ATTACKS = {
+    "overflowing_command": ("1. a finite command whose sum overflows", overflowing_command),
+    "absurd_joint_state": ("2. a finite but absurd joint state (qd = 1e200)", absurd_joint_state),
+    "huge_desired_force": ("3. desired force 1e6 N (real nodes)", huge_desired_force),
+    "backoff_every_law": ("3. back-off of every law (in-process)", backoff_every_law),
+    "set_point_windup": ("4. F_D 15 -> 200 -> 5 N, integrating laws", set_point_windup),
+    "lockstep_startup": ("5. recorded lockstep launches in a row", None),
+    "realtime_cpu_hog": ("6. real time under two busy processes", None),
+    "second_simulator": ("7. a second puma_sim on the domain", second_simulator),
+    "recorder_stop": ("8. recorder SIGTERM under a steady 1 kHz stream", recorder_stop),
+    "recorder_kill": ("8. recorder SIGKILL, then bag reindex", recorder_kill),
+    "controller_signals": ("9. controller stops by signal", controller_signals),
+    "clear_errors": ("10-13. clear errors", clear_errors),
+}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--launches", type=int, default=10)
+    parser.add_argument("--hog-runs", type=int, default=3)
+    parser.add_argument("--only", nargs="*", choices=list(ATTACKS))
+    parser.add_argument("--domain", type=int, default=int(os.environ.get("FAULT_DOMAIN", 65)))
+    parser.add_argument("--work", type=Path)
+    parser.add_argument("--json", type=Path, help="also write the outcomes here")
+    args = parser.parse_args(argv)
+    work = args.work or Path(tempfile.mkdtemp(prefix="fault_injection_"))
+    work.mkdir(parents=True, exist_ok=True)
+    runner = Runner(args.domain, work)
+    outcomes = {}
+    started = time.monotonic()
+    print(f"fault injection on ROS domain {args.domain}, logs in {work}", flush=True)
+    for name in args.only or ATTACKS:
+        title, attack = ATTACKS[name]
+        if name == "lockstep_startup":
+            attack = lambda r: lockstep_startup(r, args.launches)  # noqa: E731
+            title = f"5. {args.launches} recorded lockstep launches in a row"
+        elif name == "realtime_cpu_hog":
+            attack = lambda r: realtime_cpu_hog(r, args.hog_runs)  # noqa: E731
+        t0 = time.monotonic()
+        try:
+            outcome = attack(runner)
+        except Exception as exc:  # an attack that breaks the script did not hold
+            outcome = Outcome("-", f"the attack failed: {exc!r}", False)
+        finally:
+            runner.stop_all()
+        outcomes[name] = outcome
+        print(f"attack:   {title} ({time.monotonic() - t0:.0f} s)\nexpected: {outcome.expected}"
+              f"\nobserved: {outcome.observed}\nheld:     {'yes' if outcome.held else 'NO'}\n",
+              flush=True)
+    held = sum(o.held for o in outcomes.values())
+    print(f"{held} of {len(outcomes)} attacks held, {time.monotonic() - started:.0f} s")
+    if args.json:
+        args.json.write_text(json.dumps({k: vars(v) for k, v in outcomes.items()}, indent=1))
+    return 0 if held == len(outcomes) else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
