@@ -14,6 +14,7 @@ Timings depend on the machine and its load: this is a benchmark, not a test.
 """
 import argparse
 import json
+import logging
 import math
 import os
 import re
@@ -50,6 +51,8 @@ from puma_force_control.tools.experiment import load_scenario, with_overrides  #
 
 BIN = Path(sys.executable).parent
 MODEL = PumaModel()
+# the in-process attacks' ControlCycle logs what the nodes would; the outcome lines say enough
+logging.getLogger("puma_force_control").addHandler(logging.NullHandler())
 
 
 @dataclass
@@ -422,9 +425,12 @@ def _stream(runner, seconds):
                          "--duration", str(seconds)], "stream")
 
 
-def _bag_count(bag, topic="/joint_states"):
+def _stamps_ms(bag, topic="/joint_states"):
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_KILTED)
     with Reader(bag) as reader:
-        return sum(1 for _ in reader.messages(
+        return sorted(round(stamp_to_seconds(store.deserialize_cdr(data, c.msgtype).header.stamp)
+                            * 1000) for c, _, data in reader.messages(
             connections=[c for c in reader.connections if c.topic == topic]))
 
 
@@ -434,7 +440,7 @@ def recorder_stop(runner):
     recorder = runner.start([BIN / "puma_ros", "bag", "record", "-o", bag, "--all"], "recorder")
     stream = _stream(runner, 20)
     runner.wait_for_output(stream, "PUBLISHING", 30)
-    started = time.monotonic()
+    started = time.monotonic()  # the stream's t = 0, give or take the 50 ms of the polling
     time.sleep(2.0)
     signalled = time.monotonic()
     os.killpg(recorder.pid, signal.SIGTERM)
@@ -444,13 +450,17 @@ def recorder_stop(runner):
         pass
     stop_time = time.monotonic() - signalled
     runner.stop(stream)
-    code, out = runner.stop(recorder)
-    recorded = _bag_count(bag)
-    before_stop = int((signalled - started) * 1000)  # published before the signal, about
-    return Outcome("stops within ~1 s (drain <= 0.5 s), complete, readable",
-                   f"exit {code}, stop {stop_time:.2f} s; /joint_states recorded {recorded}, "
-                   f"published before SIGTERM ~{before_stop} (+{recorded - before_stop} taken "
-                   "in the drain)", code == 0 and stop_time < 1.5 and recorded > 0.9 * before_stop)
+    code, _ = runner.stop(recorder)
+    stamps = _stamps_ms(bag) if code == 0 else []
+    at_signal = round((signalled - started) * 1000)
+    contiguous = stamps == list(range(len(stamps)))
+    missing = sum(1 for k in range(min(at_signal, len(stamps))) if k not in set(stamps))
+    return Outcome("stops within ~1 s (drain <= 0.5 s); nothing published before the signal "
+                   "missing", f"exit {code}, stop {stop_time:.2f} s; /joint_states 0 .. "
+                   f"{len(stamps) - 1} ms contiguous {contiguous}, the signal ~{at_signal} ms "
+                   f"into the stream: missing before it {missing}, taken after it in the drain "
+                   f"{len(stamps) - at_signal}", code == 0 and stop_time < 1.5 and contiguous
+                   and len(stamps) >= at_signal)
 
 
 def recorder_kill(runner):
@@ -466,12 +476,14 @@ def recorder_kill(runner):
     runner.stop(stream)
     fix = subprocess.run([BIN / "puma_ros", "bag", "reindex", bag], env=runner.env,
                          capture_output=True, text=True, timeout=60)
-    recovered = _bag_count(bag) if fix.returncode == 0 else 0
+    stamps = _stamps_ms(bag) if fix.returncode == 0 else []
+    recovered = len(stamps)
     before = int((killed - started) * 1000)
     return Outcome("reindex makes the bag readable, losing at most ~0.5 s",
-                   f"reindex exit {fix.returncode}; /joint_states recovered {recovered} of "
+                   f"reindex exit {fix.returncode}; /joint_states recovered {recovered} (0 .. "
+                   f"{recovered - 1} ms, contiguous {stamps == list(range(recovered))}) of "
                    f"~{before} published before the kill", fix.returncode == 0
-                   and recovered >= before - 800)
+                   and stamps == list(range(recovered)) and recovered >= before - 800)
 
 
 def controller_signals(runner, stops=20):

@@ -255,6 +255,9 @@ def run_with_spinner(node, loop, on_exit=None) -> int:
         code = loop() or 0
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:  # an rcl call (publish, take, wait) that raced a signal's shutdown
+        if node.context.ok():
+            raise
     finally:
         if on_exit is not None:
             on_exit()

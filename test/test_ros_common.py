@@ -74,3 +74,40 @@ stop.set()
         assert "and the process's" in out and "other threads" in out  # the 3 and rclpy's
     else:
         assert "WARNING" in out and "CAP_SYS_NICE" in out
+
+
+def test_a_shutdown_racing_the_loop_ends_it_cleanly(ros_domain):
+    """A signal shuts the context down while the loop waits, takes or publishes: the loop ends
+    and run_with_spinner returns 0 (on main: RuntimeError from SubscriptionPoller.take, or
+    RCLError from publish, with a traceback, in 2 of 20 stops)."""
+    import pytest
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import String
+
+    from puma_force_control.ros_common import (CONTROL_QOS, CallerPolled, SubscriptionPoller,
+                                               polled_callback, run_with_spinner)
+
+    context = Context()
+    rclpy.init(context=context, domain_id=ros_domain,
+               signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("shutdown_race", context=context)
+    sub = node.create_subscription(String, "/race", polled_callback, CONTROL_QOS,
+                                   callback_group=CallerPolled())
+    pub = node.create_publisher(String, "/race", CONTROL_QOS)
+    poller = SubscriptionPoller(node, [sub])
+    reached = []
+
+    def loop():
+        rclpy.shutdown(context=context)  # what the signal handler does, mid-loop
+        with pytest.raises(ExternalShutdownException):
+            poller.wait(0.01)
+        with pytest.raises(ExternalShutdownException):
+            poller.take(sub)
+        reached.append(True)
+        pub.publish(String(data="late"))  # RCLError on the dead context
+
+    assert run_with_spinner(node, loop) == 0
+    assert reached
