@@ -166,7 +166,7 @@ SHORT_LINE = {"trajectory": {"approach_time": 0.3, "line_length": 0.03, "speed":
 
 # -- the attacks ----------------------------------------------------------------------------------
 
-def overflowing_command(runner):
+def overflowing_command(runner, _options):
     """[1e308, 1e308, 0, 0, 0, 0] answers one lockstep state."""
     probe = Listener(runner.domain, {}, "fault_controller")
     pub = probe.node.create_publisher(Float64MultiArray, "/effort_controller/commands",
@@ -196,7 +196,7 @@ def overflowing_command(runner):
                    f"{None if clamped is None else np.round(clamped, 1).tolist()}", ok)
 
 
-def absurd_joint_state(runner):
+def absurd_joint_state(runner, _options):
     """A joint state with qd = 1e200 (finite) to the controller."""
     probe = Listener(runner.domain, {}, "fault_sim")
     n = probe.node
@@ -238,7 +238,7 @@ def absurd_joint_state(runner):
                    f"'{line.split(']: ')[-1][:90]}'", ok)
 
 
-def huge_desired_force(runner):
+def huge_desired_force(runner, _options):
     """desired_force 1e6 N on the line task (explicit force, max_contact_force 100 N)."""
     path = scenario_file(runner, "huge_force", {
         **SHORT_LINE, "trajectory": {**SHORT_LINE["trajectory"], "desired_force": 1e6,
@@ -261,7 +261,7 @@ def huge_desired_force(runner):
                    and clamped and peak < 105.0)
 
 
-def backoff_every_law(_runner):
+def backoff_every_law(_runner, _options):
     """F_D 1e6 N, path 50 mm inside the wall (5 mm for admittance), each law (in-process)."""
     from puma_force_control.tools.inprocess import load_params, run_scenario
     peaks = {}
@@ -279,7 +279,7 @@ def backoff_every_law(_runner):
                    ", ".join(f"{k} {v:.1f}" for k, v in peaks.items()), held)
 
 
-def set_point_windup(_runner):
+def set_point_windup(_runner, _options):
     """F_D 15 -> 200 N (2 s) -> 5 N on the line task, each integrating law (in-process)."""
     from puma_force_control.reference_buffer import ReferenceBuffer
     from puma_force_control.tools.inprocess import (feed, load_params, make_cycle, make_world,
@@ -316,8 +316,9 @@ def set_point_windup(_runner):
                    "settled after " + ", ".join(observed), held)
 
 
-def lockstep_startup(runner, launches):
-    """``launches`` recorded lockstep launches of a short line task in a row."""
+def lockstep_startup(runner, options):
+    """``--launches`` recorded lockstep launches of a short line task in a row."""
+    launches = options.launches
     path = scenario_file(runner, "startup", {
         **SHORT_LINE, "puma_sim": {**SHORT_LINE["puma_sim"],
                                    "lockstep_wait_for": ["force_controller", "trajectory",
@@ -364,9 +365,10 @@ def _first_joint_state(bag):
     return None
 
 
-def realtime_cpu_hog(runner, runs):
+def realtime_cpu_hog(runner, options):
     """Real time, sim and controller at thread_priority 50 (the README's advice), two busy
-    processes for the whole run, the line task with admittance; ``runs`` times."""
+    processes for the whole run, the line task with admittance; ``--hog-runs`` times."""
+    runs = options.hog_runs
     path = scenario_file(runner, "realtime", {
         "puma_sim": {"mode": "realtime", "duration": 5.0, "thread_priority": 50},
         "force_controller": {"thread_priority": 50, "ft_max_age": 0.005},
@@ -398,7 +400,7 @@ def realtime_cpu_hog(runner, runs):
     return Outcome("no divergence, peak force < 2 F_D = 30 N", "; ".join(observed), held)
 
 
-def second_simulator(runner):
+def second_simulator(runner, _options):
     probe = Listener(runner.domain, {"/joint_states": JointState})
     first = runner.node("puma_sim", name="puma_sim_first")
     try:
@@ -434,7 +436,7 @@ def _stamps_ms(bag, topic="/joint_states"):
             connections=[c for c in reader.connections if c.topic == topic]))
 
 
-def recorder_stop(runner):
+def recorder_stop(runner, _options):
     """SIGTERM to `puma_ros bag record` 2 s into a steady 1 kHz stream (four topics)."""
     bag = runner.work / "stop_bag"
     recorder = runner.start([BIN / "puma_ros", "bag", "record", "-o", bag, "--all"], "recorder")
@@ -463,7 +465,7 @@ def recorder_stop(runner):
                    and len(stamps) >= at_signal)
 
 
-def recorder_kill(runner):
+def recorder_kill(runner, _options):
     """SIGKILL to the recorder 2 s into the stream, then `puma_ros bag reindex`."""
     bag = runner.work / "kill_bag"
     recorder = runner.start([BIN / "puma_ros", "bag", "record", "-o", bag, "--all"], "recorder")
@@ -486,7 +488,7 @@ def recorder_kill(runner):
                    and stamps == list(range(recovered)) and recovered >= before - 800)
 
 
-def controller_signals(runner, stops=20):
+def controller_signals(runner, _options, stops=20):
     """SIGINT (and SIGTERM) to a controller taking a 1 kHz stream, ``stops`` times."""
     feeder = Listener(runner.domain, {}, "fault_feeder")
     states = feeder.node.create_publisher(JointState, "/joint_states", CONTROL_QOS)
@@ -523,7 +525,7 @@ def controller_signals(runner, stops=20):
                    f"{stops - len(bad)} clean" + (f", bad: {bad}" if bad else ""), not bad)
 
 
-def clear_errors(runner):
+def clear_errors(runner, _options):
     """An empty trajectory; `param set` of a wrong type and of an unknown name; integers for
     doubles at start-up; a misspelled section."""
     checks = []
@@ -574,8 +576,8 @@ ATTACKS = {
     "huge_desired_force": ("3. desired force 1e6 N (real nodes)", huge_desired_force),
     "backoff_every_law": ("3. back-off of every law (in-process)", backoff_every_law),
     "set_point_windup": ("4. F_D 15 -> 200 -> 5 N, integrating laws", set_point_windup),
-    "lockstep_startup": ("5. recorded lockstep launches in a row", None),
-    "realtime_cpu_hog": ("6. real time under two busy processes", None),
+    "lockstep_startup": ("5. recorded lockstep launches in a row", lockstep_startup),
+    "realtime_cpu_hog": ("6. real time under two busy processes", realtime_cpu_hog),
     "second_simulator": ("7. a second puma_sim on the domain", second_simulator),
     "recorder_stop": ("8. recorder SIGTERM under a steady 1 kHz stream", recorder_stop),
     "recorder_kill": ("8. recorder SIGKILL, then bag reindex", recorder_kill),
@@ -601,14 +603,9 @@ def main(argv=None) -> int:
     print(f"fault injection on ROS domain {args.domain}, logs in {work}", flush=True)
     for name in args.only or ATTACKS:
         title, attack = ATTACKS[name]
-        if name == "lockstep_startup":
-            attack = lambda r: lockstep_startup(r, args.launches)  # noqa: E731
-            title = f"5. {args.launches} recorded lockstep launches in a row"
-        elif name == "realtime_cpu_hog":
-            attack = lambda r: realtime_cpu_hog(r, args.hog_runs)  # noqa: E731
         t0 = time.monotonic()
         try:
-            outcome = attack(runner)
+            outcome = attack(runner, args)
         except Exception as exc:  # an attack that breaks the script did not hold
             outcome = Outcome("-", f"the attack failed: {exc!r}", False)
         finally:
