@@ -488,8 +488,8 @@ def _finite_vector(name, value, size=6) -> np.ndarray:
     arr = np.asarray(value, dtype=float)
     if arr.shape != (size,):
         raise ValueError(f"{name} must have {size} values, got shape {arr.shape}")
-    # a NaN or inf anywhere makes the sum non-finite (cheap); so can finite values whose sum
-    # overflows (1e308 + 1e308): only then look at each value
-    if not math.isfinite(arr.sum()) and not np.isfinite(arr).all():
+    # each value (not their sum, which overflows for finite ones such as 1e308 + 1e308); on the
+    # Python floats, the cheapest check for six values
+    if not all(map(math.isfinite, arr.tolist())):
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr
