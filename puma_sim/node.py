@@ -51,6 +51,12 @@ Bad input never stops the sim: a command with the wrong length or a NaN/inf is r
 previous one held; finite torques beyond ``torque_limits`` are clamped, however large; a diverged
 physics state is reset.
 
+Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
+fresh command / a held one / the watchdog's hold, rejected commands, clamped steps, missing-answer
+reports and states published again (lockstep), missed deadlines and schedule restarts (realtime),
+divergences, resets, and the achieved steps per second and real-time factor. The same figures are
+logged at exit.
+
 One simulator per ROS domain: before it creates its own publishers the sim looks for
 ``STARTUP_DISCOVERY`` s for a /joint_states publisher (another puma_sim); if there is one it
 exits with code 1, naming it. Discovery can take longer on a loaded machine, so each sim also
@@ -58,10 +64,6 @@ names itself and its start time in its latched ~/statistics (hardware_id, starte
 to that topic: a sim that learns of one started before it stops there, exit code 1 (the older
 one says that the newer one refused). Any other /joint_states publisher is reported (error, once
 a second).
-Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
-fresh command / a held one / the watchdog's hold, rejected commands, clamped steps, missing-answer
-reports (lockstep), missed deadlines and schedule restarts (realtime), divergences, resets, and
-the achieved steps per second and real-time factor. The same figures are logged at exit.
 """
 import collections
 import math
@@ -86,9 +88,9 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from puma_force_control import geometry
+from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.model import load_robot_parameters
 from puma_force_control.reporting import Reporter
-from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.robot import PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
                                            SubscriptionPoller, fill_pose, fill_wrench,
@@ -331,8 +333,8 @@ class SimNode(Node):
         deadline = self._start_wall
         state = self.world.state
         while rclpy.ok(context=self.context):
-            if self._older is not None:
-                return 1 if self._beside_an_older_one() else 0
+            if self._beside_an_older_one():
+                return 1
             self._publish(state)
             if self._finished(state):
                 if lockstep:
@@ -419,14 +421,11 @@ class SimNode(Node):
     def _other_publishers(self) -> str:
         """The other nodes publishing /joint_states, or ''."""
         infos = self.get_publishers_info_by_topic("/joint_states")
-        if len(infos) <= (1 if self._started_publishing() else 0):
+        if len(infos) <= (1 if hasattr(self, "joint_pub") else 0):  # this node's, once it exists
             return ""
         names = sorted({"a node not named in the graph yet" if "_NODE_NAME_UNKNOWN_" in
                         i.node_name else _full_name(i) for i in infos})
         return ", ".join(names)
-
-    def _started_publishing(self) -> bool:
-        return getattr(self, "joint_pub", None) is not None
 
     def _report_another_simulator(self):
         """Once a second: another /joint_states publisher that appeared after the start."""

@@ -20,7 +20,7 @@ A joint state whose stamp was answered already (a lockstep simulator publishes a
 its answer is missing: one published before its reader matched is lost) gets the same answer
 again, without running the law a second time.
 
-On start-up the node announces its subscriptions on the latched ~/ready
+On start-up the node announces its topics on the latched ~/ready
 (ros_common.announce_ready); a lockstep puma_sim names it in ``lockstep_wait_for``.
 
 Parameters (all live; refused changes leave everything as it was, with the reason in the result):
