@@ -88,10 +88,9 @@ from std_msgs.msg import Float64MultiArray, String
 from std_srvs.srv import Trigger
 
 from puma_force_control import geometry
-from puma_force_control.kinematics import DEFAULT_INITIAL_JOINT_POSITIONS
 from puma_force_control.model import load_robot_parameters
 from puma_force_control.reporting import Reporter
-from puma_force_control.robot import PumaModel
+from puma_force_control.robot import DEFAULT_INITIAL_JOINT_POSITIONS, PumaModel
 from puma_force_control.ros_common import (CONTROL_QOS, JOINT_NAMES, LATCHED_QOS, CallerPolled,
                                            SubscriptionPoller, fill_pose, fill_wrench,
                                            announce_ready, integer_overrides_as_doubles,
@@ -136,8 +135,8 @@ PARAMETERS = {
     "gui": (False, "open the PyBullet window (surfaces and a contact trace)", {}),
     "initial_joint_positions": (list(map(float, DEFAULT_INITIAL_JOINT_POSITIONS)),
                                 "start and reset pose (rad, joint1..joint6)", {}),
-    "surface": ("planar", "none | planar (the wall x = wall_x) | discontinuous (wall + corner)",
-                {}),
+    "surface": ("planar", "none | planar (the wall x = wall_x) | discontinuous (wall + corner) | "
+                "planar_slot (the wall with a 3 cm through-slot from y = 0)", {}),
     "wall_x": (geometry.WALL_X, "position of the wall along u1 (m)", _floats(0.0, 2.0)),
     "seam_y": (geometry.SEAM_Y, "discontinuous surface: the corner wall's plane y = seam_y (m)",
                _floats(-1.0, 1.0)),
@@ -273,10 +272,9 @@ class SimNode(Node):
 
     @staticmethod
     def _make_world(config) -> SimWorld:
-        offset = np.array([config["wall_x"] - geometry.WALL_X, 0.0, 0.0])
         try:
-            surfaces = [geometry.translated(s, offset)
-                        for s in geometry.surfaces_for(config["surface"], config["seam_y"])]
+            surfaces = geometry.surfaces_for(config["surface"], geometry.TaskPlacement(
+                wall_x=config["wall_x"], seam_y=config["seam_y"]))
             contact = ContactParameters(
                 sensor_stiffness=config["sensor_stiffness"],
                 environment_stiffness=config["environment_stiffness"],

@@ -274,17 +274,19 @@ def _set_point_sequence(algorithm, changes, end, overrides=None):
     from dataclasses import replace
 
     from puma_force_control.reference_buffer import ReferenceBuffer
+    from puma_force_control.robots import load_robot
     from puma_force_control.tools.inprocess import (feed, load_params, make_cycle, make_world,
-                                                    stream_settings, task_parameters,
+                                                    robot_of, stream_settings, task_parameters,
                                                     with_overrides)
     from puma_force_control.trajectory import ReferenceStream, task_from_parameters
 
     params = with_overrides(load_params(f"scenarios/line_{algorithm}.yaml"), overrides)
     trajectory = dict(params["trajectory"], duration=end)
-    stream = ReferenceStream(task_from_parameters(task_parameters(trajectory)),
+    model = load_robot(robot_of(params))
+    stream = ReferenceStream(task_from_parameters(task_parameters(trajectory, model), model),
                              stream_settings(trajectory))
-    buffer, cycle = ReferenceBuffer(), make_cycle(params["force_controller"])
-    world = make_world(params["puma_sim"])
+    buffer, cycle = ReferenceBuffer(), make_cycle(params["force_controller"], model)
+    world = make_world(params["puma_sim"], model)
     rows = []
     try:
         state = world.state
