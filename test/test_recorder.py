@@ -166,6 +166,7 @@ def test_a_killed_recording_is_recovered_by_reindex(ros_env, tmp_path):
         time.sleep(2.0)
         os.killpg(recorder.pid, signal.SIGKILL)
         recorder.wait(5)
+        os.killpg(publisher.pid, signal.SIGKILL)  # it would wait for the dead reader's acks
     finally:
         stop_process(recorder)
         stop_process(publisher)

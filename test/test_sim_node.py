@@ -413,8 +413,8 @@ def test_a_second_simulator_on_the_domain_refuses_to_run(ros_env, controller):
 
 
 def test_integers_for_double_parameters_are_taken_as_doubles(ros_env):
+    """main refused them at start-up: 'expected DOUBLE, got INTEGER'."""
     code, output = finish(start_sim(ros_env, "rate_hz:=500", "duration:=1", "wall_x:=1",
-                                    "mode:=lockstep", "initial_joint_positions:=[0, -1, 1, 0, 0, 0]"),
-                          timeout=20.0)
-    assert code != 2 and "bad parameter" not in output, output
-    assert "lockstep at 500 Hz" in output
+                                    "initial_joint_positions:=[0, -1, 1, 0, 0, 0]"), timeout=20.0)
+    assert code == 0 and "bad parameter" not in output, output
+    assert "realtime at 500 Hz" in output
