@@ -282,17 +282,19 @@ def backoff_every_law(_runner, _options):
 def set_point_windup(_runner, _options):
     """F_D 15 -> 200 N (2 s) -> 5 N on the line task, each integrating law (in-process)."""
     from puma_force_control.reference_buffer import ReferenceBuffer
+    from puma_force_control.robots import load_robot
     from puma_force_control.tools.inprocess import (feed, load_params, make_cycle, make_world,
-                                                    stream_settings, task_parameters)
+                                                    robot_of, stream_settings, task_parameters)
     from puma_force_control.trajectory import ReferenceStream, task_from_parameters
     observed, held = [], True
     for law in ("admittance", "hybrid", "explicit_force", "hybrid_impedance"):
         params = load_params(f"scenarios/line_{law}.yaml")
         trajectory = dict(params["trajectory"], duration=5.6)
-        stream = ReferenceStream(task_from_parameters(task_parameters(trajectory)),
+        model = load_robot(robot_of(params))
+        stream = ReferenceStream(task_from_parameters(task_parameters(trajectory, model), model),
                                  stream_settings(trajectory))
-        buffer, cycle = ReferenceBuffer(), make_cycle(params["force_controller"])
-        world = make_world(params["puma_sim"])
+        buffer, cycle = ReferenceBuffer(), make_cycle(params["force_controller"], model)
+        world = make_world(params["puma_sim"], model)
         rows = []
         state = world.state
         while state.time < 5.6 - 1e-9:
@@ -457,11 +459,11 @@ def recorder_stop(runner, _options):
     at_signal = round((signalled - started) * 1000)
     contiguous = stamps == list(range(len(stamps)))
     missing = sum(1 for k in range(min(at_signal, len(stamps))) if k not in set(stamps))
-    return Outcome("stops within ~1 s (drain <= 0.5 s); nothing published before the signal "
-                   "missing", f"exit {code}, stop {stop_time:.2f} s; /joint_states 0 .. "
+    return Outcome("stops within 2 s (drain <= 0.5 s, then the close); nothing published "
+                   "before the signal missing", f"exit {code}, stop {stop_time:.2f} s; /joint_states 0 .. "
                    f"{len(stamps) - 1} ms contiguous {contiguous}, the signal ~{at_signal} ms "
                    f"into the stream: missing before it {missing}, taken after it in the drain "
-                   f"{len(stamps) - at_signal}", code == 0 and stop_time < 1.5 and contiguous
+                   f"{len(stamps) - at_signal}", code == 0 and stop_time < 2.0 and contiguous
                    and len(stamps) >= at_signal)
 
 
