@@ -156,8 +156,9 @@ PARAMETERS = {
                       "commands are clamped to +- these (N m, joint1..joint6)", {}),
     "command_timeout": (0.02, "realtime: sim time without a fresh command before the watchdog "
                               "holds the arm (s)", _floats(1e-4, 1e3)),
-    "thread_priority": (0, "SCHED_FIFO priority of the physics loop (1-99, needs CAP_SYS_NICE or "
-                        "an rtprio limit); 0 = normal scheduling",
+    "thread_priority": (0, "SCHED_FIFO priority of the physics loop and the process's other "
+                        "threads, the middleware's (1-99, needs CAP_SYS_NICE or an rtprio limit); "
+                        "0 = normal scheduling",
                         dict(integer_range=[IntegerRange(from_value=0, to_value=99)])),
     "lockstep_timeout": (1.0, "lockstep: wall time without an answer before reporting it (s)",
                          _floats(1e-3, 1e3)),

@@ -35,7 +35,8 @@ until it is 10 % lower), ``ft_max_age`` (realtime: answer with a slightly older 
 than wait for a late one), ``input_wait_timeout`` and ``stale_timeout`` (a sim-time gap between
 joint states longer than this restarts the law from the current state; a sim reset, which moves
 the clock by one step only, is caught as a discontinuity of the joint angles instead).
-Read-only: ``thread_priority`` (SCHED_FIFO priority of the input loop, 0 = normal scheduling).
+Read-only: ``thread_priority`` (SCHED_FIFO priority of the input loop and the process's other
+threads, the middleware's; 0 = normal scheduling).
 
 The control cycle itself (sensing, over-force back-off, restart and bumpless switch) is
 ``control.ControlCycle``; this node adds parameters, stamp matching and deferral, message
@@ -141,8 +142,9 @@ class ForceController(Node):
                for key, spec in cls.GAINS.items() if not spec.per_axis}})
         self._declare_parameters(algorithm)
         self._thread_priority = self.declare_parameter("thread_priority", 0, ParameterDescriptor(
-            description="SCHED_FIFO priority of the input loop (1-99, needs CAP_SYS_NICE or an "
-            "rtprio limit); 0 = normal scheduling", read_only=True,
+            description="SCHED_FIFO priority of the input loop and the process's other threads, "
+            "the middleware's (1-99, needs CAP_SYS_NICE or an rtprio limit); 0 = normal "
+            "scheduling", read_only=True,
             integer_range=[IntegerRange(from_value=0, to_value=99)])).value
         values = {name: self.get_parameter(name).value for name in self._parameter_names}
         reason = self._validate(values)
