@@ -193,7 +193,9 @@ def test_stops_every_process_when_the_task_is_done(tmp_path, ros_env):
     assert "[trajectory] [INFO]" in output and "task done at 0.500 s" in output
     assert "[puma_launch] task done" in output
     grandchild = int(re.search(r"^\[force_controller\] grandchild (\d+)$", output, re.M).group(1))
-    assert "force_controller still running: SIGTERM" in output   # the grandchild ignored SIGINT
+    # the grandchild ignored SIGINT (on a loaded machine another node may be slow to exit too)
+    escalated = re.search(r"\[puma_launch\] ([\w, ]+) still running: SIGTERM", output)
+    assert escalated and "force_controller" in escalated.group(1).split(", "), output
     assert process_states().get(grandchild, ("Z",))[0] == "Z"
     assert_nothing_left(output)
 
