@@ -78,6 +78,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.duration import Duration
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -688,6 +689,8 @@ def main(args=None) -> int:
     def report_and_close():
         try:
             node.publish_statistics()
+            # the last figures, to the monitors too, before the writer goes away (bounded)
+            node.statistics_pub.wait_for_all_acked(Duration(seconds=1.0))
         except _rclpy.RCLError:
             pass  # SIGINT shut the context down first: the log line below still tells
         stats = node.statistics()

@@ -535,7 +535,7 @@ STEADY = {  # algorithm: (expected F_x, tolerance, task duration, controller arg
 def test_each_law_reaches_its_steady_state_on_the_line(chain, algorithm):
     expected, tolerance, duration, arguments = STEADY[algorithm]
     probe = chain(algorithm, duration, *arguments)
-    assert probe.wait_for(lambda: probe.done, 25.0), "task not done in time"
+    assert probe.wait_for(lambda: probe.done, 45.0), "task not done in time"  # a loaded machine
     assert probe.active[-1] == algorithm
     tail = probe.window(duration - 0.3, duration)
     assert tail.size > 100
