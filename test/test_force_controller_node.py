@@ -101,15 +101,23 @@ class LockstepProbe(Probe):
         js = JointState(name=JOINT_NAMES, position=self.q.tolist(), velocity=self.qd.tolist())
         js.header.stamp = seconds_to_stamp(t)
         self.clock_pub.publish(Clock(clock=seconds_to_stamp(t)))
-        self.ft_pub.publish(make_wrench_stamped(t, "ft_sensor", reading))
+        self._last = (make_wrench_stamped(t, "ft_sensor", reading), js)
+        self.ft_pub.publish(self._last[0])
         self.state_pub.publish(js)
 
     def step(self, timeout=5.0):
-        """One lockstep cycle: publish, wait for the command, integrate."""
+        """One lockstep cycle: publish, wait for the command, integrate. Like puma_sim, it
+        publishes an unanswered state again after a second (an answer sent before the
+        controller's publisher matched this probe is lost; the controller repeats it)."""
         self.answered.clear()
         count = len(self.commands)
         self.publish_state()
-        answered = self.answered.wait(timeout) or len(self.commands) > count
+        deadline = time.monotonic() + timeout
+        while not (answered := self.answered.wait(1.0) or len(self.commands) > count):
+            if time.monotonic() > deadline:
+                break
+            self.ft_pub.publish(self._last[0])
+            self.state_pub.publish(self._last[1])
         assert answered, f"no command at step {self.step_index}"
         tau = self.commands[-1]
         force, p = self.contact_force()
