@@ -53,9 +53,9 @@ def controller_parameters(algorithm="admittance") -> tuple:
                       "sample and reference (s)", 0.001, 60.0),
         ParameterSpec("stale_timeout", 0.1, "a sim-time gap between joint states longer than this "
                       "restarts the law (s)", 0.001, 3600.0),
-        ParameterSpec("thread_priority", 0, "SCHED_FIFO priority of the input loop (1-99, needs "
-                      "CAP_SYS_NICE or an rtprio limit); 0 = normal scheduling", 0, 99,
-                      read_only=True),
+        ParameterSpec("thread_priority", 0, "SCHED_FIFO priority of the input loop and the "
+                      "process's other threads, the middleware's (1-99, needs CAP_SYS_NICE or an "
+                      "rtprio limit); 0 = normal scheduling", 0, 99, read_only=True),
         *(_gain_spec(f"{law}.{key}", gain) for law, cls in ALGORITHMS.items()
           for key, gain in cls.GAINS.items()),
     )

@@ -72,9 +72,9 @@ SIM_PARAMETERS = (
                   sizes=("dof",), read_only=True, kind="float_list"),
     ParameterSpec("command_timeout", 0.02, "realtime: sim time without a fresh command before "
                   "the watchdog holds the arm (s)", 1e-4, 1e3, read_only=True),
-    ParameterSpec("thread_priority", 0, "SCHED_FIFO priority of the physics loop (1-99, needs "
-                  "CAP_SYS_NICE or an rtprio limit); 0 = normal scheduling", 0, 99,
-                  read_only=True),
+    ParameterSpec("thread_priority", 0, "SCHED_FIFO priority of the physics loop and the "
+                  "process's other threads, the middleware's (1-99, needs CAP_SYS_NICE or an "
+                  "rtprio limit); 0 = normal scheduling", 0, 99, read_only=True),
     ParameterSpec("lockstep_timeout", 1.0, "lockstep: wall time without an answer before "
                   "reporting it (s)", 1e-3, 1e3, read_only=True),
     ParameterSpec("lockstep_wait_for", [], "lockstep: publish state 0 only once these nodes are "

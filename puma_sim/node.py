@@ -52,6 +52,12 @@ Bad input never stops the sim: a command with the wrong length or a NaN/inf is r
 previous one held; finite torques beyond ``torque_limits`` are clamped, however large; a diverged
 physics state is reset.
 
+Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
+fresh command / a held one / the watchdog's hold, rejected commands, clamped steps, missing-answer
+reports and states published again (lockstep), missed deadlines and schedule restarts (realtime),
+divergences, resets, and the achieved steps per second and real-time factor. The same figures are
+logged at exit.
+
 One simulator per ROS domain: before it creates its own publishers the sim looks for
 ``STARTUP_DISCOVERY`` s for a /joint_states publisher (another puma_sim); if there is one it
 exits with code 1, naming it. Discovery can take longer on a loaded machine, so each sim also
@@ -59,10 +65,6 @@ names itself and its start time in its latched ~/statistics (hardware_id, starte
 to that topic: a sim that learns of one started before it stops there, exit code 1 (the older
 one says that the newer one refused). Any other /joint_states publisher is reported (error, once
 a second).
-Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
-fresh command / a held one / the watchdog's hold, rejected commands, clamped steps, missing-answer
-reports (lockstep), missed deadlines and schedule restarts (realtime), divergences, resets, and
-the achieved steps per second and real-time factor. The same figures are logged at exit.
 """
 import collections
 import math
@@ -76,6 +78,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.duration import Duration
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -91,11 +94,13 @@ from puma_force_control.ros_common import (
     LATCHED_QOS,
     CallerPolled,
     SubscriptionPoller,
+    announce_ready,
     declare_robot_parameters,
     fill_pose,
     fill_wrench,
     main_with_help,
     polled_callback,
+    ready_topics,
     run_with_spinner,
     seconds_to_stamp,
     set_thread_priority,
@@ -154,6 +159,7 @@ class SimNode(Node):
         self.create_subscription(DiagnosticStatus, "~/statistics", self._on_statistics,
                                  LATCHED_QOS)
         self.publish_statistics()        # latched at once: the name and start of this instance
+        self._ready_pub = announce_ready(self)  # its topics, for a recorder (BagRecorder)
 
     # -- set-up ---------------------------------------------------------------------------------
 
@@ -195,7 +201,8 @@ class SimNode(Node):
             f"{self.config['mode']} at {self.world.rate_hz:g} Hz, control period "
             f"{self.world.control_period * 1e3:g} ms, surface "
             f"{self.config['surface']}, k_SE = {self.world.contact.stiffness:.1f} N/m")
-        set_thread_priority(self.config["thread_priority"], self.get_logger())
+        set_thread_priority(self.config["thread_priority"], self.get_logger(),
+                            whole_process=True)
         if lockstep and not self._wait_for_peers():
             return 1 if self._older else 0
         self._start_wall = time.perf_counter()
@@ -203,8 +210,8 @@ class SimNode(Node):
         deadline = self._start_wall
         state = self.world.state
         while rclpy.ok(context=self.context):
-            if self._older is not None:
-                return 1 if self._beside_an_older_one() else 0
+            if self._beside_an_older_one():
+                return 1
             self._publish(state)
             if self._finished(state):
                 if lockstep:
@@ -233,7 +240,8 @@ class SimNode(Node):
         announced = {}  # node name -> the topics of its subscriptions
         readers = [self.create_subscription(
             String, f"{name}/ready", lambda msg, name=name: announced.__setitem__(
-                name, msg.data.split()), LATCHED_QOS) for name in self.config["lockstep_wait_for"]]
+                name, ready_topics(msg.data)["subscriptions"]), LATCHED_QOS)
+            for name in self.config["lockstep_wait_for"]]
         try:
             while rclpy.ok(context=self.context):
                 self._report_another_simulator()
@@ -290,13 +298,11 @@ class SimNode(Node):
     def _other_publishers(self) -> str:
         """The other nodes publishing /joint_states, or ''."""
         infos = self.get_publishers_info_by_topic("/joint_states")
-        if len(infos) <= (1 if self._started_publishing() else 0):
+        if len(infos) <= (1 if hasattr(self, "joint_pub") else 0):  # this node's, once it exists
             return ""
-        names = sorted({_full_name(i) for i in infos})
+        names = sorted({"a node not named in the graph yet" if "_NODE_NAME_UNKNOWN_" in
+                        i.node_name else _full_name(i) for i in infos})
         return ", ".join(names)
-
-    def _started_publishing(self) -> bool:
-        return getattr(self, "joint_pub", None) is not None
 
     def _report_another_simulator(self):
         """Once a second: another /joint_states publisher that appeared after the start."""
@@ -557,6 +563,8 @@ def report_and_close(node):
     """At exit: the statistics latched and logged, the world closed."""
     try:
         node.publish_statistics()
+        # the last figures, to the monitors too, before the writer goes away (bounded)
+        node.statistics_pub.wait_for_all_acked(Duration(seconds=1.0))
     except _rclpy.RCLError:
         pass  # SIGINT shut the context down first: the log line below still tells
     stats = node.statistics()

@@ -271,37 +271,13 @@ def test_the_back_off_holds_for_every_law(algorithm):
 
 
 def _set_point_sequence(algorithm, changes, end, overrides=None):
-    """The line task (SimWorld, the scenario's controller) with F_D scaled by each change's factor
-    from its time on: (t, F_x, the cycle)."""
-    from dataclasses import replace
-
-    from puma_force_control.controller_config import make_cycle
-    from puma_force_control.reference_buffer import ReferenceBuffer
-    from puma_force_control.tools.inprocess import feed, load_params, node_configs, with_overrides
-    from puma_force_control.trajectory_config import make_stream
-    from puma_sim.config import make_world
-
-    params = with_overrides(load_params("scenarios/line.yaml", algorithm), overrides)
-    model, configs = node_configs(with_overrides(params, {"trajectory": {"duration": end}}))
-    stream = make_stream(configs["trajectory"], model)
-    buffer, cycle = ReferenceBuffer(), make_cycle(configs["force_controller"], model)
-    world = make_world(configs["puma_sim"], model)
-    rows = []
-    try:
-        state = world.state
-        while state.time < end - 1e-9:
-            if state.step % 10 == 0:
-                feed(buffer, stream.tick(round(state.time * 1e9)))
-            reference = buffer.sample(state.time)
-            scale = ([1.0] + [k for t, k in changes if state.time >= t])[-1]
-            reference = replace(reference, force=reference.force * scale)
-            tau = cycle.step(state.time, state.q, state.qd, state.ft_force, reference)
-            rows.append((state.time, state.contact_force[0]))
-            buffer.prune(state.time)
-            state = world.step_control(tau)
-    finally:
-        world.close()
-    return np.array(rows), cycle
+    """The line task in-process with F_D scaled by each change's factor from its time on:
+    ((t, F_x) rows, the run)."""
+    from puma_force_control.tools.inprocess import load_params, run_scenario
+    result = run_scenario(load_params("scenarios/line.yaml", algorithm),
+                          {**(overrides or {}), "trajectory": {"duration": end}},
+                          force_scale=lambda t: ([1.0] + [k for t0, k in changes if t >= t0])[-1])
+    return np.column_stack([result.series.t, result.series.force[:, 0]]), result
 
 
 SEQUENCE = ((2.0, 200.0 / 15.0), (4.0, 5.0 / 15.0))   # 15 N, 200 N from 2 s, 5 N from 4 s
@@ -314,20 +290,20 @@ def test_integrating_laws_settle_within_a_second_of_the_last_set_point_change(al
     change the force is within 1 N of 5 N and stays there. On main admittance kept 15 N for the
     whole 5 N phase (its target out of reach, the integrator winding up), explicit force pressed
     nothing (its integrator wound down while the tool left the wall)."""
-    rows, cycle = _set_point_sequence(algorithm, SEQUENCE, end=5.6)
+    rows, result = _set_point_sequence(algorithm, SEQUENCE, end=5.6)
     t, force = rows.T
     assert force[(t > 2.0) & (t < 4.0)].max() < 105.0
     settled = force[t >= 5.0]
     assert np.abs(settled - 5.0).max() < 1.0, f"{settled.min():.2f} .. {settled.max():.2f} N"
-    assert cycle.non_finite_outputs == 0
+    assert result.non_finite_outputs == 0
 
 
 def test_admittance_does_not_wind_up_while_its_target_is_out_of_reach():
     """With max_contact_force 250 N the 200 N set-point is not clamped: X_c leaves the arm's
     reach at once (k_p E alone is 0.15 m), the integrator holds instead of winding up, and the
     5 N phase settles within a second (on main: 15 N for the rest of the run)."""
-    rows, cycle = _set_point_sequence("admittance", SEQUENCE, end=5.6,
-                                      overrides={"force_controller": {"max_contact_force": 250.0}})
+    rows, result = _set_point_sequence(
+        "admittance", SEQUENCE, end=5.6, overrides={"force_controller": {"max_contact_force": 250.0}})
     t, force = rows.T
-    assert cycle.inner.failures > 100  # the modified reference was out of reach
+    assert result.ik_failures > 100  # the modified reference was out of reach
     assert np.abs(force[t >= 5.0] - 5.0).max() < 1.0

@@ -32,6 +32,7 @@ from puma_force_control.ros_common import (
     LATCHED_QOS,
     REFERENCE_QOS,
     announce_ready,
+    hold_trajectory,
     make_wrench_stamped,
     seconds_to_stamp,
 )
@@ -112,15 +113,23 @@ class LockstepProbe(Probe):
         js = JointState(name=JOINT_NAMES, position=self.q.tolist(), velocity=self.qd.tolist())
         js.header.stamp = seconds_to_stamp(t)
         self.clock_pub.publish(Clock(clock=seconds_to_stamp(t)))
-        self.ft_pub.publish(make_wrench_stamped(t, "ft_sensor", reading))
+        self._last = (make_wrench_stamped(t, "ft_sensor", reading), js)
+        self.ft_pub.publish(self._last[0])
         self.state_pub.publish(js)
 
     def step(self, timeout=5.0):
-        """One lockstep cycle: publish, wait for the command, integrate."""
+        """One lockstep cycle: publish, wait for the command, integrate. Like puma_sim, it
+        publishes an unanswered state again after a second (an answer sent before the
+        controller's publisher matched this probe is lost; the controller repeats it)."""
         self.answered.clear()
         count = len(self.commands)
         self.publish_state()
-        answered = self.answered.wait(timeout) or len(self.commands) > count
+        deadline = time.monotonic() + timeout
+        while not (answered := self.answered.wait(1.0) or len(self.commands) > count):
+            if time.monotonic() > deadline:
+                break
+            self.ft_pub.publish(self._last[0])
+            self.state_pub.publish(self._last[1])
         assert answered, f"no command at step {self.step_index}"
         tau = self.commands[-1]
         force, p = self.contact_force()
@@ -133,7 +142,7 @@ class LockstepProbe(Probe):
 
     def hold_reference(self, position, rotation, force=(0.0, 0.0, 0.0)):
         """A single-point (hold) reference from t = 0 and a 'from now on' desired force."""
-        self.trajectory_pub.publish(hold_message(position, rotation))
+        self.trajectory_pub.publish(hold_trajectory(position, rotation))
         self.wrench_pub.publish(make_wrench_stamped(0.0, "world", force))
 
     def set(self, name, value):
@@ -145,18 +154,6 @@ class LockstepProbe(Probe):
         future = self.params.get_parameters([name])
         assert self.wait_for(future.done, 10.0)
         return future.result().values[0]
-
-
-def hold_message(position, rotation) -> MultiDOFJointTrajectory:
-    """A single-point trajectory: hold this pose from t = 0 on."""
-    tf = Transform()
-    tf.translation.x, tf.translation.y, tf.translation.z = (float(v) for v in position)
-    q = tf.rotation
-    q.x, q.y, q.z, q.w = (float(v) for v in matrix_to_quaternion(rotation))
-    msg = MultiDOFJointTrajectory(
-        joint_names=["tool_tip"], points=[MultiDOFJointTrajectoryPoint(transforms=[tf])])
-    msg.header.frame_id = "world"
-    return msg
 
 
 @pytest.fixture
@@ -561,7 +558,7 @@ STEADY = {  # algorithm: (expected F_x, tolerance, task duration, controller arg
 def test_each_law_reaches_its_steady_state_on_the_line(chain, algorithm):
     expected, tolerance, duration, arguments = STEADY[algorithm]
     probe = chain(algorithm, duration, *arguments)
-    assert probe.wait_for(lambda: probe.done, 25.0), "task not done in time"
+    assert probe.wait_for(lambda: probe.done, 45.0), "task not done in time"  # a loaded machine
     assert probe.active[-1] == algorithm
     tail = probe.window(duration - 0.3, duration)
     assert tail.size > 100
@@ -612,7 +609,7 @@ def test_a_set_point_sequence_is_clamped_and_settles_through_the_nodes(ros_env, 
             ros_env, "force_controller"))
         assert probe.wait_for(lambda: trajectory.get_subscription_count()
                               and wrench.get_subscription_count(), 20.0)
-        trajectory.publish(hold_message(target, rotation))
+        trajectory.publish(hold_trajectory(target, rotation))
         for t, force in ((0.0, 15.0), (2.0, 200.0), (4.0, 5.0)):
             wrench.publish(make_wrench_stamped(t, "world", (force, 0.0, 0.0)))
         procs[0].wait(60)

@@ -10,7 +10,7 @@ a lockstep run never depend on message timing.
 The robot is the parameter ``robot`` (a model file, robots/): its joint names (the joint states
 are matched by name), its kinematics and dynamics, its gains.
 
-On start-up the node announces its subscriptions on the latched ~/ready
+On start-up the node announces its topics on the latched ~/ready
 (ros_common.announce_ready); a lockstep puma_sim names it in ``lockstep_wait_for``.
 
 Parameters (all live; refused changes leave everything as it was, with the reason in the result):
@@ -163,7 +163,7 @@ class ForceController(Node):
     # -- the input loop --------------------------------------------------------------------------
     def run(self):
         """Take inputs and answer joint states until shutdown (the node's main thread)."""
-        set_thread_priority(self._thread_priority, self.get_logger())
+        set_thread_priority(self._thread_priority, self.get_logger(), whole_process=True)
         while rclpy.ok(context=self.context):
             self.serve(WATCHDOG_PERIOD)
 

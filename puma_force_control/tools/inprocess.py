@@ -19,7 +19,7 @@ Lockstep runs through the nodes give the same trajectories (test/test_inprocess_
                           {"force_controller": {"stiffness.k_f": 0.005}}).series
 """
 import copy
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -122,17 +122,20 @@ class InprocessRun:
     """A run's series (as ``run_data.load_run`` reads them from a bag) and loop diagnostics."""
 
     series: RunSeries
-    torque: np.ndarray        # (N, 6) commands, N m
+    torque: np.ndarray        # (N, dof) commands, N m
     measured_force: np.ndarray  # (N, 3) F from the F/T reading
     ik_failures: int
     restarts: int
     divergences: int          # physics blow-ups, each followed by a reset (as puma_sim does)
+    non_finite_outputs: int = 0   # cycles whose law gave NaN/inf (the gravity hold went out)
 
 
 def run_scenario(params: dict, overrides: dict = None, duration=None, model=None,
-                 labels=None) -> InprocessRun:
+                 labels=None, force_scale=None) -> InprocessRun:
     """Run the flat ``params`` (``load_params``) with ``overrides`` for ``duration`` s of sim time
-    (default: the trajectory's end); ``model``: the robot model (default: the params' robot)."""
+    (default: the trajectory's end); ``model``: the robot model (default: the params' robot);
+    ``force_scale(t)``: a factor on the desired force the controller gets (set-point changes the
+    tasks do not have, e.g. 15 -> 200 -> 5 N)."""
     params = with_overrides(params, overrides)
     model, configs = node_configs(params, model)
     sim, controller, trajectory = (configs[n] for n in NODES)
@@ -157,6 +160,8 @@ def run_scenario(params: dict, overrides: dict = None, duration=None, model=None
             # the controller's time is the stamp's: integer nanoseconds (ros_common)
             t = round(state.time * 1e9) * 1e-9
             reference = buffer.sample(t, axes)
+            if force_scale is not None:
+                reference = replace(reference, force=reference.force * force_scale(t))
             tau = cycle.step(t, state.q, state.qd, state.ft_force, reference)
             rows["t"].append(t)
             rows["tip"].append(state.tip_position)
@@ -186,7 +191,8 @@ def run_scenario(params: dict, overrides: dict = None, duration=None, model=None
                        extra={"force_error": np.array(rows["force_error"]),
                               "divergences": divergences, "max_joint_speed": max_speed})
     return InprocessRun(series, np.array(rows["torque"]), np.array(rows["measured"]),
-                        cycle.inner.failures, cycle.restarts, divergences)
+                        cycle.inner.failures, cycle.restarts, divergences,
+                        cycle.non_finite_outputs)
 
 
 def feed(buffer: ReferenceBuffer, batch):

@@ -26,10 +26,12 @@ recorded (the bag would hold two sources).
 metadata.yaml names the ROS distro (ROS_DISTRO, else kilted: the wheels' and the type store's)
 where rosbags writes its own name; the copy of the metadata inside the MCAP file keeps it.
 
-Readiness: with ``ready_for`` (node names) the recorder announces its subscriptions on its latched
-~/ready (ros_common.announce_ready) once it records every topic those nodes publish (subscribed,
-and matched to each of the topic's publishers), so that a lockstep puma_sim naming it in
-lockstep_wait_for holds state 0 until the bag can get it.
+Readiness: with ``ready_for`` (node names) the recorder reads those nodes' latched ~/ready (their
+publications) and announces its own (ros_common.announce_ready) once it records every one of
+those topics that it wants: subscribed, and matched to each of the topic's publishers in the
+graph (a message sent between the subscription and its match is lost; a publisher that replays
+on a match, like the trajectory node's first horizon, counts on it). A lockstep puma_sim naming
+it in lockstep_wait_for then holds state 0 until the bag can get everything from t = 0.
 
     with BagRecorder("run1_bag", ["/joint_states", "/contact/wrench"]) as recorder:
         ...                      # recording in background threads
@@ -68,13 +70,16 @@ from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import TypesysError
+from std_msgs.msg import String
 
 from puma_force_control.robots import DEFAULT_ROBOT
 from puma_force_control.ros_common import (
+    LATCHED_QOS,
     CallerPolled,
     SubscriptionPoller,
     announce_ready,
     polled_callback,
+    ready_topics,
 )
 from puma_force_control.tools import robot_topics
 from puma_force_control.tools.introspection import import_message_type, matching_qos, offered_qos
@@ -109,6 +114,7 @@ class BagRecorder:
         self._node_name = node_name or f"puma_recorder_{os.getpid()}"
         self._ready_for = [n if n.startswith("/") else "/" + n for n in ready_for]
         self._ready_pub = None
+        self._announced = {}  # node of ready_for -> its publications (its ~/ready)
         self._log = log
         self._robot = robot or ""  # the node parameter's default
         self._ros_args = list(ros_args) if ros_args else None
@@ -156,6 +162,10 @@ class BagRecorder:
         self._poller = None
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self._node)
+        self._ready_readers = [(name, self._node.create_subscription(
+            String, f"{name}/ready", polled_callback, LATCHED_QOS,
+            callback_group=self._group)) for name in self._ready_for]
+        self._ready_poller = SubscriptionPoller(self._node, [s for _, s in self._ready_readers])
         self._scan()
         self._threads = [threading.Thread(target=self._take_loop, daemon=True),
                          threading.Thread(target=self._write, daemon=True)]
@@ -291,25 +301,19 @@ class BagRecorder:
             self._log(f"Recording every topic of {', '.join(self._ready_for)}")
 
     def _records_them(self) -> bool:
-        """Whether every node of ready_for is in the graph and each of its topics this recorder
-        wants is subscribed and matched to every publisher the graph shows for it (a message
-        sent between the subscription and its match is lost; a publisher that replays on a
-        match, like the trajectory node's first horizon, counts on it)."""
-        nodes = {f"{ns.rstrip('/')}/{name}" for name, ns in
-                 self._node.get_node_names_and_namespaces()}
+        """Whether every node of ready_for has announced its publications and each of them that
+        this recorder wants is subscribed and matched to every publisher the graph shows for it
+        (module docstring)."""
+        for name, reader in self._ready_readers:
+            while (msg := self._ready_poller.take(reader)) is not None:
+                self._announced[name] = ready_topics(msg.data)["publications"]
         matched = {sub.topic_name: sub.get_publisher_count() for sub, _ in self._subscriptions}
-        for full in self._ready_for:
-            if full not in nodes:
+        for name in self._ready_for:
+            if name not in self._announced:
                 return False
-            namespace, _, name = full.rpartition("/")
-            topics = self._node.get_publisher_names_and_types_by_node(name, namespace or "/")
-            if not topics:
-                return False
-            for topic, _ in topics:
-                if not self._wants(topic):
-                    continue
-                if topic not in self._handled or matched.get(topic, 0) < len(
-                        self._node.get_publishers_info_by_topic(topic)):
+            for topic in self._announced[name]:
+                if self._wants(topic) and (topic not in self._handled or matched.get(topic, 0) < len(
+                        self._node.get_publishers_info_by_topic(topic))):
                     return False
         return True
 
