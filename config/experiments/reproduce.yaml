@@ -2,7 +2,8 @@
 # Each group runs a scenario (config/scenarios/<task>.yaml) with its law (`algorithm`) once per
 # value of one swept parameter (`sweep`: node, parameter, values, label format), once per named set
 # of overrides (`runs`, which may name their own `scenario` and `algorithm`), or once per law
-# (`algorithms`: a list, or `thesis` for every registered law of the thesis); `overrides` apply to all its
+# (`algorithms`: a list, or `thesis` for every registered law of the thesis); `robots` limits a
+# group to the robots it is written for (a PUMA start pose); `overrides` apply to all its
 # runs, and `variant` adds a named variant's overrides. Runs with identical parameters run once.
 # The claims (puma_force_control/tools/claims.py) refer to the group names and run labels.
 
@@ -185,6 +186,7 @@ groups:
     scenario: scenarios/line.yaml
     algorithm: admittance
     note: "The arm starts raised, its links 2-6 nearly in line (the thesis' reference configuration of appendix A, joint 3 at 87 deg instead of 90: det J ~ 0)."
+    robots: [puma560_thesis]   # its start pose is the PUMA's
     overrides:
       puma_sim: {initial_joint_positions: [-0.25, -1.0252, 1.52, 0.0, -1.0, 0.0]}
       trajectory: {initial_joint_positions: [-0.25, -1.0252, 1.52, 0.0, -1.0, 0.0]}
@@ -196,6 +198,7 @@ groups:
     title: "Joint-space comparison through IK vs the inverse Jacobian, start 0.43 m and 110 deg off, away from singularities"
     scenario: scenarios/line.yaml
     algorithm: admittance
+    robots: [puma560_thesis]   # its start pose is the PUMA's
     overrides:
       puma_sim: {initial_joint_positions: [0.9, -1.4, -2.0, 1.5, -0.2, 2.0]}
       trajectory: {initial_joint_positions: [0.9, -1.4, -2.0, 1.5, -0.2, 2.0]}

@@ -147,6 +147,8 @@ def load_campaign(path, robot=None) -> Campaign:
     variants = raw.get("variants") or {}
     groups = []
     for g in raw["groups"]:
+        if robot and g.get("robots") and robot not in g["robots"]:
+            continue   # written for other robots (e.g. a PUMA start pose): left out
         runs = []
 
         def scenario(overrides=None, g=g):
@@ -485,6 +487,8 @@ def main(argv=None) -> int:
             campaign.groups = [g for g in campaign.groups if g.name in args.only]
         title = ("Reproducing Dede (2003), chapters 5 and 6" if args.target == "reproduce"
                  else "Demo: admittance control on the circle")
+        if args.robot:
+            title += f", on the {args.robot}"
     else:
         params = load_scenario(args.target, args.algorithm, args.robot)
         name = Path(args.target).stem + (f"_{args.algorithm}" if args.algorithm else "")
