@@ -26,8 +26,12 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-pybullet-pip</exec_depend>
   <exec_depend>pinocchio</exec_depend>
+  <!-- puma_view: viser (the page) and yourdfpy (the URDF), from PyPI (no rosdep keys) -->
+  <exec_depend>python3-viser-pip</exec_depend>
+  <exec_depend>python3-yourdfpy-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-selenium</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -33,6 +33,7 @@ EXECUTABLES = {
     **{f"{law}_controller": f"puma_force_control.nodes.force_controller:main_{law}"
        for law in _registered_laws()},
     "trajectory": "puma_force_control.nodes.trajectory:main",
+    "puma_view": "puma_force_control.nodes.view:main",
     "puma_launch": "puma_force_control.tools.launch:main",
     "puma_ros": "puma_force_control.tools.ros_cli:main",
     "puma_experiment": "puma_force_control.tools.experiment:main",
@@ -78,6 +79,7 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
             "puma_force_control.nodes",
             "puma_force_control.robots",
             "puma_force_control.tools",
+            "puma_force_control.view",
             "puma_sim",
         ],
         data_files=data_files,
@@ -86,8 +88,9 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
             # ROS 2 kilted from PyPI wheels (on a full ROS install colcon uses the system ones)
             "ros-rclpy", "ros-common-interfaces", "ros-rmw-fastrtps-cpp",
             "numpy", "pyyaml", "pybullet", "pin", "matplotlib", "rosbags", "mcap", "mcap-ros2-support",
+            "viser", "yourdfpy",   # puma_view: the 3D view in the browser, the URDF's meshes
         ],
-        extras_require={"test": ["pytest", "colcon-common-extensions", "ruff"]},
+        extras_require={"test": ["pytest", "colcon-common-extensions", "ruff", "selenium"]},
         zip_safe=True,
         maintainer="puma_force_control maintainers",
         maintainer_email="maintainers@puma-force-control.org",

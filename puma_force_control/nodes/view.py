@@ -1,0 +1,345 @@
+"""puma_view: the live 3D view in the browser (viser), a thin ROS shell over puma_force_control.view.
+
+    puma_view [--ros-args -p port:=8080 -p robot:=xarm6 ...]     # live, from the topics
+    puma_view --bag DIR [--ros-args -p port:=8080]                # a recorded bag, no ROS graph
+
+Live: subscriptions to /joint_states (depth 1: only the newest pose is drawn), /tip_pose,
+/contact/wrench, /reference/wrench and /reference/trajectory, all best effort (they match the
+loop's reliable publishers, and a slow view never holds a publisher back), in a callback group
+no executor serves: the view's loop takes what arrived (ros_common.SubscriptionPoller's take)
+at its own rate (``rate_hz``, at most 30 Hz), feeds view.data.RunBuffer and draws the newest frame
+(view.scene.ViewScene). No message costs a callback; the executor thread serves only the
+parameter and service clients, the latched ~/active_algorithm of the controller, and the page's
+controls (the law through the controller's ``algorithm`` parameter, the gains with the ranges of
+its parameter descriptors, /puma_sim/reset). The surfaces are those of the running simulator,
+built from its parameters (surface, wall_x, centre_y, centre_z, seam_y, read through its
+parameter services once it is there) with geometry.surfaces_for. The latched ~/ready announces
+the view, so a lockstep puma_sim that names it in lockstep_wait_for (``puma_launch --view``)
+starts once the view gets every sample.
+
+Bag: view.data.load_bag reads the bag once; the timeline (play / pause / scrub / speed) picks the
+time drawn. The surfaces come from the bag's recorded parameters if it has them (the simulator's
+parameter events, or the run's params file beside the bag), else the robot's task placement with
+a planar wall; the page says which. The robot is the bag's /robot_description if recorded.
+"""
+import sys
+import threading
+import time
+from pathlib import Path
+
+from puma_force_control import geometry
+from puma_force_control.parameters import ParameterError
+from puma_force_control.robots import ROBOTS, load_robot
+from puma_force_control.view.config import (
+    NODE_NAME,
+    SUMMARY,
+    VIEW_PARAMETERS,
+    bag_mode_config,
+    parse_bag_args,
+)
+from puma_force_control.view.data import Playback, RunBuffer, horizon_points, load_bag, stamp_ns
+
+SIM_SURFACE_PARAMETERS = ("robot", "surface", "wall_x", "centre_y", "centre_z", "seam_y")
+SERVICE_TIMEOUT = 2.0   # s: a parameter or reset call that takes longer is reported as failed
+SIM_POLL_PERIOD = 1.0   # s between two reads of the simulator's parameters until they come
+DEPTH = 100             # best-effort queue per topic: 3 frames of 1 kHz samples
+
+
+def surfaces_of(values: dict, model):
+    """The simulator's surfaces from its parameters (missing placement values: the robot's)."""
+    from puma_sim.config import placement
+
+    task = model.task
+    config = {"wall_x": task.wall_x, "centre_y": task.centre_y, "centre_z": task.centre_z,
+              "seam_y": task.seam_y}
+    config.update({k: float(v) for k, v in values.items() if k in config})
+    return geometry.surfaces_for(values.get("surface", "planar"), placement(config))
+
+
+def _loop(period, step, running):
+    """Call step() every ``period`` s (no catching up after a slow one) while running()."""
+    next_time = time.monotonic()
+    while running():
+        step()
+        next_time = max(next_time + period, time.monotonic())
+        time.sleep(max(0.0, next_time - time.monotonic()))
+
+
+# -- bag mode (no ROS) -------------------------------------------------------------------------------
+
+def robot_of_description(description, fallback):
+    """The robot model named by a recorded URDF (<robot name=...>), else ``fallback``."""
+    import re
+
+    if description:
+        found = re.search(r'<robot\s+name="([^"]+)"', description)
+        if found and found.group(1) in ROBOTS:
+            return found.group(1)
+    return fallback
+
+
+def run_bag(bag, config) -> int:
+    from puma_force_control.view.scene import ViewScene, load_urdf
+
+    try:
+        timeline = load_bag(bag, config["sim"])
+    except (OSError, ValueError) as exc:
+        print(f"puma_view: cannot read the bag {bag}: {exc}", file=sys.stderr)
+        return 1
+    robot = robot_of_description(timeline.description, config["robot"])
+    model = load_robot(robot)
+    urdf = load_urdf(timeline.description) if timeline.description else load_urdf(model.urdf)
+    if timeline.sim_parameters:
+        surfaces = surfaces_of(timeline.sim_parameters, model)
+        source = f"from {timeline.parameters_source}"
+    else:
+        surfaces = geometry.surfaces_for("planar", model.task)
+        source = (f"assumed: {timeline.parameters_source}, so a planar wall at {robot}'s task "
+                  "placement")
+    playback = Playback(timeline.start, timeline.end)
+    scene = ViewScene(config, urdf, model.task, [
+        f"**puma_view** · bag `{Path(bag).name}` · robot `{robot}`",
+        f"{timeline.end - timeline.start:.2f} s of sim time, from {timeline.start:.3f} s"],
+        timeline=playback)
+    scene.set_surfaces(surfaces, source)
+    print(f"puma_view: open {scene.url} in a browser (bag {bag}, {robot}); Ctrl-C to stop",
+          flush=True)
+    shown = [None]
+
+    def step():
+        t = playback.time()
+        if t != shown[0]:
+            scene.render(timeline.buffer.frame(t, config["window"]))
+            shown[0] = t
+
+    try:
+        _loop(1.0 / config["rate_hz"], step, lambda: True)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        scene.close()
+    return 0
+
+
+# -- live mode (ROS) ---------------------------------------------------------------------------------
+
+def run_live(args) -> int:
+    import rclpy
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+    from trajectory_msgs.msg import MultiDOFJointTrajectory
+
+    from puma_force_control.control import ALGORITHMS
+    from puma_force_control.ros_common import (
+        LATCHED_QOS,
+        CallerPolled,
+        SubscriptionPoller,
+        announce_ready,
+        declare_parameters,
+        polled_callback,
+        run_with_spinner,
+    )
+    from puma_force_control.view.scene import Controls, Gain, ViewScene, load_urdf
+
+    def best_effort(depth):
+        return QoSProfile(depth=depth, reliability=ReliabilityPolicy.BEST_EFFORT)
+
+    def wait(future, timeout=SERVICE_TIMEOUT):
+        done = threading.Event()
+        future.add_done_callback(lambda _: done.set())
+        if not done.wait(timeout):
+            future.cancel()
+            return None
+        return future.result()
+
+    class RosControls(Controls):
+        laws = tuple(ALGORITHMS)
+
+        def __init__(self, node, controller, sim):
+            self.node, self.controller = node, controller
+            self.client = AsyncParameterClient(node, controller)
+            self.reset_client = node.create_client(Trigger, f"{sim}/reset")
+
+        def _set(self, name, value) -> str:
+            if not self.client.services_are_ready():
+                return f"{self.controller} is not running (no parameter services)"
+            result = wait(self.client.set_parameters([Parameter(name, value=value)]))
+            if result is None:
+                return f"{self.controller} did not answer within {SERVICE_TIMEOUT:g} s"
+            outcome = result.results[0]
+            return "" if outcome.successful else f"refused: {outcome.reason}"
+
+        def set_algorithm(self, name):
+            return self._set("algorithm", name)
+
+        def set_gain(self, name, value):
+            return self._set(name, float(value))
+
+        def gains(self, law):
+            if not self.client.services_are_ready():
+                return []
+            listed = wait(self.client.list_parameters(prefixes=[law], depth=1))
+            names = sorted(listed.result.names) if listed is not None else []
+            if not names:
+                return []
+            described = wait(self.client.describe_parameters(names))
+            values = wait(self.client.get_parameters(names))
+            if described is None or values is None:
+                return []
+            out = []
+            for name, descriptor, value in zip(names, described.descriptors, values.values):
+                ranges = descriptor.floating_point_range
+                if ranges and not descriptor.read_only:   # the numbers with a declared range
+                    out.append(Gain(name, float(value.double_value), float(ranges[0].from_value),
+                                    float(ranges[0].to_value), descriptor.description))
+            return out
+
+        def reset(self):
+            if not self.reset_client.service_is_ready():
+                return f"{self.reset_client.srv_name} is not available"
+            response = wait(self.reset_client.call_async(Trigger.Request()), RESET_TIMEOUT)
+            if response is None:
+                return f"{self.reset_client.srv_name} did not answer"
+            return "" if response.success else f"reset: {response.message}"
+
+    rclpy.init(args=args)
+    node = Node(NODE_NAME)
+    try:
+        config = declare_parameters(node, VIEW_PARAMETERS)
+        model = load_robot(config["robot"])
+    except (ParameterError, FileNotFoundError, ValueError) as exc:
+        node.get_logger().fatal(str(exc))
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return 1
+    buffer = RunBuffer()
+    polled = CallerPolled()
+    subscriptions = {
+        "joints": node.create_subscription(JointState, "/joint_states", polled_callback,
+                                           best_effort(1), callback_group=polled),
+        "tip": node.create_subscription(PoseStamped, "/tip_pose", polled_callback,
+                                        best_effort(DEPTH), callback_group=polled),
+        "force": node.create_subscription(WrenchStamped, "/contact/wrench", polled_callback,
+                                          best_effort(DEPTH), callback_group=polled),
+        "desired": node.create_subscription(WrenchStamped, "/reference/wrench", polled_callback,
+                                            best_effort(DEPTH), callback_group=polled),
+        "horizon": node.create_subscription(MultiDOFJointTrajectory, "/reference/trajectory",
+                                            polled_callback, best_effort(DEPTH),
+                                            callback_group=polled),
+    }
+    poller = SubscriptionPoller(node, subscriptions.values())
+    node.create_subscription(String, f"{config['controller']}/active_algorithm",
+                             lambda msg: buffer.set_algorithm(msg.data), LATCHED_QOS)
+    controls = RosControls(node, config["controller"], config["sim"])
+    scene = ViewScene(config, load_urdf(model.urdf), model.task, [
+        f"**puma_view** · live · robot `{model.name}`",
+        f"controller `{config['controller']}`, simulator `{config['sim']}`"], controls=controls)
+    announce_ready(node)
+    print(f"puma_view: open {scene.url} in a browser (live, {model.name}); Ctrl-C to stop",
+          flush=True)
+
+    def drain():
+        got = False
+        while (msg := poller.take(subscriptions["joints"])) is not None:
+            buffer.add_joint_state(stamp_ns(msg.header), msg.name, msg.position)
+            got = True
+        while (msg := poller.take(subscriptions["tip"])) is not None:
+            p = msg.pose.position
+            buffer.add_tip(stamp_ns(msg.header), (p.x, p.y, p.z))
+            got = True
+        while (msg := poller.take(subscriptions["force"])) is not None:
+            f = msg.wrench.force
+            buffer.add_force(stamp_ns(msg.header), (f.x, f.y, f.z))
+            got = True
+        while (msg := poller.take(subscriptions["desired"])) is not None:
+            f = msg.wrench.force
+            buffer.add_desired(stamp_ns(msg.header), (f.x, f.y, f.z))
+            got = True
+        while (msg := poller.take(subscriptions["horizon"])) is not None:
+            buffer.add_horizon(stamp_ns(msg.header), horizon_points(msg))
+            got = True
+        return got
+
+    sim = SimParameters(AsyncParameterClient(node, config["sim"]))
+    law_shown = [None]
+
+    def step():
+        if sim.poll():
+            values = sim.values
+            note = f"from {config['sim']}'s parameters"
+            if values.get("robot") and values["robot"] != model.name:
+                note += (f"; the simulator runs {values['robot']}, this view shows "
+                         f"{model.name} (set the view's robot parameter)")
+            scene.set_surfaces(surfaces_of(values, model), note)
+        if drain() or buffer.algorithms[-1:] != law_shown[0]:
+            law_shown[0] = buffer.algorithms[-1:]
+            scene.render(buffer.frame(None, config["window"]))
+
+    def loop():
+        _loop(1.0 / config["rate_hz"], step, node.context.ok)
+
+    return run_with_spinner(node, loop, on_exit=scene.close)
+
+
+class SimParameters:
+    """The running simulator's surface parameters, read through its parameter services once it
+    is there: ``poll()`` (from the view's loop; never waits) is True once, when they came."""
+
+    def __init__(self, client):
+        self.client = client
+        self.values = None
+        self._pending = False
+        self._next = 0.0
+        self._reported = False
+
+    def poll(self) -> bool:
+        if self.values is not None:
+            if self._reported:
+                return False
+            self._reported = True
+            return True
+        now = time.monotonic()
+        if not self._pending and now >= self._next and self.client.services_are_ready():
+            self._pending, self._next = True, now + SIM_POLL_PERIOD
+            self.client.get_parameters(list(SIM_SURFACE_PARAMETERS)).add_done_callback(
+                self._answer)
+        return False
+
+    def _answer(self, future):
+        from rclpy.parameter import parameter_value_to_python
+
+        self._pending = False
+        result = future.result()
+        if result is not None and len(result.values) == len(SIM_SURFACE_PARAMETERS):
+            values = {name: parameter_value_to_python(value)
+                      for name, value in zip(SIM_SURFACE_PARAMETERS, result.values)}
+            self.values = {k: v for k, v in values.items() if v is not None}
+
+
+RESET_TIMEOUT = 10.0   # s: the sim answers a reset at its next step
+
+
+def main(args=None) -> int:
+    from puma_force_control.ros_common import main_with_help
+
+    argv = list(sys.argv if args is None else args)
+    if main_with_help(argv, NODE_NAME, SUMMARY, VIEW_PARAMETERS):
+        return 0
+    try:
+        bag, values = parse_bag_args(argv)
+        if bag is not None:
+            return run_bag(bag, bag_mode_config(values))
+    except (ValueError, OSError) as exc:
+        print(f"puma_view: {exc}", file=sys.stderr)
+        return 1
+    return run_live(argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,319 @@
+"""The page: a viser server with the 3D scene and the panel, drawn from data.Frame (ROS-free).
+
+The scene: the arm (the robot's URDF through viser's URDF helper, posed by the frame's joints),
+the surfaces (boxes, draw.surface_box), the contact force as an arrow at the tip with its value
+beside it, the reference path (grey) and the drawn path coloured by |F| (draw.force_colours),
+both as chunked line segments so that an update sends only what changed. The panel: the time,
+|F| and F_D as numbers (DOM elements with ids, for people and for tests: ``puma-view-time``,
+``puma-view-force``, ``puma-view-desired``, ``puma-view-law``), the colour bar, two live plots
+(the force along F_D against |F_D|; the tip position error), and either the live controls (a
+dropdown of the laws, the active law's gains as sliders over their declared ranges, the sim's
+reset; through a ``Controls`` object) or the bag's timeline (play / pause, a time slider, the
+speed).
+
+``render(frame)`` is called from one thread (the view's loop, at most 30 times a second); the
+panel's callbacks run in viser's threads.
+"""
+import html
+import threading
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+import viser
+import yourdfpy
+from viser.extras import ViserUrdf
+
+from puma_force_control.view import draw
+
+PATH_CHUNK = 250               # points per chunk of the drawn and reference paths
+PLOT_EVERY = 3                 # plots get every third scene update
+SPEEDS = ("0.1", "0.25", "0.5", "1", "2", "4")
+REFERENCE_COLOUR = (150, 150, 150)
+ARROW_COLOUR = (220, 40, 40)
+SURFACE_COLOUR = (170, 185, 210)
+
+
+@dataclass(frozen=True)
+class Gain:
+    """A gain the panel offers as a slider: the controller's parameter and its descriptor."""
+
+    name: str            # "<law>.<gain>"
+    value: float
+    low: float
+    high: float
+    description: str = ""
+
+
+class Controls:
+    """What the live panel asks of the running nodes (nodes/view.py implements it over ROS).
+    Each call returns '' when done, else the reason shown in the panel."""
+
+    laws: tuple = ()
+
+    def set_algorithm(self, name: str) -> str:
+        raise NotImplementedError
+
+    def gains(self, law: str) -> list:
+        """[Gain] of ``law`` as the controller declares them (empty if unknown)."""
+        raise NotImplementedError
+
+    def set_gain(self, name: str, value: float) -> str:
+        raise NotImplementedError
+
+    def reset(self) -> str:
+        raise NotImplementedError
+
+
+def load_urdf(source) -> yourdfpy.URDF:
+    """A URDF with its meshes: a path, or the text of a description (``/robot_description``,
+    whose mesh paths are file:// URLs or absolute paths)."""
+    def mesh_path(name, directory=None):
+        if name.startswith("file://"):
+            return name[len("file://"):]
+        if directory is not None and not Path(name).is_absolute():
+            return str(Path(directory) / name)
+        return name
+
+    if isinstance(source, Path):
+        return yourdfpy.URDF.load(str(source), filename_handler=partial(
+            mesh_path, directory=source.parent))
+    import io
+
+    return yourdfpy.URDF.load(io.StringIO(source), filename_handler=mesh_path)
+
+
+def slider_step(value: float, low: float, high: float) -> float:
+    """A step fine enough for ``value`` (a hundredth of its order of magnitude) and at most
+    10^6 steps over the range; the slider's number field takes any value in between."""
+    span = high - low
+    magnitude = abs(value) if value else span
+    step = 10.0 ** (np.floor(np.log10(magnitude)) - 2) if magnitude > 0 else 1.0
+    return float(max(step, span / 1e6))
+
+
+class ViewScene:
+    """The page of one view. ``controls``: live (a Controls); ``timeline``: bag mode (an object
+    with ``start``, ``end``, ``toggle()``, ``seek(t)``, ``set_speed(s)``, ``playing``)."""
+
+    def __init__(self, config, urdf, placement, title_lines, controls=None, timeline=None,
+                 server=None):
+        self.config = config
+        self.server = server or viser.ViserServer(host=config["host"], port=config["port"],
+                                                  verbose=False)
+        self.controls, self.timeline = controls, timeline
+        self._lock = threading.Lock()
+        self._frames = 0
+        self._joint_order = None
+        self._last_joints = None
+        self._path_chunks = draw.Chunks(PATH_CHUNK)
+        self._reference_chunks = draw.Chunks(PATH_CHUNK)
+        self._gain_handles = []
+        self._law = None
+        self._surfaces = []
+        self._build_scene(urdf, placement)
+        self._build_panel(title_lines)
+
+    @property
+    def url(self) -> str:
+        host = self.server.get_host()
+        return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.server.get_port()}"
+
+    def close(self):
+        self.server.stop()
+
+    # -- the scene --------------------------------------------------------------------------------
+
+    def _build_scene(self, urdf, placement):
+        scene = self.server.scene
+        scene.set_up_direction("+z")
+        scene.add_grid("/ground", width=2.0, height=2.0, position=(0.0, 0.0, -0.6),
+                       cell_size=0.1)
+        self.robot = ViserUrdf(self.server, urdf, root_node_name="/robot")
+        self._actuated = self.robot.get_actuated_joint_names()
+        self.arrow = scene.add_arrows("/force/arrow", points=np.zeros((1, 2, 3)),
+                                      colors=ARROW_COLOUR, shaft_radius=0.004,
+                                      head_radius=0.01, head_length=0.025, visible=False)
+        self.label = scene.add_label("/force/label", "", visible=False, anchor="bottom-left")
+        # from the side and above, the wall on the right: the arm, the tip and the wall in view
+        centre = np.array([placement.wall_x, placement.centre_y, placement.centre_z])
+        self.server.initial_camera.look_at = tuple(float(v) for v in 0.6 * centre)
+        self.server.initial_camera.position = (float(centre[0]) * 0.4, float(centre[1]) - 1.3,
+                                               float(centre[2]) + 0.5)
+
+    def set_surfaces(self, surfaces, source: str):
+        """Draw ``surfaces`` (geometry.Surface), replacing any drawn before; ``source`` says
+        where their parameters came from."""
+        with self._lock:
+            for handle in self._surfaces:
+                handle.remove()
+            self._surfaces = []
+            for surface in surfaces:
+                box = draw.surface_box(surface)
+                self._surfaces.append(self.server.scene.add_box(
+                    f"/surfaces/{box.name}", dimensions=box.size, position=box.centre,
+                    wxyz=box.wxyz, color=SURFACE_COLOUR, opacity=0.55))
+            names = ", ".join(s.name for s in surfaces) or "none"
+            self.surfaces_note.content = f"surfaces: {names} ({source})"
+
+    def _pose_arm(self, joints):
+        if joints is None or joints == self._last_joints:
+            return
+        cfg = np.array([joints.get(name, 0.0) for name in self._actuated])
+        self.robot.update_cfg(cfg)
+        self._last_joints = joints
+
+    def _draw_chunks(self, prefix, chunks, points, colours=None):
+        draw_now, removed = chunks.update(points, colours)
+        for index, (part, part_colours) in draw_now.items():
+            segs, seg_colours = draw.segments(part, part_colours)
+            self.server.scene.add_line_segments(
+                f"{prefix}/{index}", points=segs,
+                colors=seg_colours if seg_colours is not None else REFERENCE_COLOUR,
+                thickness=3.0 if seg_colours is not None else 2.0, thickness_units="screen")
+        for index in removed:
+            self.server.scene.remove_by_name(f"{prefix}/{index}")
+
+    # -- the panel --------------------------------------------------------------------------------
+
+    def _build_panel(self, title_lines):
+        gui = self.server.gui
+        gui.configure_theme(control_width="large")
+        gui.add_markdown("  \n".join(title_lines))
+        self.surfaces_note = gui.add_markdown("surfaces: not known yet")
+        self.readout = gui.add_html(self._readout_html(None, None, None, None))
+        if self.controls is not None:
+            self._build_controls()
+        if self.timeline is not None:
+            self._build_timeline()
+        gui.add_html(draw.colour_bar_html(self.config["force_colour_max"]))
+        window = self.config["window"]
+        self.force_plot = gui.add_uplot(
+            data=(np.zeros(2), np.zeros(2), np.zeros(2)),
+            series=({"label": "t (s)"},
+                    {"label": "F along F_D (N)", "stroke": "#d62728", "width": 2},
+                    {"label": "|F_D| (N)", "stroke": "#1f77b4", "dash": [6, 4], "width": 2}),
+            title=f"force, last {window:g} s", scales={"x": {"time": False}}, aspect=2.0)
+        self.error_plot = gui.add_uplot(
+            data=(np.zeros(2), np.zeros(2)),
+            series=({"label": "t (s)"},
+                    {"label": "|tip - reference| (mm)", "stroke": "#2ca02c", "width": 2}),
+            title=f"tip position error, last {window:g} s", scales={"x": {"time": False}},
+            aspect=2.5)
+
+    def _readout_html(self, t, force, desired, law):
+        def number(value, digits):
+            return "-" if value is None else f"{value:.{digits}f}"
+
+        return (f'<div style="padding: 0 0.5em">t = <span id="puma-view-time">{number(t, 3)}'
+                f'</span> s &nbsp; |F| = <b><span id="puma-view-force">{number(force, 2)}'
+                f'</span> N</b> &nbsp; F_D = <span id="puma-view-desired">'
+                f'{number(desired, 1)}</span> N<br>law: <span id="puma-view-law">'
+                f'{html.escape(law or "-")}</span></div>')
+
+    def _build_controls(self):
+        gui = self.server.gui
+        with gui.add_folder("Controls"):
+            self.law_dropdown = gui.add_dropdown("law", tuple(self.controls.laws))
+            self.status = gui.add_html(self._status_html(""))
+            self.gains_folder = gui.add_folder("gains")
+            reset = gui.add_button("Reset the sim")
+        self.law_dropdown.on_update(self._on_law)
+        reset.on_click(lambda event: self._show_status(self.controls.reset(), "reset"))
+
+    def _status_html(self, text, ok=True):
+        colour = "inherit" if ok else "#c0392b"
+        return (f'<div id="puma-view-status" style="padding: 0 0.5em; color: {colour}">'
+                f'{html.escape(text)}</div>')
+
+    def _show_status(self, reason, what):
+        self.status.content = self._status_html(reason or f"{what}: done", ok=not reason)
+
+    def _on_law(self, event):
+        if event.client is None:   # set by the view itself (the controller's active law)
+            return
+        name = self.law_dropdown.value
+        reason = self.controls.set_algorithm(name)
+        self._show_status(reason, f"law {name}")
+        if reason and self._law is not None:
+            self.law_dropdown.value = self._law   # the controller kept its law
+        elif not reason:
+            self._use_law(name)
+
+    def _use_law(self, law):
+        """Show ``law`` in the dropdown and its gains as sliders (the controller's active law)."""
+        with self._lock:
+            if law == self._law:
+                return
+            self._law = law
+            if law in self.law_dropdown.options:
+                self.law_dropdown.value = law
+            for handle in self._gain_handles:
+                handle.remove()
+            self._gain_handles = []
+            gains = self.controls.gains(law)
+            with self.gains_folder:
+                for gain in gains:
+                    slider = self.server.gui.add_slider(
+                        gain.name.split(".", 1)[1], min=gain.low, max=gain.high,
+                        step=slider_step(gain.value, gain.low, gain.high), initial_value=gain.value,
+                        hint=f"{gain.name}: {gain.description} [{gain.low:g}, {gain.high:g}]")
+                    slider.on_update(partial(self._on_gain, gain))
+                    self._gain_handles.append(slider)
+
+    def _on_gain(self, gain, event):
+        if event.client is None:
+            return
+        value = float(event.target.value)
+        reason = self.controls.set_gain(gain.name, value)
+        self._show_status(reason, f"{gain.name} = {value:g}")
+
+    def _build_timeline(self):
+        gui, timeline = self.server.gui, self.timeline
+        with gui.add_folder("Timeline"):
+            self.play_button = gui.add_button("Pause" if timeline.playing else "Play")
+            self.time_slider = gui.add_slider(
+                "time (s)", min=float(timeline.start), max=float(max(timeline.end,
+                                                                     timeline.start + 1e-3)),
+                step=0.001, initial_value=float(timeline.start))
+            self.speed = gui.add_dropdown("speed", SPEEDS, initial_value="1")
+        self.play_button.on_click(lambda event: self._toggle())
+        self.time_slider.on_update(
+            lambda event: event.client is not None and timeline.seek(event.target.value))
+        self.speed.on_update(lambda event: timeline.set_speed(float(event.target.value)))
+
+    def _toggle(self):
+        self.timeline.toggle()
+        self.play_button.label = "Pause" if self.timeline.playing else "Play"
+
+    # -- one update -------------------------------------------------------------------------------
+
+    def render(self, frame):
+        """Draw ``frame`` (data.Frame)."""
+        self._frames += 1
+        self._pose_arm(frame.joints)
+        force = None
+        if frame.tip is not None and frame.force is not None:
+            arrow = draw.force_arrow(frame.tip, frame.force, self.config["force_scale"])
+            force = arrow.magnitude
+            self.arrow.points = np.array([[arrow.start, arrow.end]])
+            self.arrow.visible = arrow.visible
+            self.label.position = arrow.label_position
+            self.label.text = f"{arrow.magnitude:.1f} N"
+            self.label.visible = arrow.visible
+        self.readout.content = self._readout_html(
+            frame.t, force, float(np.linalg.norm(frame.desired)), frame.algorithm)
+        if len(frame.path) >= 2:
+            colours = draw.force_colours(frame.path_force, self.config["force_colour_max"])
+            self._draw_chunks("/path", self._path_chunks, frame.path, colours)
+        elif self._frames > 1:
+            self._draw_chunks("/path", self._path_chunks, np.zeros((0, 3)), np.zeros((0, 3)))
+        self._draw_chunks("/reference", self._reference_chunks, frame.reference)
+        if self._frames % PLOT_EVERY == 1 and len(frame.plot_t) >= 2:
+            self.force_plot.data = (frame.plot_t, frame.plot_force, frame.plot_desired)
+            self.error_plot.data = (frame.plot_t, frame.plot_error)
+        if self.controls is not None and frame.algorithm and frame.algorithm != self._law:
+            self._use_law(frame.algorithm)
+        if self.timeline is not None and abs(self.time_slider.value - frame.t) > 1e-4:
+            self.time_slider.value = float(frame.t)
