@@ -108,7 +108,7 @@ def run_bag(bag, config) -> int:
 
     def step():
         t = playback.time()
-        if t != shown[0]:
+        if t != shown[0] and scene.due():
             scene.render(timeline.buffer.frame(t, config["window"]))
             shown[0] = t
 
@@ -267,7 +267,7 @@ def run_live(args) -> int:
         return got
 
     sim = SimParameters(AsyncParameterClient(node, config["sim"]))
-    law_shown = [None]
+    law_shown, fresh = [None], [False]
 
     def step():
         if sim.poll():
@@ -277,8 +277,9 @@ def run_live(args) -> int:
                 note += (f"; the simulator runs {values['robot']}, this view shows "
                          f"{model.name} (set the view's robot parameter)")
             scene.set_surfaces(surfaces_of(values, model), note)
-        if drain() or buffer.algorithms[-1:] != law_shown[0]:
-            law_shown[0] = buffer.algorithms[-1:]
+        fresh[0] |= drain() or buffer.algorithms[-1:] != law_shown[0]
+        if fresh[0] and scene.due():
+            law_shown[0], fresh[0] = buffer.algorithms[-1:], False
             scene.render(buffer.frame(None, config["window"]))
 
     def loop():

@@ -1,7 +1,7 @@
 """puma_launch: run one scenario as plain processes (ROS launch is not available).
 
     puma_launch SCENARIO.yaml [--algorithm LAW] [--robot ROBOT] [--domain-id N] [--record DIR]
-                              [--timeout S] [--grace S]
+                              [--view] [--view-port PORT] [--timeout S] [--grace S]
 
 SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
 ``scenarios/circle.yaml``: the current directory's config/ first, then the installed share; the
@@ -14,7 +14,10 @@ checked against the nodes' specs. Each node runs as ``<console script> --ros-arg
 RUN.yaml`` with that one file (removed at exit). With ``--record DIR`` the recorder
 ``puma_ros bag record -o DIR --all --node-name recorder --ready-for puma_sim`` runs as a fourth
 process (a lockstep sim with ``lockstep_wait_for: [..., recorder]`` waits until it records), given
-the scenario's ``robot`` for the bag's /robot_description and /tf. Every
+the scenario's ``robot`` for the bag's /robot_description and /tf. With ``--view`` the 3D view in
+the browser, ``puma_view --ros-args --params-file RUN.yaml -p port:=PORT`` (default 8080), runs
+beside them (it prints the page's URL; the robot comes from ``/**``), and a lockstep sim also
+waits for it, so that the view draws the run from t = 0. Every
 section is checked before anything starts: a section that names no node of the scenario (a typo),
 or one that is not a mapping with ``ros__parameters``, is refused naming it. Console scripts are taken from the
 launcher's own directory (bin/ of a pip install, lib/puma_force_control/ of colcon), then from the
@@ -58,6 +61,8 @@ from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
 from puma_force_control.scenario import NODES, RECORDER, check_sections, compose
 
 DONE_TOPIC = "/trajectory/done"
+VIEW = "puma_view"
+DEFAULT_VIEW_PORT = 8080
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
 EXIT_DIED, EXIT_TIMEOUT = 1, 124
@@ -82,24 +87,29 @@ def find_executable(name: str) -> str:
 
 
 def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None,
-                 recorded=False) -> Path:
-    """The run's params file (scenario.compose) written into ``directory``; ``recorded``: a
-    lockstep sim also waits for the recorder, so that the bag holds every step from t = 0."""
+                 recorded=False, viewed=False) -> Path:
+    """The run's params file (scenario.compose) written into ``directory``; ``recorded``
+    (``viewed``): a lockstep sim also waits for the recorder (the view), so that the bag (the
+    view) holds every step from t = 0."""
     with open(scenario, encoding="utf-8") as f:
         raw = yaml.safe_load(f) or {}
     composed = compose(raw, algorithm, robot, source=scenario)
     sim = composed["puma_sim"]["ros__parameters"]
-    if recorded and sim.get("mode") == "lockstep":
+    if sim.get("mode") == "lockstep":
         waits = list(sim.get("lockstep_wait_for") or [])
-        sim["lockstep_wait_for"] = waits + [RECORDER] * (RECORDER not in waits)
+        for wanted, name in ((recorded, RECORDER), (viewed, VIEW)):
+            if wanted and name not in waits:
+                waits.append(name)
+        sim["lockstep_wait_for"] = waits
     path = Path(directory) / f"{scenario.stem}.run.yaml"
     path.write_text(f"# composed by puma_launch from {scenario}\n"
                     + yaml.safe_dump(composed, sort_keys=False))
     return path
 
 
-def scenario_commands(params_file: Path, record_dir=None) -> list:
-    """The processes of a composed params file, recorder first so it sees every topic appear."""
+def scenario_commands(params_file: Path, record_dir=None, view_port=None) -> list:
+    """The processes of a composed params file, recorder (and view) first so they see every topic
+    appear; ``view_port``: with puma_view serving on that port."""
     with open(params_file, encoding="utf-8") as f:
         check_sections(yaml.safe_load(f) or {}, params_file)
     commands = []
@@ -110,6 +120,9 @@ def scenario_commands(params_file: Path, record_dir=None) -> list:
         # the run's file: the recorder reads its own section and /** (the robot, for the bag's
         # /robot_description and /tf)
         commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file])))
+    if view_port is not None:
+        commands.append(NodeCommand(VIEW, [find_executable(VIEW)] + _params_args([params_file])
+                                    + ["-p", f"port:={int(view_port)}"]))
     for name in NODES:
         commands.append(NodeCommand(name, [find_executable(name)] + _params_args([params_file])))
     return commands
@@ -285,6 +298,10 @@ def parse_args(argv=None):
                         "a path; default: the scenario's, else puma560_thesis)")
     parser.add_argument("--domain-id", type=int, help="ROS_DOMAIN_ID for every node")
     parser.add_argument("--record", metavar="DIR", help="also record all topics into DIR")
+    parser.add_argument("--view", action="store_true", help="also run puma_view, the 3D view "
+                        "in the browser (it prints the URL)")
+    parser.add_argument("--view-port", type=int, metavar="PORT", help="with --view: the page's "
+                        f"port (default {DEFAULT_VIEW_PORT}; 0: any free one)")
     parser.add_argument("--timeout", type=float, help="stop after this many wall-clock seconds")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds between SIGINT, SIGTERM and SIGKILL (default 5)")
@@ -300,9 +317,12 @@ def main(argv=None) -> int:
             scenario, origin = locate_config(args.scenario)
             scenario = scenario.resolve()
             print(f"{LOG_PREFIX} scenario {scenario} (from {origin})", flush=True)
+            viewed = args.view or args.view_port is not None
             params_file = compose_file(scenario, Path(directory), args.algorithm, args.robot,
-                                       recorded=args.record is not None)
-            commands = scenario_commands(params_file, args.record)
+                                       recorded=args.record is not None, viewed=viewed)
+            port = (DEFAULT_VIEW_PORT if args.view_port is None else args.view_port) \
+                if viewed else None
+            commands = scenario_commands(params_file, args.record, port)
         except (OSError, ValueError, yaml.YAMLError) as exc:
             _error(str(exc))
             return EXIT_DIED

@@ -21,6 +21,7 @@ import numpy as np
 
 NS = 1_000_000_000
 PLOT_POINTS = 600         # at most this many points per plotted series (decimated)
+PATH_POINTS = 20000       # the drawn path's points at most (every 2^k-th sample beyond)
 
 
 class Growing:
@@ -76,6 +77,17 @@ def decimate(n: int, points=PLOT_POINTS) -> slice:
     """Every k-th of n samples, the last one kept, at most ``points`` of them."""
     step = max(1, math.ceil(n / points))
     return slice((n - 1) % step, n, step)
+
+
+def path_sampling(n: int, points=PATH_POINTS):
+    """Indices of the drawn path among n samples: every 2^k-th from the first (k the smallest
+    that keeps at most ``points``), and the last: the chosen samples stay the same as the path
+    grows until k steps up (so a growing path redraws only its end)."""
+    step = 1
+    while n > step * points:
+        step *= 2
+    index = np.arange(0, n, step)
+    return index if index[-1] == n - 1 else np.append(index, n - 1)
 
 
 class RunBuffer:
@@ -231,8 +243,9 @@ class RunBuffer:
         if n:
             rows = samples[:n]
             frame.tip, frame.force = rows[-1, 1:4].copy(), rows[-1, 4:7].copy()
-            frame.path = rows[:, 1:4]
-            frame.path_force = np.linalg.norm(rows[:, 4:7], axis=1)
+            path = rows[path_sampling(n)]
+            frame.path = path[:, 1:4]
+            frame.path_force = np.linalg.norm(path[:, 4:7], axis=1)
             first = int(np.searchsorted(rows[:, 0], t - window, side="left"))
             shown = rows[first:][decimate(n - first)]
             frame.plot_t = shown[:, 0]

@@ -93,17 +93,18 @@ def segments(points, colours=None):
 
 class Chunks:
     """A polyline drawn as chunks of ``size`` points (each overlapping the next by one point):
-    ``update(points, colours)`` -> (chunks to (re)draw {index: (points, colours)}, indices to
-    remove). A chunk is redrawn when its points changed; the path may grow, shrink (a scrub back)
-    or be replaced (a new run)."""
+    ``update(points, values)`` -> (chunks to (re)draw {index: (points, values)}, indices to
+    remove); ``values`` (per point, e.g. |F|) are cut like the points. A chunk is redrawn when
+    its span or its end points changed: the path may grow, shrink (a scrub back) or be replaced
+    (a new run, another decimation); the cost is per chunk, not per point."""
 
     def __init__(self, size=200):
         if size < 2:
             raise ValueError("a chunk needs at least two points")
         self.size = size
-        self._sent = {}   # index -> (first, last, a cheap fingerprint)
+        self._sent = {}   # index -> (first, last, end points)
 
-    def update(self, points, colours=None):
+    def update(self, points, values=None):
         points = np.asarray(points, float)
         n = len(points)
         step = self.size - 1
@@ -111,10 +112,10 @@ class Chunks:
         draw = {}
         for index in range(count):
             first, last = index * step, min(index * step + self.size, n)
-            part = points[first:last]
-            key = (first, last, part[0].tobytes(), part[-1].tobytes(), float(part.sum()))
+            key = (first, last, points[first].tobytes(), points[last - 1].tobytes())
             if self._sent.get(index) != key:
-                draw[index] = (part, None if colours is None else np.asarray(colours)[first:last])
+                draw[index] = (points[first:last],
+                               None if values is None else np.asarray(values)[first:last])
                 self._sent[index] = key
         removed = sorted(i for i in self._sent if i >= count)
         for index in removed:

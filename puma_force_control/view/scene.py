@@ -16,6 +16,7 @@ panel's callbacks run in viser's threads.
 """
 import html
 import threading
+import time
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -25,12 +26,14 @@ import viser
 import yourdfpy
 from viser.extras import ViserUrdf
 
+from puma_force_control.rotations import matrix_to_quaternion
 from puma_force_control.view import draw
 
 PATH_CHUNK = 250               # points per chunk of the drawn and reference paths
 PLOT_EVERY = 3                 # plots get every third scene update
+IDLE_PERIOD = 0.5              # s between updates while no browser has the page open
 SPEEDS = ("0.1", "0.25", "0.5", "1", "2", "4")
-REFERENCE_COLOUR = (150, 150, 150)
+REFERENCE_COLOUR = (120, 120, 120)
 ARROW_COLOUR = (220, 40, 40)
 SURFACE_COLOUR = (170, 185, 210)
 
@@ -112,6 +115,8 @@ class ViewScene:
         self._gain_handles = []
         self._law = None
         self._surfaces = []
+        self._sent = {}
+        self._last_render = -float("inf")
         self._build_scene(urdf, placement)
         self._build_panel(title_lines)
 
@@ -131,7 +136,14 @@ class ViewScene:
         scene.add_grid("/ground", width=2.0, height=2.0, position=(0.0, 0.0, -0.6),
                        cell_size=0.1)
         self.robot = ViserUrdf(self.server, urdf, root_node_name="/robot")
+        self._urdf = urdf
         self._actuated = self.robot.get_actuated_joint_names()
+        # the frames of the moving joints: only they change (ViserUrdf.update_cfg sets every
+        # joint's frame, two messages each); the helper keeps them in its private lists
+        joints = getattr(self.robot, "_joint_map_values", None)
+        frames = getattr(self.robot, "_joint_frames", None)
+        self._moving = None if joints is None or frames is None else [
+            (joint, frame) for joint, frame in zip(joints, frames) if joint.type != "fixed"]
         self.arrow = scene.add_arrows("/force/arrow", points=np.zeros((1, 2, 3)),
                                       colors=ARROW_COLOUR, shaft_radius=0.004,
                                       head_radius=0.01, head_length=0.025, visible=False)
@@ -161,17 +173,45 @@ class ViewScene:
         if joints is None or joints == self._last_joints:
             return
         cfg = np.array([joints.get(name, 0.0) for name in self._actuated])
-        self.robot.update_cfg(cfg)
         self._last_joints = joints
+        if self._moving is None:
+            self.robot.update_cfg(cfg)
+            return
+        self._urdf.update_cfg(cfg)
+        for joint, frame in self._moving:
+            T = self._urdf.get_transform(joint.child, joint.parent)
+            x, y, z, w = matrix_to_quaternion(T[:3, :3])
+            frame.wxyz = (w, x, y, z)
+            frame.position = T[:3, 3]
 
-    def _draw_chunks(self, prefix, chunks, points, colours=None):
-        draw_now, removed = chunks.update(points, colours)
-        for index, (part, part_colours) in draw_now.items():
-            segs, seg_colours = draw.segments(part, part_colours)
+    def _set(self, handle, name, value):
+        """Set a property only when it changes (each set is a message to every browser)."""
+        key = (id(handle), name)
+        if self._sent.get(key) != value:
+            self._sent[key] = value
+            setattr(handle, name, value)
+
+    @property
+    def watched(self) -> bool:
+        """Whether a browser has the page open."""
+        return bool(self.server.get_clients())
+
+    def due(self) -> bool:
+        """Whether to draw now: always while a browser watches, every IDLE_PERIOD otherwise
+        (the page a browser then opens is at most that old, until the next update)."""
+        return self.watched or time.monotonic() - self._last_render >= IDLE_PERIOD
+
+    def _draw_chunks(self, prefix, chunks, points, forces=None):
+        """The changed chunks of a path: coloured by ``forces`` (|F| per point), else grey."""
+        draw_now, removed = chunks.update(points, forces)
+        for index, (part, part_forces) in draw_now.items():
+            colours = None if part_forces is None else draw.force_colours(
+                part_forces, self.config["force_colour_max"])
+            segs, seg_colours = draw.segments(part, colours)
             self.server.scene.add_line_segments(
                 f"{prefix}/{index}", points=segs,
                 colors=seg_colours if seg_colours is not None else REFERENCE_COLOUR,
-                thickness=3.0 if seg_colours is not None else 2.0, thickness_units="screen")
+                thickness=4.0 if seg_colours is not None else 1.5, thickness_units="screen")
         for index in removed:
             self.server.scene.remove_by_name(f"{prefix}/{index}")
 
@@ -290,25 +330,27 @@ class ViewScene:
     # -- one update -------------------------------------------------------------------------------
 
     def render(self, frame):
-        """Draw ``frame`` (data.Frame)."""
+        """Draw ``frame`` (data.Frame): its messages go to the browsers together."""
+        self._last_render = time.monotonic()
+        with self.server.atomic():
+            self._render(frame)
+
+    def _render(self, frame):
         self._frames += 1
         self._pose_arm(frame.joints)
         force = None
         if frame.tip is not None and frame.force is not None:
             arrow = draw.force_arrow(frame.tip, frame.force, self.config["force_scale"])
             force = arrow.magnitude
-            self.arrow.points = np.array([[arrow.start, arrow.end]])
-            self.arrow.visible = arrow.visible
-            self.label.position = arrow.label_position
-            self.label.text = f"{arrow.magnitude:.1f} N"
-            self.label.visible = arrow.visible
-        self.readout.content = self._readout_html(
-            frame.t, force, float(np.linalg.norm(frame.desired)), frame.algorithm)
-        if len(frame.path) >= 2:
-            colours = draw.force_colours(frame.path_force, self.config["force_colour_max"])
-            self._draw_chunks("/path", self._path_chunks, frame.path, colours)
-        elif self._frames > 1:
-            self._draw_chunks("/path", self._path_chunks, np.zeros((0, 3)), np.zeros((0, 3)))
+            if arrow.visible:
+                self.arrow.points = np.array([[arrow.start, arrow.end]])
+                self.label.position = arrow.label_position
+            self._set(self.label, "text", f"{arrow.magnitude:.1f} N")
+            self._set(self.arrow, "visible", arrow.visible)
+            self._set(self.label, "visible", arrow.visible)
+        self._set(self.readout, "content", self._readout_html(
+            frame.t, force, float(np.linalg.norm(frame.desired)), frame.algorithm))
+        self._draw_chunks("/path", self._path_chunks, frame.path, frame.path_force)
         self._draw_chunks("/reference", self._reference_chunks, frame.reference)
         if self._frames % PLOT_EVERY == 1 and len(frame.plot_t) >= 2:
             self.force_plot.data = (frame.plot_t, frame.plot_force, frame.plot_desired)
