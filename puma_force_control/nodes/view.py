@@ -96,7 +96,7 @@ def run_bag(bag, config) -> int:
         surfaces = geometry.surfaces_for("planar", model.task)
         source = (f"assumed: {timeline.parameters_source}, so a planar wall at {robot}'s task "
                   "placement")
-    playback = Playback(timeline.start, timeline.end)
+    playback = Playback(timeline.start, timeline.end, playing=False)   # plays once watched
     scene = ViewScene(config, urdf, model.task, [
         f"**puma_view** · bag `{Path(bag).name}` · robot `{robot}`",
         f"{timeline.end - timeline.start:.2f} s of sim time, from {timeline.start:.3f} s"],
@@ -104,9 +104,13 @@ def run_bag(bag, config) -> int:
     scene.set_surfaces(surfaces, source)
     print(f"puma_view: open {scene.url} in a browser (bag {bag}, {robot}); Ctrl-C to stop",
           flush=True)
-    shown = [None]
+    shown, started = [None], [False]
 
     def step():
+        if not started[0] and scene.watched:   # the first browser sees it from the start
+            started[0] = True
+            playback.play()
+            scene.play_button.label = "Pause"
         t = playback.time()
         if t != shown[0] and scene.due():
             scene.render(timeline.buffer.frame(t, config["window"]))

@@ -88,12 +88,12 @@ def load_urdf(source) -> yourdfpy.URDF:
 
 
 def slider_step(value: float, low: float, high: float) -> float:
-    """A step fine enough for ``value`` (a hundredth of its order of magnitude) and at most
-    10^6 steps over the range; the slider's number field takes any value in between."""
+    """A step fine enough for ``value`` (a hundredth of its order of magnitude; a millionth of
+    the range for 0) and at most 10^6 steps over the range; the slider's number field takes any
+    value in between."""
     span = high - low
-    magnitude = abs(value) if value else span
-    step = 10.0 ** (np.floor(np.log10(magnitude)) - 2) if magnitude > 0 else 1.0
-    return float(max(step, span / 1e6))
+    fine = 10.0 ** (np.floor(np.log10(abs(value))) - 2) if value else 0.0
+    return float(max(fine, span / 1e6)) if span > 0 else 1.0
 
 
 class ViewScene:

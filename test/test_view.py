@@ -1,0 +1,226 @@
+"""puma_view's ROS-free parts: the run buffer and its frames, the bag timeline, the playback
+clock, the colour scale, the force arrow, the surface boxes, the chunked paths, its parameters
+and bag-mode command line; and the scene on a real viser server (no browser). The browser tests
+are in test_view_browser.py."""
+import numpy as np
+import pytest
+import yaml
+
+from puma_force_control import geometry
+from puma_force_control.parameters import ParameterError
+from puma_force_control.rotations import quaternion_to_matrix
+from puma_force_control.view import draw
+from puma_force_control.view.config import VIEW_PARAMETERS, bag_mode_config, parse_bag_args
+from puma_force_control.view.data import (
+    NS,
+    Playback,
+    RunBuffer,
+    decimate,
+    force_along_desired,
+    path_sampling,
+    recorded_sim_parameters,
+)
+
+MS = 1_000_000
+
+
+def pressing_run(buffer, steps=1000, dt_ms=2):
+    """A run: the tip along y on the wall, pressing 15 N along x from step 100 on."""
+    for k in range(steps):
+        t = k * dt_ms * MS
+        buffer.add_joint_state(t, ("j1", "j2"), (0.001 * k, -0.001 * k))
+        buffer.add_tip(t, (0.6, 0.0001 * k, 0.0))
+        buffer.add_force(t, (15.0 if k >= 100 else 0.0, 0.0, 0.0))
+        if k % 25 == 0:
+            buffer.add_desired(t, (15.0, 0.0, 0.0))
+            buffer.add_horizon(t, [(t + j * 10 * MS, (0.605, 0.0001 * (k + 5 * j), 0.0))
+                                   for j in range(20)])
+    return buffer
+
+
+def test_the_frame_at_a_time_holds_what_was_known_then():
+    buffer = pressing_run(RunBuffer(joint_history=True))
+    frame = buffer.frame(1.0, window=0.5)
+    assert frame.t == 1.0
+    assert frame.joints == pytest.approx({"j1": 0.5, "j2": -0.5})
+    np.testing.assert_allclose(frame.tip, (0.6, 0.05, 0.0))
+    np.testing.assert_allclose(frame.force, (15.0, 0.0, 0.0))
+    np.testing.assert_allclose(frame.desired, (15.0, 0.0, 0.0))
+    assert len(frame.path) == 501 and frame.path_force[0] == 0.0 and frame.path_force[-1] == 15.0
+    # the horizons sent by t = 1.0 reach 0.19 s ahead of their stamps
+    assert frame.reference[-1][1] == pytest.approx(0.0001 * (500 + 5 * 19))
+    # the plots: the window's samples, the force along F_D, the tip 5 mm in front of the
+    # reference
+    assert frame.plot_t[0] == pytest.approx(0.5) and frame.plot_t[-1] == pytest.approx(1.0)
+    np.testing.assert_allclose(frame.plot_force, 15.0)
+    np.testing.assert_allclose(frame.plot_desired, 15.0)
+    np.testing.assert_allclose(frame.plot_error, 5.0, atol=1e-6)
+    newest = buffer.frame()
+    assert newest.t == pytest.approx(1.998) and len(newest.path) == 1000
+
+
+def test_tip_and_force_are_joined_by_stamp_in_any_arrival_order():
+    buffer = RunBuffer()
+    for k in range(5):
+        buffer.add_tip(k * MS, (k, 0.0, 0.0))
+    for k in range(5):
+        buffer.add_force(k * MS, (0.0, 0.0, k))
+    buffer.add_force(7 * MS, (1.0, 0.0, 0.0))   # its tip never comes: not a sample
+    frame = buffer.frame()
+    assert len(frame.path) == 5
+    np.testing.assert_allclose(frame.path[:, 0], frame.path_force)
+
+
+def test_time_going_back_starts_a_new_run():
+    buffer = pressing_run(RunBuffer())
+    buffer.add_tip(0, (0.1, 0.2, 0.3))
+    buffer.add_force(0, (1.0, 0.0, 0.0))
+    frame = buffer.frame()
+    assert len(frame.path) == 1 and frame.t == 0.0
+
+
+def test_the_force_along_f_d_and_without_a_set_point():
+    force = np.array([[3.0, 4.0, 0.0], [3.0, 4.0, 0.0]])
+    desired = np.array([[0.0, 10.0, 0.0], [0.0, 0.0, 0.0]])
+    np.testing.assert_allclose(force_along_desired(force, desired), (4.0, 5.0))
+
+
+def test_decimation_keeps_the_last_sample_and_a_stable_path():
+    assert len(range(10)[decimate(10, 4)]) <= 4 and range(10)[decimate(10, 4)][-1] == 9
+    a, b = path_sampling(50_001, 20_000), path_sampling(50_100, 20_000)
+    assert a[-1] == 50_000 and b[-1] == 50_099
+    np.testing.assert_array_equal(a[:-1], b[:len(a) - 1])   # the same samples as it grows
+    np.testing.assert_array_equal(path_sampling(5, 20_000), np.arange(5))
+
+
+def test_the_playback_clock_plays_pauses_scrubs_and_stops_at_the_end():
+    clock = Playback(1.0, 3.0, now=100.0)
+    assert clock.time(100.5) == 1.5
+    clock.set_speed(2.0, now=100.5)
+    assert clock.time(101.0) == 2.5
+    clock.pause(101.0)
+    assert clock.time(150.0) == 2.5 and not clock.playing
+    clock.seek(0.0, now=150.0)
+    assert clock.time(151.0) == 1.0
+    clock.play(151.0)
+    assert clock.time(160.0) == 3.0 and not clock.playing   # the end: paused there
+    clock.toggle(160.0)                                      # play again: from the start
+    assert clock.playing and clock.time(160.0) == 1.0
+    with pytest.raises(ValueError):
+        clock.set_speed(0.0)
+
+
+def test_the_colour_scale_and_its_bar_share_their_stops():
+    colours = draw.force_colours([0.0, 15.0, 30.0, 99.0], top=30.0)
+    assert tuple(colours[0]) == draw.COLOUR_STOPS[0][1]
+    assert tuple(colours[2]) == tuple(colours[3]) == draw.COLOUR_STOPS[-1][1]
+    assert colours.dtype == np.uint8 and colours.shape == (4, 3)
+    bar = draw.colour_bar_html(30.0)
+    assert all(f"rgb{tuple(c)}" in bar for _, c in draw.COLOUR_STOPS)
+    assert "<span>30</span>" in bar and "<span>0</span>" in bar
+
+
+def test_the_force_arrow_points_from_the_tip_along_f():
+    arrow = draw.force_arrow((0.6, 0.0, 0.1), (15.0, 0.0, 0.0), scale=0.01)
+    np.testing.assert_allclose(arrow.end, (0.75, 0.0, 0.1))
+    assert arrow.visible and arrow.magnitude == 15.0
+    assert not draw.force_arrow((0, 0, 0), (0.01, 0, 0), 0.01).visible
+
+
+@pytest.mark.parametrize("kind", ["planar", "discontinuous", "planar_slot"])
+def test_a_surface_box_has_its_face_where_the_surface_is(kind):
+    for surface in geometry.surfaces_for(kind, geometry.TaskPlacement(wall_x=0.5, centre_y=0.1)):
+        box = draw.surface_box(surface)
+        w, x, y, z = box.wxyz
+        R = quaternion_to_matrix((x, y, z, w))
+        point, normal, u, v = surface.arrays()
+        np.testing.assert_allclose(R[:, 0], normal, atol=1e-12)   # box x: the normal
+        # the face's centre is half a thickness in front of the box's centre
+        face = box.centre + 0.5 * box.size[0] * normal
+        assert np.dot(face - point, normal) == pytest.approx(0.0, abs=1e-12)
+        assert surface.penetration(box.centre) == pytest.approx(0.5 * surface.thickness)
+        assert box.size[1] == pytest.approx(surface.extent_u[1] - surface.extent_u[0])
+
+
+def test_chunks_redraw_only_what_changed():
+    chunks = draw.Chunks(size=4)
+    points = np.column_stack([np.arange(10.0), np.zeros(10), np.zeros(10)])
+    drawn, removed = chunks.update(points[:5], np.arange(5.0))
+    assert sorted(drawn) == [0, 1] and not removed
+    np.testing.assert_array_equal(drawn[1][0][:, 0], (3.0, 4.0))   # overlapping by a point
+    drawn, removed = chunks.update(points[:8])
+    assert sorted(drawn) == [1, 2] and not removed                 # chunk 0 is unchanged
+    drawn, removed = chunks.update(points[:8])
+    assert not drawn and not removed
+    drawn, removed = chunks.update(points[:3])                     # a scrub back
+    assert sorted(drawn) == [0] and removed == [1, 2]
+    drawn, removed = chunks.update(points[:1])
+    assert not drawn and removed == [0]
+
+
+def test_segments_of_a_polyline():
+    segs, colours = draw.segments(np.arange(9.0).reshape(3, 3), np.zeros((3, 3)))
+    assert segs.shape == (2, 2, 3) and colours.shape == (2, 2, 3)
+    np.testing.assert_array_equal(segs[1], [[3, 4, 5], [6, 7, 8]])
+
+
+def test_bag_mode_reads_the_ros_arguments_without_ros(tmp_path):
+    params = tmp_path / "run.yaml"
+    params.write_text(yaml.safe_dump({
+        "/**": {"ros__parameters": {"robot": "xarm6", "surface": "planar"}},
+        "puma_view": {"ros__parameters": {"port": 9001}}}))
+    bag, values = parse_bag_args(["puma_view", "--bag", "b1", "--ros-args", "--params-file",
+                                  str(params), "-p", "window:=2.5", "--log-level", "warn"])
+    assert bag == "b1" and values == {"robot": "xarm6", "port": 9001, "window": 2.5}
+    config = bag_mode_config(values)
+    assert config["port"] == 9001 and config["rate_hz"] == 30.0
+    assert set(config) == {spec.name for spec in VIEW_PARAMETERS}
+    with pytest.raises(ParameterError, match="rate_hz"):
+        bag_mode_config({"rate_hz": 60.0})   # at most 30 Hz
+    with pytest.raises(ParameterError, match="unknown"):
+        bag_mode_config({"prot": 1})
+    with pytest.raises(ValueError, match="unexpected argument"):
+        parse_bag_args(["puma_view", "--bgs", "x"])
+    assert parse_bag_args(["puma_view", "--ros-args", "-p", "port:=0"]) == (None, {"port": 0})
+
+
+def test_the_sim_parameters_of_a_bag_come_from_a_params_file_beside_it(tmp_path):
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    assert recorded_sim_parameters(bag, [])[0] is None
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump({
+        "puma_sim": {"ros__parameters": {"surface": "discontinuous", "mode": "lockstep"}},
+        "/**": {"ros__parameters": {"wall_x": 0.5}}}))
+    values, source = recorded_sim_parameters(bag, [])
+    assert values == {"surface": "discontinuous", "wall_x": 0.5} and "params.yaml" in source
+
+
+def test_the_scene_draws_a_frame_on_a_real_viser_server():
+    from puma_force_control.robots import load_robot
+    from puma_force_control.view.scene import ViewScene, load_urdf, slider_step
+
+    model = load_robot("puma560_thesis")
+    config = bag_mode_config({"port": 0})
+    scene = ViewScene(config, load_urdf(model.urdf), model.task, ["test"])
+    try:
+        assert scene.url.startswith("http://127.0.0.1:") and not scene.url.endswith(":0")
+        scene.set_surfaces(geometry.surfaces_for("discontinuous", model.task), "test")
+        assert "wall, corner_wall" in scene.surfaces_note.content
+        buffer = RunBuffer()
+        names = model.joint_names
+        for k in range(600):
+            buffer.add_joint_state(k * 2 * MS, names, model.initial_joint_positions)
+            buffer.add_tip(k * 2 * MS, (0.6, 0.0001 * k, 0.0))
+            buffer.add_force(k * 2 * MS, (15.0, 0.0, 0.0))
+            if k % 60 == 0:
+                scene.render(buffer.frame())
+        assert 'id="puma-view-force">15.00<' in scene.readout.content
+        assert scene.label.text == "15.0 N" and scene.arrow.visible
+    finally:
+        scene.close()
+    assert slider_step(0.0008, 0.0, 1.0) == pytest.approx(1e-6)
+    assert slider_step(0.0, 0.0, 1e9) == pytest.approx(1e3)
+
+
+def test_times_are_nanoseconds():
+    assert NS == 1_000_000_000
