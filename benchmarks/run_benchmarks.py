@@ -12,7 +12,10 @@
    p50/p99, against the cost of the model calls alone;
 4. the same task in-process (core classes wired to SimWorld, no DDS, benchmarks/inprocess.py);
 5. the `reproduce` campaign: wall time, and its scaling with the parallel workers;
-6. the recorder: messages/s recorded with zero loss, against the publication rate.
+6. the recorder: messages/s recorded with zero loss, against the publication rate;
+7. puma_view: the lockstep real-time factor of figure 1's run with the view attached
+   (``puma_launch --view``, no browser on the page: it draws at 2 Hz then) against without, runs
+   alternating, target within 5 %; the view's CPU share of one core.
 
 It prints a table (figure | measured | limit/target | ratio | met? | load) and writes every raw
 number, the date, the load average and the command to JSON (default benchmarks/results.json).
@@ -48,9 +51,10 @@ import inprocess  # noqa: E402  (benchmarks/inprocess.py)
 SCENARIO = "scenarios/circle.yaml"
 RATE_HZ = 1000.0
 # one ROS_DOMAIN_ID per measurement, all within 110..130 (tests: 1..90, experiments: 102..109)
-DOMAINS = {"lockstep": 111, "realtime": 112, "ping_pong": 113, "recorder": 114, "profile": 118,
+DOMAINS = {"lockstep": 111, "realtime": 112, "ping_pong": 113, "recorder": 114, "view": 115,
+           "profile": 118,
            "campaign": 120}   # the campaign uses 120 .. 120 + jobs - 1
-TARGETS = {"lockstep_rtf": 2.5, "fresh_share": 0.999, "latency_p99_us": 1000.0,
+TARGETS = {"view_rtf_ratio": 0.95, "lockstep_rtf": 2.5, "fresh_share": 0.999, "latency_p99_us": 1000.0,
            "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0}
 BIN = Path(sys.executable).parent
 STAT_RE = re.compile(r"statistics: (.*)$")
@@ -174,11 +178,11 @@ class NodeCpu:
         return out
 
 
-def launch(params_file, domain, log_path, timeout, extra_env=None):
+def launch(params_file, domain, log_path, timeout, extra_env=None, extra_args=()):
     """puma_launch PARAMS --domain-id N; (exit code, output, wall seconds, node CPU seconds)."""
     env = {**ros_env(domain), **(extra_env or {})}
     argv = [tool("puma_launch"), str(params_file), "--domain-id", str(domain),
-            "--timeout", str(timeout)]
+            "--timeout", str(timeout), *extra_args]
     started = time.perf_counter()
     with open(log_path, "w", encoding="utf-8") as log:
         proc = start(argv, env, stdout=log, stderr=subprocess.STDOUT)
@@ -220,6 +224,35 @@ def bench_lockstep(work: Path, repeats: int) -> dict:
     rtfs = [r["statistics"]["real_time_factor"] for r in runs]
     return {"runs": runs, "real_time_factor_median": float(np.median(rtfs)),
             "real_time_factor_best": float(max(rtfs)), "load": load()}
+
+
+# -- 7. puma_view attached -------------------------------------------------------------------------
+
+def bench_view(work: Path, pairs: int) -> dict:
+    """Figure 1's lockstep run without and with ``--view`` (alternating, so that the machine's
+    load meets both alike): the RTF of each, their medians' ratio, the view's CPU share."""
+    runs = {"without": [], "with": []}
+    view_cpu = []
+    for i in range(pairs):
+        for mode, args in (("without", ()), ("with", ("--view", "--view-port", "0"))):
+            code, text, wall, cpu = launch(inprocess.config_file(SCENARIO), DOMAINS["view"],
+                                           work / f"view_{mode}_{i}.log", timeout=300,
+                                           extra_args=args)
+            if code != 0:
+                raise RuntimeError(f"run {mode} the view exited {code}: see "
+                                   f"{work / f'view_{mode}_{i}.log'}")
+            stats = parse_statistics(text)
+            runs[mode].append(stats["real_time_factor"])
+            if mode == "with":
+                end = max((s[-1][0] for s in cpu.series.values()), default=0.0)
+                loop = stats["wall_time"]
+                view_cpu.append(cpu.rate(end - 0.8 * loop, end - 0.1 * loop).get("puma_view"))
+            print(f"  view run {i + 1}/{pairs} {mode}: real_time_factor "
+                  f"{stats['real_time_factor']:.3f}, load {load()[0]}", flush=True)
+    without, with_view = float(np.median(runs["without"])), float(np.median(runs["with"]))
+    return {"rtf_without": runs["without"], "rtf_with": runs["with"],
+            "rtf_without_median": without, "rtf_with_median": with_view,
+            "ratio": with_view / without, "view_cpu_share": view_cpu, "load": load()}
 
 
 def bench_pybullet(steps: int) -> dict:
@@ -938,6 +971,14 @@ def rows(results: dict) -> list:
             f"offered up to {max(r['achieved_msgs_per_s'] for r in rc['runs']):.0f} msg/s",
             (best["achieved_msgs_per_s"] / max(r["achieved_msgs_per_s"] for r in rc["runs"]))
             if best else 0.0, None, rc)
+    vw = results.get("view")
+    if vw:
+        share = [c for c in vw["view_cpu_share"] if c is not None]
+        row(f"7 lockstep RTF with puma_view / without (medians of {len(vw['rtf_with'])})",
+            f"{vw['rtf_with_median']:.3f}x / {vw['rtf_without_median']:.3f}x"
+            + (f", view cpu {100 * np.median(share):.0f} %" if share else ""),
+            ">= 0.95 target", vw["ratio"] / TARGETS["view_rtf_ratio"],
+            vw["ratio"] >= TARGETS["view_rtf_ratio"], vw)
     return out
 
 
@@ -990,7 +1031,7 @@ def main(argv=None) -> int:
                              "subset)")
     parser.add_argument("--only", nargs="+", metavar="FIGURE",
                         choices=["lockstep", "limits", "realtime", "compute", "inprocess",
-                                 "campaign", "recorder", "profile"],
+                                 "campaign", "recorder", "view", "profile"],
                         help="run only these figures (profile: only the py-spy profile)")
     parser.add_argument("--profile", metavar="DIR",
                         help="also profile a lockstep run with py-spy (pip install py-spy): "
@@ -1001,7 +1042,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     quick = args.quick
     wanted = set(args.only or ["lockstep", "limits", "realtime", "compute", "inprocess",
-                               "campaign", "recorder"])
+                               "campaign", "recorder", "view"])
     if args.skip_campaign:
         wanted.discard("campaign")
     work = Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="puma_bench_"))
@@ -1026,11 +1067,12 @@ def main(argv=None) -> int:
         "realtime": lambda: bench_realtime(work, 5.0 if quick else 30.0),
         "recorder": lambda: bench_recorder(work, [1000.0, 2000.0, 4000.0], 2.0 if quick else 5.0),
         "campaign": lambda: bench_campaign(work, not quick, args.full_campaign_jobs, [1, 2]),
+        "view": lambda: bench_view(work, 2 if quick else 3),
     }
     started = time.perf_counter()
     try:
         for name in ("limits", "compute", "inprocess", "lockstep", "realtime", "recorder",
-                     "campaign"):
+                     "view", "campaign"):
             if name not in wanted:
                 continue
             print(f"[{time.perf_counter() - started:6.0f} s] {name} (load {load()[0]})",
