@@ -224,3 +224,17 @@ def test_the_scene_draws_a_frame_on_a_real_viser_server():
 
 def test_times_are_nanoseconds():
     assert NS == 1_000_000_000
+
+
+def test_help_prints_the_parameters_and_starts_no_node(ros_env):
+    import subprocess
+
+    from ros_helpers import node_command
+
+    done = subprocess.run(node_command("puma_view") + ["--help"], env=ros_env,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("usage: puma_view ")
+    for spec in VIEW_PARAMETERS:
+        assert f"\n  {spec.name} ({spec.type}, default " in done.stdout, spec.name
+    assert "viser" not in done.stderr and "[INFO]" not in done.stdout + done.stderr
