@@ -34,6 +34,7 @@ EXECUTABLES = {
        for law in _registered_laws()},
     "trajectory": "puma_force_control.nodes.trajectory:main",
     "puma_container": "puma_force_control.tools.container:main",
+    "puma_view": "puma_force_control.nodes.view:main",
     "puma_launch": "puma_force_control.tools.launch:main",
     "puma_ros": "puma_force_control.tools.ros_cli:main",
     "puma_experiment": "puma_force_control.tools.experiment:main",
@@ -79,6 +80,7 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
             "puma_force_control.nodes",
             "puma_force_control.robots",
             "puma_force_control.tools",
+            "puma_force_control.view",
             "puma_sim",
         ],
         data_files=data_files,
@@ -88,9 +90,10 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
             "ros-rclpy", "ros-common-interfaces", "ros-rmw-fastrtps-cpp",
             "numpy", "pyyaml", "pybullet", "pin", "matplotlib", "rosbags", "mcap", "mcap-ros2-support",
             "tqdm",   # progress over a campaign's, sweep's or map's runs
+            "viser", "yourdfpy",   # puma_view: the 3D view in the browser, the URDF's meshes
         ],
         extras_require={
-            "test": ["pytest", "colcon-common-extensions", "ruff", "ray[default]"],
+            "test": ["pytest", "colcon-common-extensions", "ruff", "ray[default]", "selenium"],
             "ray": ["ray[default]"],   # puma_experiment --engine ray
         },
         zip_safe=True,

@@ -18,6 +18,9 @@
    start-up, and whether the results are identical;
 8. stability maps: an 8 x 8 map in-process (per-cell cost, extrapolated to 32 x 32) and, without
    --quick, a measured 32 x 32 map.
+9. puma_view: the lockstep real-time factor of figure 1's run with the view attached
+   (``puma_launch --view``, no browser on the page: it draws at 2 Hz then) against without, runs
+   alternating, target within 5 %; the view's CPU share of one core.
 
 It prints a table (figure | measured | limit/target | ratio | met? | load) and writes every raw
 number, the date, the load average and the command to JSON (default benchmarks/results.json).
@@ -53,12 +56,13 @@ import inprocess  # noqa: E402  (benchmarks/inprocess.py)
 SCENARIO = "scenarios/circle.yaml"
 RATE_HZ = 1000.0
 # one ROS_DOMAIN_ID per measurement, all within 110..130 (tests: 1..90, experiments: 102..109)
-DOMAINS = {"lockstep": 111, "realtime": 112, "ping_pong": 113, "recorder": 114, "profile": 118,
+DOMAINS = {"lockstep": 111, "realtime": 112, "ping_pong": 113, "recorder": 114, "view": 115,
+           "profile": 118,
            "campaign": 120,   # the campaign uses 120 .. 120 + jobs - 1
            "engines": 124}    # 124 .. 124 + jobs - 1
 TARGETS = {"lockstep_rtf": 2.5, "fresh_share": 0.999, "latency_p99_us": 1000.0,
            "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0,
-           "map_32_s": 600.0}
+           "map_32_s": 600.0, "view_rtf_ratio": 0.95}
 MAP_SCENARIO = ("scenarios/line.yaml", "--algorithm", "stiffness")
 MAP_GRID = ("force_controller:stiffness.k_f=0.0001:0.1:{n}:log",
             "puma_sim:environment_stiffness=1000:1000000:{n}:log")
@@ -184,12 +188,12 @@ class NodeCpu:
         return out
 
 
-def launch(params_file, domain, log_path, timeout, extra_env=None, compose=False):
-    """puma_launch PARAMS --domain-id N [--compose]; (exit code, output, wall seconds, node CPU
-    seconds)."""
+def launch(params_file, domain, log_path, timeout, extra_env=None, compose=False, extra_args=()):
+    """puma_launch PARAMS --domain-id N [--compose] [extra_args]; (exit code, output, wall
+    seconds, node CPU seconds)."""
     env = {**ros_env(domain), **(extra_env or {})}
     argv = [tool("puma_launch"), str(params_file), "--domain-id", str(domain),
-            "--timeout", str(timeout)] + (["--compose"] if compose else [])
+            "--timeout", str(timeout), *(["--compose"] if compose else []), *extra_args]
     started = time.perf_counter()
     with open(log_path, "w", encoding="utf-8") as log:
         proc = start(argv, env, stdout=log, stderr=subprocess.STDOUT)
@@ -234,6 +238,35 @@ def bench_lockstep(work: Path, repeats: int, compose=False) -> dict:
     rtfs = [r["statistics"]["real_time_factor"] for r in runs]
     return {"runs": runs, "real_time_factor_median": float(np.median(rtfs)),
             "real_time_factor_best": float(max(rtfs)), "load": load()}
+
+
+# -- 7. puma_view attached -------------------------------------------------------------------------
+
+def bench_view(work: Path, pairs: int) -> dict:
+    """Figure 1's lockstep run without and with ``--view`` (alternating, so that the machine's
+    load meets both alike): the RTF of each, their medians' ratio, the view's CPU share."""
+    runs = {"without": [], "with": []}
+    view_cpu = []
+    for i in range(pairs):
+        for mode, args in (("without", ()), ("with", ("--view", "--view-port", "0"))):
+            code, text, wall, cpu = launch(inprocess.config_file(SCENARIO), DOMAINS["view"],
+                                           work / f"view_{mode}_{i}.log", timeout=300,
+                                           extra_args=args)
+            if code != 0:
+                raise RuntimeError(f"run {mode} the view exited {code}: see "
+                                   f"{work / f'view_{mode}_{i}.log'}")
+            stats = parse_statistics(text)
+            runs[mode].append(stats["real_time_factor"])
+            if mode == "with":
+                end = max((s[-1][0] for s in cpu.series.values()), default=0.0)
+                loop = stats["wall_time"]
+                view_cpu.append(cpu.rate(end - 0.8 * loop, end - 0.1 * loop).get("puma_view"))
+            print(f"  view run {i + 1}/{pairs} {mode}: real_time_factor "
+                  f"{stats['real_time_factor']:.3f}, load {load()[0]}", flush=True)
+    without, with_view = float(np.median(runs["without"])), float(np.median(runs["with"]))
+    return {"rtf_without": runs["without"], "rtf_with": runs["with"],
+            "rtf_without_median": without, "rtf_with_median": with_view,
+            "ratio": with_view / without, "view_cpu_share": view_cpu, "load": load()}
 
 
 def bench_pybullet(steps: int) -> dict:
@@ -1087,6 +1120,14 @@ def rows(results: dict) -> list:
             row(f"8  map 32 x 32 measured ({full['classes']})", f"{full['wall_seconds']:.0f} s",
                 "<= 600 s target", full["wall_seconds"] / TARGETS["map_32_s"],
                 full["exit_code"] == 0 and full["wall_seconds"] <= TARGETS["map_32_s"], full)
+    vw = results.get("view")
+    if vw:
+        share = [c for c in vw["view_cpu_share"] if c is not None]
+        row(f"9 lockstep RTF with puma_view / without (medians of {len(vw['rtf_with'])})",
+            f"{vw['rtf_with_median']:.3f}x / {vw['rtf_without_median']:.3f}x"
+            + (f", view cpu {100 * np.median(share):.0f} %" if share else ""),
+            ">= 0.95 target", vw["ratio"] / TARGETS["view_rtf_ratio"],
+            vw["ratio"] >= TARGETS["view_rtf_ratio"], vw)
     return out
 
 
@@ -1138,9 +1179,9 @@ def main(argv=None) -> int:
                              "puma_experiment's default on 2 cores; none: only the line_all "
                              "subset)")
     parser.add_argument("--only", nargs="+", metavar="FIGURE",
-                        choices=["lockstep", "lockstep_composed", "limits", "realtime",
-                                 "realtime_composed", "compute", "inprocess", "campaign",
-                                 "recorder", "engines", "map", "profile"],
+                        choices=["lockstep", "lockstep_composed", "limits", "realtime", "realtime_composed",
+                                 "compute", "inprocess", "campaign", "recorder", "engines", "map",
+                                 "view", "profile"],
                         help="run only these figures (profile: only the py-spy profile)")
     parser.add_argument("--profile", metavar="DIR",
                         help="also profile a lockstep run with py-spy (pip install py-spy): "
@@ -1150,9 +1191,9 @@ def main(argv=None) -> int:
     parser.add_argument("--work", help="keep logs, params and bags here (default: a temp dir)")
     args = parser.parse_args(argv)
     quick = args.quick
-    wanted = set(args.only or ["lockstep", "lockstep_composed", "limits", "realtime",
-                               "realtime_composed", "compute", "inprocess", "campaign",
-                               "recorder", "engines", "map"])
+    wanted = set(args.only or ["lockstep", "lockstep_composed", "limits", "realtime", "realtime_composed",
+                               "compute", "inprocess", "campaign", "recorder", "engines", "map",
+                               "view"])
     if args.skip_campaign:
         wanted.discard("campaign")
     work = Path(args.work) if args.work else Path(tempfile.mkdtemp(prefix="puma_bench_"))
@@ -1181,11 +1222,13 @@ def main(argv=None) -> int:
         "campaign": lambda: bench_campaign(work, not quick, args.full_campaign_jobs, [1, 2]),
         "engines": lambda: bench_engines(work, quick),
         "map": lambda: bench_map(work, quick),
+        "view": lambda: bench_view(work, 2 if quick else 3),
     }
     started = time.perf_counter()
     try:
         for name in ("limits", "compute", "inprocess", "lockstep", "lockstep_composed",
-                     "realtime", "realtime_composed", "recorder", "campaign", "engines", "map"):
+                     "realtime", "realtime_composed", "recorder", "view", "campaign", "engines",
+                     "map"):
             if name not in wanted:
                 continue
             print(f"[{time.perf_counter() - started:6.0f} s] {name} (load {load()[0]})",

@@ -12,6 +12,7 @@ from pathlib import Path
 from puma_force_control.control import ALGORITHMS
 from puma_force_control.parameters import markdown_table
 from puma_force_control.scenario import node_specs
+from puma_force_control.view.config import VIEW_PARAMETERS
 
 # a marker pair and what is between them (nothing, or a table and its newline)
 MARKER = re.compile(r"(<!-- parameters: (\w+) -->\n)((?:(?!<!--).)*?)(<!-- /parameters -->)", re.S)
@@ -28,7 +29,8 @@ def tables() -> dict:
     return {"puma_sim": markdown_table(specs["puma_sim"]),
             "force_controller": markdown_table([s for s in controller if not _is_gain(s)]),
             "force_controller_gains": markdown_table([s for s in controller if _is_gain(s)]),
-            "trajectory": markdown_table(specs["trajectory"])}
+            "trajectory": markdown_table(specs["trajectory"]),
+            "puma_view": markdown_table(VIEW_PARAMETERS)}
 
 
 def update(text: str) -> str:

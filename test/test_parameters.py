@@ -113,5 +113,6 @@ def test_the_readme_parameter_tables_are_the_specs():
     for name, table in generated.items():
         assert in_readme[name] == table, \
             f"README's {name} table is stale: python -m puma_force_control.parameters_doc --write"
+    from puma_force_control.view.config import VIEW_PARAMETERS
     rows = sum(table.count("\n| `") for table in generated.values())
-    assert rows == sum(len(specs) for specs in NODE_SPECS.values())   # every parameter, once
+    assert rows == sum(len(specs) for specs in NODE_SPECS.values()) + len(VIEW_PARAMETERS)
