@@ -520,8 +520,9 @@ def bench_compute(cycles: int) -> dict:
     from puma_force_control.control import ALGORITHMS, JointSpaceInnerLoop, Measurement
     from puma_force_control.force_sensing import ToolCompensation
     from puma_force_control.model import load_robot_parameters
-    from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
+    from puma_force_control.reference_buffer import ReferenceBuffer
     from puma_force_control.robots.puma import PumaModel
+    from puma_force_control.tools.inprocess import feed
     from puma_force_control.trajectory import ReferenceStream, task_from_parameters
 
     model = PumaModel()
@@ -606,13 +607,7 @@ def bench_compute(cycles: int) -> dict:
     samples_buffer = []
     for t_ns in sorted(t_ns_list):
         while now <= t_ns + 50_000_000:
-            batch = stream.tick(now)
-            if batch is not None:
-                for ft, f in batch.forces:
-                    buffer.add_force(ft, f)
-                buffer.add_trajectory([Waypoint(pt, r.position, r.rotation, r.linear_velocity,
-                                                r.angular_velocity, r.linear_acceleration,
-                                                r.angular_acceleration) for pt, r in batch.points])
+            feed(buffer, stream.tick(now))
             now += 1_000_000
         t0 = time.perf_counter_ns()
         buffer.sample(t_ns * 1e-9)

@@ -392,8 +392,18 @@ class Batch:
     """What to publish at one tick: wrench samples (before) and one horizon of points."""
 
     forces: list        # [(t_ns, F (3,)), ...]
-    points: list        # [(t_ns, ReferencePoint), ...]; a single point means "hold"
-    done: bool
+    points: list        # [(t_ns, ReferencePoint), ...]; a single point means "hold"; may be empty
+    done: bool          # sim time reached the task's end
+    holds_end: bool = False   # the last point is the task's end, held from then on
+
+    def horizons(self) -> list:
+        """The horizons to send, in order: the points, then (``holds_end``) the end point alone,
+        the "hold" that covers every time after the task."""
+        if not self.points:
+            return []
+        if self.holds_end and len(self.points) > 1:
+            return [self.points, self.points[-1:]]
+        return [self.points]
 
 
 class ReferenceStream:
@@ -401,8 +411,10 @@ class ReferenceStream:
 
     Every ``publish_period`` of sim time (StreamSettings): points every ``point_spacing`` from
     the current time rounded down to that grid, covering ``horizon`` (clipped at the task's
-    end), and the wrench samples of the point times not sent yet. At the end: a single hold
-    point and done.
+    end), and the wrench samples of the point times not sent yet. The horizon that reaches the
+    end also holds it (``holds_end``): a consumer is covered past the end before sim time gets
+    there, so a lockstep simulator whose /clock ticks less often than it steps never waits for
+    the tick at the end. At the first tick at or after the end: done.
     """
 
     def __init__(self, task: Task, settings: StreamSettings = StreamSettings()):
@@ -420,12 +432,12 @@ class ReferenceStream:
         """The batch due at sim time now_ns, or None if nothing is due."""
         if self.finished or now_ns < self._next_tick_ns:
             return None
-        if now_ns >= self.end_ns:
-            self.finished = True
-            times = [self.end_ns]
-        else:
-            times = self._horizon_times(now_ns)
-            self._next_tick_ns = (now_ns // self.period_ns + 1) * self.period_ns
+        self.finished = now_ns >= self.end_ns
+        if self._last_times and self._last_times[-1] == self.end_ns:
+            return Batch(forces=[], points=[], done=True)   # the end is held already
+        times = [self.end_ns] if self.finished else self._horizon_times(now_ns)
+        self._next_tick_ns = (self.end_ns if times[-1] == self.end_ns
+                              else (now_ns // self.period_ns + 1) * self.period_ns)
         new_times = [t for t in times if t > self._last_force_ns]
         self._last_force_ns = max(self._last_force_ns, times[-1])
         self._last_times = times
@@ -446,7 +458,7 @@ class ReferenceStream:
     def _batch(self, times, force_times) -> Batch:
         return Batch(forces=[(t, self.task.force(t * 1e-9)) for t in force_times],
                      points=[(t, self.task.sample(t * 1e-9)) for t in times],
-                     done=self.finished)
+                     done=self.finished, holds_end=times[-1] == self.end_ns)
 
 
 def _to_ns(seconds: float) -> int:

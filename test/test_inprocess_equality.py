@@ -25,7 +25,11 @@ def test_lockstep_nodes_and_inprocess_give_the_same_run(algorithm, compose, ros_
     params = with_overrides(load_scenario("scenarios/line.yaml", algorithm), SHORT)
     spec = RunSpec("equality", algorithm, params, tmp_path / algorithm)
     nodes = execute(spec, ros_domain, compose=compose)
-    assert not nodes.error, (tmp_path / algorithm / "launch.log").read_text()[-3000:]
+    log = (tmp_path / algorithm / "launch.log").read_text()
+    assert not nodes.error, log[-3000:]
+    # the task's end (0.867 s) lies between two /clock ticks: the hold past it came with the last
+    # horizon, so the lockstep sim never waited for an answer
+    assert "no command answers" not in log and "ran dry" not in log, log[-3000:]
     alone = inprocess.run_scenario(inprocess.merged(params)).series
     recorded = nodes.series
     common = np.intersect1d(np.round(recorded.t, 9), np.round(alone.t, 9))

@@ -114,6 +114,8 @@ def test_graph_listing_and_rate(env, start):
     assert "/joint_states [sensor_msgs/msg/JointState]" in topics.stdout.splitlines()
     assert "/tip_pose [geometry_msgs/msg/PoseStamped]" in topics.stdout.splitlines()
     assert "/tool_test_publisher" in nodes.stdout.splitlines()
+    # the other commands' nodes running beside it are hidden (ros2cli's convention)
+    assert not [n for n in nodes.stdout.splitlines() if "puma_ros" in n], nodes.stdout
     rates = [float(line.split()[-1]) for line in hz.stdout.splitlines()
              if line.startswith("average rate:")]
     assert rates and 350 < rates[-1] < 650, hz.stdout

@@ -5,8 +5,10 @@ import numpy as np
 import pytest
 
 from puma_force_control.geometry import SEAM_Y, WALL_X
+from puma_force_control.reference_buffer import ReferenceBuffer
 from puma_force_control.robots import load_robot
 from puma_force_control.rotations import matrix_log
+from puma_force_control.tools.inprocess import feed
 from puma_force_control.trajectory import (
     TASKS,
     ReferenceStream,
@@ -238,18 +240,40 @@ def test_stream_horizons_are_core_samples_on_the_sim_time_grid():
     assert not second.done
 
 
-def test_stream_ends_with_a_single_hold_point_and_done():
+def test_the_horizon_that_reaches_the_end_holds_it_and_done_comes_at_the_end():
     task = smooth_task("line", approach_time=0.1, line_length=0.01, duration=0.255)
     stream = ReferenceStream(task)
     stream.tick(0)
     last_horizon = stream.tick(100 * MS)
     assert last_horizon.points[-1][0] == 255 * MS  # clipped at the end
-    final = stream.tick(300 * MS)
-    assert final.done and [t for t, _ in final.points] == [255 * MS]
-    assert final.forces == []  # the sample at the end went out with the last horizon
+    assert last_horizon.holds_end and not last_horizon.done
+    path, hold = last_horizon.horizons()
+    assert path == last_horizon.points and [t for t, _ in hold] == [255 * MS]
+    assert stream.tick(200 * MS) is None   # nothing new until the end
+    final = stream.tick(260 * MS)
+    assert final.done and final.points == [] and final.forces == [] and final.horizons() == []
     assert stream.tick(400 * MS) is None
     replay = stream.replay()
-    assert replay.done and [t for t, _ in replay.forces] == [255 * MS]
+    assert replay.done and replay.holds_end and replay.forces[-1][0] == 255 * MS
+
+
+def test_a_stream_started_after_the_end_sends_the_hold_and_done_at_once():
+    stream = ReferenceStream(smooth_task("line", approach_time=0.1, line_length=0.01,
+                                         duration=0.255))
+    late = stream.tick(300 * MS)
+    assert late.done and [[t for t, _ in h] for h in late.horizons()] == [[255 * MS]]
+    assert [t for t, _ in late.forces] == [255 * MS]
+
+
+def test_a_consumer_is_covered_past_the_end_before_the_tick_at_the_end():
+    """The lockstep deadlock this prevents: /clock every 10 ms, the end between two clocks, the
+    controller waiting for a reference past the end, the sim for the controller's answer."""
+    task = smooth_task("line", approach_time=0.1, line_length=0.01, duration=0.2567)
+    stream, buffer = ReferenceStream(task), ReferenceBuffer()
+    for now in range(0, 260 * MS, 10 * MS):   # the clocks up to 0.25 s
+        feed(buffer, stream.tick(now))
+    assert buffer.covers(0.258) and buffer.covers(5.0)
+    np.testing.assert_array_equal(buffer.sample(5.0).position, task.sample(task.end_time).position)
 
 
 def test_stream_replay_resends_the_whole_last_horizon():

@@ -2,7 +2,8 @@
 
 Publishes /reference/wrench (one sample per new point time, before the horizon of the same tick),
 /reference/trajectory (horizons of time-stamped points, docs/architecture.md) and, when the task
-ends, a single hold point and ~/done = True (latched). Publishing is driven by /clock only: the
+ends, a single hold point (sent right after the horizon that reaches the end) and, once sim time
+gets there, ~/done = True (latched). Publishing is driven by /clock only: the
 data at a given sim time never depend on when a message arrived, which keeps lockstep runs
 reproducible. The horizon for t = 0 goes out at start-up, and the latest horizon is sent again
 whenever a subscriber joins (identical data), so a controller that starts later is never left
@@ -81,7 +82,8 @@ class TrajectoryNode(Node):
             return
         for t_ns, force in batch.forces:
             self.wrench_pub.publish(make_wrench_stamped(t_ns * 1e-9, WORLD, force))
-        self.trajectory_pub.publish(_trajectory_message(batch.points))
+        for points in batch.horizons():
+            self.trajectory_pub.publish(_trajectory_message(points))
         if batch.done:
             self.done_pub.publish(Bool(data=True))
 

@@ -202,4 +202,5 @@ def feed(buffer: ReferenceBuffer, batch):
         return
     for t_ns, force in batch.forces:
         buffer.add_force(t_ns, tuple(float(v) for v in force))
-    buffer.add_trajectory(waypoints(batch.points))
+    for points in batch.horizons():
+        buffer.add_trajectory(waypoints(points))

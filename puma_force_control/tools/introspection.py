@@ -8,7 +8,8 @@ import importlib
 import yaml
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-SETTLE_TIME = 1.0  # s: a graph unchanged this long has settled
+SETTLE_TIME = 1.5  # s: a graph unchanged this long has settled (discovering one more
+# participant takes 0.1-1 s on a quiet machine)
 
 
 def import_message_type(type_name: str):

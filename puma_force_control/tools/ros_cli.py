@@ -3,7 +3,7 @@
 A stand-in for where ros2cli is not installed. It reaches nodes the way ros2cli does (graph
 queries, the standard parameter services, rosbag2 directories), so on a full ROS 2 install the
 real `ros2` commands work against the same nodes and bags. ROS_DOMAIN_ID comes from the
-environment; each command runs one short-lived node `puma_ros_<pid>` and exits non-zero with a
+environment; each command runs one short-lived hidden node `_puma_ros_<pid>` and exits non-zero with a
 message on stderr on error.
 """
 import argparse
@@ -65,7 +65,9 @@ class Session:
     def __init__(self):
         self.context = Context()
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node(f"puma_ros_{os.getpid()}", context=self.context,
+        # hidden (leading underscore, like ros2cli's own nodes): other commands running at the
+        # same time neither list it nor take it for the graph they wait to discover
+        self.node = rclpy.create_node(f"_puma_ros_{os.getpid()}", context=self.context,
                                       enable_rosout=False, start_parameter_services=False)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -88,7 +90,7 @@ class Session:
         least one other node), at most ``bound`` s: the graph discovery has settled."""
         settling, own = Settling(bound, settle), self.node.get_fully_qualified_name()
         while True:
-            others = [n for n in graph_nodes(self.node) if n != own]
+            others = [n for n in graph_nodes(self.node) if n != own and not is_hidden(n)]
             state = (others, sorted(self.node.get_topic_names_and_types()))
             if settling.update(time.monotonic(), state, bool(others)):
                 return
@@ -104,6 +106,10 @@ class Session:
 
 def absolute(name: str) -> str:
     return name if name.startswith("/") else "/" + name
+
+
+def is_hidden(node_name: str) -> bool:
+    return node_name.rsplit("/", 1)[-1].startswith("_")
 
 
 def graph_nodes(node) -> list:
@@ -180,7 +186,7 @@ def node_list(args):
         session.settle(args.spin_time, args.settle_time)
         own = session.node.get_fully_qualified_name()
         for name in graph_nodes(session.node):
-            if name != own:
+            if name != own and (args.all or not is_hidden(name)):
                 print(name)
 
 
@@ -349,7 +355,10 @@ def build_parser() -> argparse.ArgumentParser:
     groups = parser.add_subparsers(dest="group", required=True)
     add_topic_commands(groups.add_parser("topic", help="list, echo, hz"))
     node = groups.add_parser("node", help="list").add_subparsers(dest="command", required=True)
-    with_spin_time(node.add_parser("list")).set_defaults(func=node_list)
+    listing = with_spin_time(node.add_parser("list"))
+    listing.add_argument("-a", "--all", action="store_true",
+                         help="also the hidden nodes (names starting with '_')")
+    listing.set_defaults(func=node_list)
     add_param_commands(groups.add_parser("param", help="list, get, set"))
     add_bag_commands(groups.add_parser("bag", help="record, play, info, reindex"))
     return parser
