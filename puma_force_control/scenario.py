@@ -1,7 +1,8 @@
 """Scenario files: one standard ros2 params file per task, the law and the robot chosen on top
 (ROS-free; puma_launch, puma_experiment and the in-process backend all compose through here).
 
-    scenarios/circle.yaml   sections puma_sim, force_controller, trajectory (and /** for all)
+    scenarios/circle.yaml   sections puma_sim, force_controller, trajectory (and /** for all);
+                            optionally recorder and puma_view (for --record and --view)
 
 ``compose(raw, algorithm, robot)`` gives the params file a run uses:
 
@@ -23,6 +24,8 @@ from puma_force_control.paths import config_dir, config_file
 
 NODES = ("puma_sim", "force_controller", "trajectory")
 RECORDER = "recorder"
+VIEW = "puma_view"          # puma_launch --view's node; its section is optional
+OPTIONAL = (RECORDER, VIEW)
 WILDCARD = "/**"  # a ros2 params file's section for every node
 DEFAULT_ALGORITHM = "admittance"
 STANDARD_PARAMETERS = ("use_sim_time",)   # every rclpy node has it; no spec lists it
@@ -33,7 +36,7 @@ def check_sections(sections, source) -> dict:
     if not isinstance(sections, dict):
         raise ValueError(f"{source}: expected node sections (puma_sim: ..., force_controller: "
                          f"...), got {type(sections).__name__}")
-    known = (*NODES, RECORDER)
+    known = (*NODES, *OPTIONAL)
     for name, section in sections.items():
         node = str(name).lstrip("/") if name != WILDCARD else name
         if node not in known and name != WILDCARD:
@@ -103,7 +106,7 @@ def compose(raw: dict, algorithm=None, robot=None, source="scenario") -> dict:
     robot = robot or robot_of(out, source)
     if robot:
         out.setdefault(WILDCARD, {}).setdefault("ros__parameters", {})["robot"] = robot
-        for node in (*NODES, RECORDER):  # a node's own value would beat the wildcard
+        for node in (*NODES, *OPTIONAL):  # a node's own value would beat the wildcard
             if node in out:
                 out[node]["ros__parameters"].pop("robot", None)
     check_names(out, source)
@@ -112,7 +115,7 @@ def compose(raw: dict, algorithm=None, robot=None, source="scenario") -> dict:
 
 def robot_of(raw: dict, source="scenario"):
     """The robot a params file names (in /** or in node sections: one), or None (the default)."""
-    names = {_parameters(raw, node).get("robot") for node in (*NODES, WILDCARD, RECORDER)}
+    names = {_parameters(raw, node).get("robot") for node in (*NODES, WILDCARD, *OPTIONAL)}
     names.discard(None)
     if len(names) > 1:
         raise ValueError(f"{source}: the nodes name different robots ({', '.join(sorted(names))})"
@@ -137,16 +140,17 @@ def node_specs() -> dict:
     """{node: its ParameterSpecs} (imported here: puma_sim's pulls in the physics engine)."""
     from puma_force_control.controller_config import controller_parameters
     from puma_force_control.trajectory_config import TRAJECTORY_PARAMETERS
+    from puma_force_control.view.config import VIEW_PARAMETERS
     from puma_sim.config import SIM_PARAMETERS
     return {"puma_sim": SIM_PARAMETERS, "force_controller": controller_parameters(),
-            "trajectory": TRAJECTORY_PARAMETERS}
+            "trajectory": TRAJECTORY_PARAMETERS, VIEW: VIEW_PARAMETERS}
 
 
 def check_names(raw: dict, source="scenario"):
     """ValueError for a parameter no node declares (with the closest declared name)."""
     specs = node_specs()
     every = set(STANDARD_PARAMETERS).union(*({s.name for s in v} for v in specs.values()))
-    for node in (*NODES, WILDCARD):
+    for node in (*NODES, VIEW, WILDCARD):
         names = every if node == WILDCARD else \
             {s.name for s in specs[node]} | set(STANDARD_PARAMETERS)
         for name in _parameters(raw, node):

@@ -17,9 +17,12 @@ from puma_force_control.view.data import (
     RunBuffer,
     decimate,
     force_along_desired,
+    load_bag,
     path_sampling,
     recorded_sim_parameters,
 )
+
+from view_bags import write_bag
 
 MS = 1_000_000
 
@@ -69,6 +72,19 @@ def test_tip_and_force_are_joined_by_stamp_in_any_arrival_order():
     frame = buffer.frame()
     assert len(frame.path) == 5
     np.testing.assert_allclose(frame.path[:, 0], frame.path_force)
+
+
+def test_a_long_bag_is_shown_from_its_first_sample(tmp_path):
+    """Tips and forces are read in stamp order: 3000 of each, none lost (read topic by topic,
+    the buffer's bound on unpaired samples kept only the last ~500)."""
+    force_at = write_bag(tmp_path / "bag", seconds=60.0)
+    timeline = load_bag(tmp_path / "bag")
+    assert (timeline.start, timeline.end) == (0.0, pytest.approx(59.98))
+    for t in (0.0, 1.0, 20.0, 59.98):
+        frame = timeline.buffer.frame(t)
+        assert frame.force is not None, t
+        assert frame.force[0] == pytest.approx(force_at(t), abs=1e-9)
+    assert len(timeline.buffer.frame(59.98).path) > 100
 
 
 def test_time_going_back_starts_a_new_run():

@@ -13,9 +13,9 @@ import pytest
 import yaml
 
 from puma_force_control.paths import config_dir
-from puma_force_control.robots import load_robot
 
 from ros_helpers import Probe, node_command, start_process, stop_process
+from view_bags import write_bag
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMEDRIVER = shutil.which("chromedriver")
@@ -83,66 +83,16 @@ def canvas_image(driver) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(canvas.screenshot_as_png)).convert("RGB"), float)
 
 
+def assert_drawn(image):
+    """Not blank: the arm, the wall and the grid on white."""
+    assert image.std() > 10.0 and (image.sum(axis=2) < 600).mean() > 0.02
+
+
 def assert_drawn_and_moving(first, second):
-    for image in (first, second):   # not blank: the arm, the wall and the grid on white
-        assert image.std() > 10.0 and (image.sum(axis=2) < 600).mean() > 0.02
+    assert_drawn(first)
+    assert_drawn(second)
     assert first.shape == second.shape
     assert np.abs(first - second).max(axis=2).__gt__(30).mean() > 1e-4   # the arm moved
-
-
-def write_bag(path, seconds=30.0, rate=50.0):
-    """A short bag as puma_launch --record writes it (rosbags writer, kilted types): the PUMA's
-    joints swinging, the tip along y, the contact force ramping up from 0 to 20 N along x."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    store = get_typestore(Stores.ROS2_KILTED)
-    types = store.types
-    Time, Header = types["builtin_interfaces/msg/Time"], types["std_msgs/msg/Header"]
-    Vector3, Point = types["geometry_msgs/msg/Vector3"], types["geometry_msgs/msg/Point"]
-    model = load_robot("puma560_thesis")
-    q0 = model.initial_joint_positions
-    times = np.arange(int(seconds * rate)) / rate
-
-    def header(t):
-        ns = int(round(t * 1e9))
-        return Header(stamp=Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000),
-                      frame_id="world")
-
-    def force(t):
-        return 20.0 * t / seconds
-
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connections = {topic: writer.add_connection(topic, msgtype, typestore=store) for topic,
-                       msgtype in (("/joint_states", "sensor_msgs/msg/JointState"),
-                                   ("/tip_pose", "geometry_msgs/msg/PoseStamped"),
-                                   ("/contact/wrench", "geometry_msgs/msg/WrenchStamped"),
-                                   ("/reference/wrench", "geometry_msgs/msg/WrenchStamped"))}
-        for k, t in enumerate(times):
-            log = 1_000_000_000 + int(t * 1e9)
-            q = q0 + 0.6 * np.sin(2.0 * t) * np.ones(len(q0))
-            p, R = model.fk(q)
-            messages = {
-                "/joint_states": types["sensor_msgs/msg/JointState"](
-                    header=header(t), name=list(model.joint_names), position=q,
-                    velocity=np.zeros(len(q)), effort=np.zeros(len(q))),
-                "/tip_pose": types["geometry_msgs/msg/PoseStamped"](
-                    header=header(t), pose=types["geometry_msgs/msg/Pose"](
-                        position=Point(x=p[0], y=p[1], z=p[2]),
-                        orientation=types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0,
-                                                                          w=1.0))),
-                "/contact/wrench": types["geometry_msgs/msg/WrenchStamped"](
-                    header=header(t), wrench=types["geometry_msgs/msg/Wrench"](
-                        force=Vector3(x=force(t), y=0.0, z=0.0),
-                        torque=Vector3(x=0.0, y=0.0, z=0.0)))}
-            if k % 10 == 0:
-                messages["/reference/wrench"] = types["geometry_msgs/msg/WrenchStamped"](
-                    header=header(t), wrench=types["geometry_msgs/msg/Wrench"](
-                        force=Vector3(x=15.0, y=0.0, z=0.0), torque=Vector3(x=0.0, y=0.0,
-                                                                            z=0.0)))
-            for topic, msg in messages.items():
-                writer.write(connections[topic], log, store.serialize_cdr(msg, msg.__msgtype__))
-    return force
 
 
 def start_view(args, env, timeout=30.0):
@@ -180,11 +130,16 @@ def test_a_bag_in_the_browser_the_arm_moves_and_the_force_shown_is_the_bags(
 
 
 def click_option(driver, current, wanted, attempts=4):
-    """Open the dropdown showing ``current`` and pick ``wanted`` (Mantine's Select)."""
+    """Open the dropdown showing ``current`` and pick ``wanted`` (Mantine's Select): by mouse,
+    else by keyboard; done once the panel's status shows the outcome."""
     from selenium.common.exceptions import WebDriverException
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
+
+    def answered():
+        return wait_for(lambda: (readout(driver)["status"] or "").startswith(
+            (f"law {wanted}", "refused")), 5.0)
 
     for _ in range(attempts):
         try:
@@ -196,8 +151,7 @@ def click_option(driver, current, wanted, attempts=4):
                 By.CSS_SELECTOR, "[role=option]") if o.text == wanted], 3.0)
             if option:
                 ActionChains(driver).move_to_element(option[0]).click().perform()
-                if wait_for(lambda: (readout(driver)["status"] or "").startswith(
-                        (f"law {wanted}", "refused")), 3.0):
+                if answered():
                     return
                 # the click did not reach it (a busy page): the keyboard, from the field
                 field.send_keys(Keys.ARROW_DOWN)
@@ -207,18 +161,20 @@ def click_option(driver, current, wanted, attempts=4):
                         " return o && o.textContent")
                     if highlighted == wanted:
                         field.send_keys(Keys.ENTER)
-                        return
+                        break
                     field.send_keys(Keys.ARROW_DOWN)
+                if answered():
+                    return
         except WebDriverException:
             pass
         time.sleep(0.5)   # a panel animation was in the way
-    raise AssertionError(f"could not pick {wanted!r} in the dropdown")
+    raise AssertionError(f"could not pick {wanted!r} in the dropdown: {readout(driver)}")
 
 
 def live_scenario(tmp_path):
     sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
-    sections["trajectory"]["ros__parameters"].update(duration=60.0)   # it presses until stopped
-    sections["puma_sim"]["ros__parameters"]["duration"] = 61.0
+    sections["trajectory"]["ros__parameters"].update(duration=120.0)   # it presses until stopped
+    sections["puma_sim"]["ros__parameters"]["duration"] = 121.0
     path = tmp_path / "live_line.yaml"
     path.write_text(yaml.safe_dump(sections))
     return path
@@ -226,6 +182,9 @@ def live_scenario(tmp_path):
 
 def test_a_live_run_in_the_browser_and_the_law_switched_from_the_dropdown(
         tmp_path, ros_env, ros_domain, browser):
+    """On 2 cores the four nodes and the software-rendered page share the CPU: a browser call
+    takes seconds, a canvas screenshot ~10 s. The law is switched first, while the run is
+    young; one picture comes after."""
     from std_msgs.msg import String
 
     from puma_force_control.ros_common import LATCHED_QOS
@@ -236,31 +195,23 @@ def test_a_live_run_in_the_browser_and_the_law_switched_from_the_dropdown(
                                    lambda msg: laws.append(msg.data), LATCHED_QOS)
     launch = start_process(node_command("puma_launch") + [
         str(live_scenario(tmp_path)), "--view", "--view-port", str(free_port()),
-        "--timeout", "60"], ros_env)
+        "--timeout", "120"], ros_env)
     try:
         found = wait_for(lambda: URL.search("".join(launch.output_lines)), 30.0)
         assert found, "".join(launch.output_lines)
         assert "[puma_view] puma_view: open" in "".join(launch.output_lines)
         open_page(browser, found.group(1))
-        first, t_first = canvas_image(browser), float(readout(browser)["time"])
-        time.sleep(1.5)
-        second, t_second = canvas_image(browser), float(readout(browser)["time"])
-        assert t_second > t_first   # live
-        assert_drawn_and_moving(first, second)
         assert "from /puma_sim's parameters" in browser.page_source
         assert wait_for(lambda: laws[-1:] == ["admittance"], 10.0), laws
-        if os.environ.get("PUMA_VIEW_SCREENSHOT"):   # the README's picture
-            time.sleep(3.0)
-            browser.save_screenshot(os.environ["PUMA_VIEW_SCREENSHOT"])
-        try:
-            click_option(browser, "admittance", "hybrid")
-        except AssertionError as exc:
-            # known: on a loaded machine the page re-rendered under swiftshader does not take
-            # the Select's clicks (with a light page, test_view.py's scene, they work)
-            pytest.xfail(f"the dropdown did not take the click on the busy live page: {exc}")
+        click_option(browser, "admittance", "hybrid")
         assert wait_for(lambda: laws[-1:] == ["hybrid"], 10.0), (
             laws, readout(browser), "".join(launch.output_lines)[-3000:])
-        assert wait_for(lambda: readout(browser)["law"] == "hybrid", 10.0), readout(browser)
+        assert wait_for(lambda: readout(browser)["law"] == "hybrid", 20.0), readout(browser)
+        t_first = float(readout(browser)["time"])
+        assert_drawn(canvas_image(browser))   # (that it moves: the bag test, the same drawing)
+        assert float(readout(browser)["time"]) > t_first   # live
+        if os.environ.get("PUMA_VIEW_SCREENSHOT"):   # the README's picture
+            browser.save_screenshot(os.environ["PUMA_VIEW_SCREENSHOT"])
     finally:
         probe.close()
         code, output = stop_process(launch, timeout=20.0)

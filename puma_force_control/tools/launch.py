@@ -60,11 +60,10 @@ from std_msgs.msg import Bool
 
 from puma_force_control.paths import locate_config
 from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
-from puma_force_control.scenario import NODES, RECORDER, check_sections, compose
+from puma_force_control.scenario import NODES, RECORDER, VIEW, check_sections, compose
 
 CONTAINER = "puma_container"   # the three nodes in one process (--compose)
 DONE_TOPIC = "/trajectory/done"
-VIEW = "puma_view"
 DEFAULT_VIEW_PORT = 8080
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"

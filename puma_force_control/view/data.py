@@ -329,12 +329,17 @@ def load_bag(path, sim_node="/puma_sim") -> BagTimeline:
     buffer = RunBuffer(joint_history=True)
     for msg in messages["/joint_states"]:
         buffer.add_joint_state(stamp_ns(msg.header), msg.name, msg.position)
-    for msg in messages["/tip_pose"]:
-        p = msg.pose.position
-        buffer.add_tip(stamp_ns(msg.header), (p.x, p.y, p.z))
-    for msg in messages["/contact/wrench"]:
-        f = msg.wrench.force
-        buffer.add_force(stamp_ns(msg.header), (f.x, f.y, f.z))
+    # tips and forces in stamp order, as they came live: the buffer pairs them by stamp and keeps
+    # only a bounded number of unpaired ones (all tips before all forces would lose all but those)
+    samples = [(stamp_ns(m.header), 0, m) for m in messages["/tip_pose"]] + \
+              [(stamp_ns(m.header), 1, m) for m in messages["/contact/wrench"]]
+    for stamp, kind, msg in sorted(samples, key=lambda s: s[:2]):
+        if kind == 0:
+            p = msg.pose.position
+            buffer.add_tip(stamp, (p.x, p.y, p.z))
+        else:
+            f = msg.wrench.force
+            buffer.add_force(stamp, (f.x, f.y, f.z))
     for msg in sorted(messages["/reference/wrench"], key=lambda m: stamp_ns(m.header)):
         f = msg.wrench.force
         buffer.add_desired(stamp_ns(msg.header), (f.x, f.y, f.z))
