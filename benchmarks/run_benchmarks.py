@@ -11,7 +11,8 @@
 3. controller compute per cycle of each of the seven laws (law.step with its IK and model calls)
    p50/p99, against the cost of the model calls alone;
 4. the same task in-process (core classes wired to SimWorld, no DDS, benchmarks/inprocess.py);
-5. the `reproduce` campaign: wall time, and its scaling with the parallel workers;
+5. the `reproduce` campaign: wall time, and its scaling with the parallel workers; 5b. the
+   same campaign in-process (`--backend inprocess --jobs 2`), target 60 s;
 6. the recorder: messages/s recorded with zero loss, against the publication rate;
 7. the engines (puma_force_control/tools/engine.py): the same runs on the local process pool
    and on a local Ray, in-process and through the nodes: wall time, runs per hour per core, Ray's
@@ -62,7 +63,7 @@ DOMAINS = {"lockstep": 111, "realtime": 112, "ping_pong": 113, "recorder": 114, 
            "engines": 124}    # 124 .. 124 + jobs - 1
 TARGETS = {"lockstep_rtf": 2.5, "fresh_share": 0.999, "latency_p99_us": 1000.0,
            "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0,
-           "map_32_s": 600.0, "view_rtf_ratio": 0.95}
+           "map_32_s": 600.0, "view_rtf_ratio": 0.95, "inprocess_campaign_s": 60.0}
 MAP_SCENARIO = ("scenarios/line.yaml", "--algorithm", "stiffness")
 MAP_GRID = ("force_controller:stiffness.k_f=0.0001:0.1:{n}:log",
             "puma_sim:environment_stiffness=1000:1000000:{n}:log")
@@ -653,18 +654,21 @@ def bench_inprocess(repeats: int) -> dict:
 
 # -- 5. campaign ---------------------------------------------------------------------------------
 
-def campaign(work: Path, jobs: int, only=None, timeout=3600.0) -> dict:
-    """`puma_experiment reproduce -o OUT --jobs N --domain-base 120 [--only ...]` (domains 120+:
-    the runner's default 102+ may be in use by another campaign on this machine)."""
-    out = work / f"campaign_{'_'.join(only) if only else 'full'}_j{jobs}"
+def campaign(work: Path, jobs: int, only=None, timeout=3600.0, backend="nodes") -> dict:
+    """`puma_experiment reproduce -o OUT --jobs N --domain-base 120 [--only ...] [--backend B]`
+    (domains 120+: the runner's default 102+ may be in use by another campaign on this
+    machine)."""
+    out = work / f"campaign_{'_'.join(only) if only else 'full'}_{backend}_j{jobs}"
     argv = ["reproduce", "-o", str(out), "--jobs", str(jobs),
-            "--domain-base", str(DOMAINS["campaign"])] + (["--only", *only] if only else [])
+            "--domain-base", str(DOMAINS["campaign"]), "--backend", backend] + \
+        (["--only", *only] if only else [])
     before = load()
     code, wall, text, log = run_experiment(work, out.name, argv, DOMAINS["campaign"], timeout)
     m = re.search(r"(\d+) runs in ([\d.]+) s with (\d+) parallel", text)
     run_times = [float(x) for x in re.findall(r"\]\s.*?: ([\d.]+) s, ", text)]
     failed = re.findall(r"^\s+(\S+/\S+): (.*)$", text, re.M)
-    result = {"command": "puma_experiment " + " ".join(argv), "jobs": jobs, "exit_code": code,
+    result = {"command": "puma_experiment " + " ".join(argv), "jobs": jobs, "backend": backend,
+              "exit_code": code,
               "wall_seconds": wall, "runs": int(m.group(1)) if m else len(run_times),
               "runs_seconds": float(m.group(2)) if m else None,
               "mean_run_seconds": float(np.mean(run_times)) if run_times else None,
@@ -1074,6 +1078,13 @@ def rows(results: dict) -> list:
         if "subset_speedup" in cm:
             row("5  speed-up --jobs 2 vs 1 (line_all)", f"{cm['subset_speedup']:.2f}x",
                 "2 cores: <= 2x", cm["subset_speedup"] / 2.0, None, None)
+    if run := results.get("campaign_inprocess"):
+        ok = run["exit_code"] == 0
+        row(f"5b reproduce campaign in-process --jobs {run['jobs']} ({run['runs']} runs"
+            f"{'' if ok else ', FAILED ' + str(run['failed_runs'])})",
+            f"{run['wall_seconds']:.0f} s", "<= 60 s target",
+            run["wall_seconds"] / TARGETS["inprocess_campaign_s"],
+            ok and run["wall_seconds"] <= TARGETS["inprocess_campaign_s"], run)
     rc = results.get("recorder")
     if rc:
         for run in rc["runs"]:
@@ -1175,8 +1186,8 @@ def main(argv=None) -> int:
                              "subset)")
     parser.add_argument("--only", nargs="+", metavar="FIGURE",
                         choices=["lockstep", "lockstep_composed", "limits", "realtime", "realtime_composed",
-                                 "compute", "inprocess", "campaign", "recorder", "engines", "map",
-                                 "view", "profile"],
+                                 "compute", "inprocess", "campaign", "campaign_inprocess",
+                                 "recorder", "engines", "map", "view", "profile"],
                         help="run only these figures (profile: only the py-spy profile)")
     parser.add_argument("--profile", metavar="DIR",
                         help="also profile a lockstep run with py-spy (pip install py-spy): "
@@ -1187,7 +1198,8 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     quick = args.quick
     wanted = set(args.only or ["lockstep", "lockstep_composed", "limits", "realtime", "realtime_composed",
-                               "compute", "inprocess", "campaign", "recorder", "engines", "map",
+                               "compute", "inprocess", "campaign", "campaign_inprocess",
+                               "recorder", "engines", "map",
                                "view"])
     if args.skip_campaign:
         wanted.discard("campaign")
@@ -1215,6 +1227,7 @@ def main(argv=None) -> int:
         "realtime_composed": lambda: bench_realtime(work, 5.0 if quick else 30.0, compose=True),
         "recorder": lambda: bench_recorder(work, [1000.0, 2000.0, 4000.0], 2.0 if quick else 5.0),
         "campaign": lambda: bench_campaign(work, not quick, args.full_campaign_jobs, [1, 2]),
+        "campaign_inprocess": lambda: campaign(work, 2, backend="inprocess"),
         "engines": lambda: bench_engines(work, quick),
         "map": lambda: bench_map(work, quick),
         "view": lambda: bench_view(work, 2 if quick else 3),
@@ -1222,8 +1235,8 @@ def main(argv=None) -> int:
     started = time.perf_counter()
     try:
         for name in ("limits", "compute", "inprocess", "lockstep", "lockstep_composed",
-                     "realtime", "realtime_composed", "recorder", "view", "campaign", "engines",
-                     "map"):
+                     "realtime", "realtime_composed", "recorder", "view", "campaign_inprocess",
+                     "campaign", "engines", "map"):
             if name not in wanted:
                 continue
             print(f"[{time.perf_counter() - started:6.0f} s] {name} (load {load()[0]})",

@@ -23,7 +23,6 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray, String
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from puma_force_control.control import ALGORITHMS
 from puma_force_control.geometry import DESIRED_FORCE, WALL_X
 from puma_force_control.robots import load_robot
 from puma_force_control.robots.puma import PumaModel
@@ -544,18 +543,17 @@ def chain(ros_env, ros_domain):
 # is F = 0. The hybrid law's thesis PI (no feedforward) closes its last 1/(1 + k_p) of F_D with a
 # 1.6 s time constant: it gets a longer hold, and with the path on the wall its guarded approach.
 STEADY = {  # algorithm: (expected F_x, tolerance, task duration, controller arguments)
-    "stiffness": (0.0, 0.5, 3.8, ()), "impedance": (0.0, 0.5, 3.8, ()),
-    "admittance": (15.0, 0.3, 3.8, ()),
+    "stiffness": (0.0, 0.5, 3.8, ()),
     "hybrid": (15.0, 0.4, 6.0, ("-p", "hybrid.approach_depth:=0.005")),
-    "hybrid_impedance": (15.0, 0.3, 3.8, ()), "explicit_force": (15.0, 0.5, 3.8, ()),
-    "implicit_force": (15.0, 0.5, 3.8, ()), "first_order_impedance": (0.0, 0.5, 3.8, ()),
     "adaptive_admittance": (15.0, 0.3, 3.8, ()),
 }
 
 
+# through the real nodes: a law without a force set-point, the one with its own arguments, the
+# newest; every law on every robot, in-process: test_robots.py
 @full_chain
-@pytest.mark.parametrize("algorithm", list(ALGORITHMS))
-def test_each_law_reaches_its_steady_state_on_the_line(chain, algorithm):
+@pytest.mark.parametrize("algorithm", list(STEADY))
+def test_a_law_reaches_its_steady_state_on_the_line(chain, algorithm):
     expected, tolerance, duration, arguments = STEADY[algorithm]
     probe = chain(algorithm, duration, *arguments)
     assert probe.wait_for(lambda: probe.done, 45.0), "task not done in time"  # a loaded machine

@@ -137,7 +137,7 @@ def test_a_redundant_arm_starts_near_its_seed_and_the_ik_commands_no_self_motion
     assert math.isfinite(float(np.linalg.norm(step))) and np.linalg.norm(step) > 0.0
 
 
-@pytest.mark.parametrize("robot", ["xarm6", "panda"])
+@pytest.mark.parametrize("robot", ["puma560_thesis", "xarm6", "panda"])
 @pytest.mark.parametrize("algorithm", list(ALGORITHMS))
 def test_every_law_presses_the_wall_on_the_line_with_every_robot(robot, algorithm):
     """In-process (the nodes' own objects): the law runs the whole line on the robot's wall
