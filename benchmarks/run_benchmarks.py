@@ -1063,15 +1063,17 @@ def rows(results: dict) -> list:
         row("4  steady F_x on the path (working loop?)",
             f"{sf['mean_N']:.2f} +- {sf['std_N']:.2f} N", "15 N desired", sf["mean_N"] / 15.0,
             abs(sf["mean_N"] - 15.0) < 1.0, ip)
+    def campaign_row(label, run, target_s):
+        ok = run["exit_code"] == 0
+        row(f"{label} --jobs {run['jobs']} ({run['runs']} runs"
+            f"{'' if ok else ', FAILED ' + str(run['failed_runs'])})",
+            f"{run['wall_seconds']:.0f} s", f"<= {target_s:.0f} s target",
+            run["wall_seconds"] / target_s, ok and run["wall_seconds"] <= target_s, run)
+
     cm = results.get("campaign")
     if cm:
         for run in cm.get("full", []):
-            ok = run["exit_code"] == 0
-            row(f"5 reproduce campaign --jobs {run['jobs']} ({run['runs']} runs"
-                f"{'' if ok else ', FAILED ' + str(run['failed_runs'])})",
-                f"{run['wall_seconds']:.0f} s", "<= 300 s target",
-                run["wall_seconds"] / TARGETS["campaign_s"],
-                ok and run["wall_seconds"] <= TARGETS["campaign_s"], run)
+            campaign_row("5 reproduce campaign", run, TARGETS["campaign_s"])
         for run in cm.get("subset", []):
             row(f"5  line_all --jobs {run['jobs']} ({run['runs']} runs)",
                 f"{run['wall_seconds']:.0f} s", "-", None, run["exit_code"] == 0, run)
@@ -1079,12 +1081,7 @@ def rows(results: dict) -> list:
             row("5  speed-up --jobs 2 vs 1 (line_all)", f"{cm['subset_speedup']:.2f}x",
                 "2 cores: <= 2x", cm["subset_speedup"] / 2.0, None, None)
     if run := results.get("campaign_inprocess"):
-        ok = run["exit_code"] == 0
-        row(f"5b reproduce campaign in-process --jobs {run['jobs']} ({run['runs']} runs"
-            f"{'' if ok else ', FAILED ' + str(run['failed_runs'])})",
-            f"{run['wall_seconds']:.0f} s", "<= 60 s target",
-            run["wall_seconds"] / TARGETS["inprocess_campaign_s"],
-            ok and run["wall_seconds"] <= TARGETS["inprocess_campaign_s"], run)
+        campaign_row("5b reproduce campaign in-process", run, TARGETS["inprocess_campaign_s"])
     rc = results.get("recorder")
     if rc:
         for run in rc["runs"]:

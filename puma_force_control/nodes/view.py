@@ -37,7 +37,7 @@ from puma_force_control.view.config import (
     bag_mode_config,
     parse_bag_args,
 )
-from puma_force_control.view.data import Playback, RunBuffer, horizon_points, load_bag, stamp_ns
+from puma_force_control.view.data import Playback, RunBuffer, add_message, load_bag
 
 SIM_SURFACE_PARAMETERS = ("robot", "surface", "wall_x", "centre_y", "centre_z", "seam_y")
 SERVICE_TIMEOUT = 2.0   # s: a parameter or reset call that takes longer is reported as failed
@@ -225,18 +225,12 @@ def run_live(args) -> int:
     buffer = RunBuffer()
     polled = CallerPolled()
     subscriptions = {
-        "joints": node.create_subscription(JointState, "/joint_states", polled_callback,
-                                           best_effort(1), callback_group=polled),
-        "tip": node.create_subscription(PoseStamped, "/tip_pose", polled_callback,
-                                        best_effort(DEPTH), callback_group=polled),
-        "force": node.create_subscription(WrenchStamped, "/contact/wrench", polled_callback,
-                                          best_effort(DEPTH), callback_group=polled),
-        "desired": node.create_subscription(WrenchStamped, "/reference/wrench", polled_callback,
-                                            best_effort(DEPTH), callback_group=polled),
-        "horizon": node.create_subscription(MultiDOFJointTrajectory, "/reference/trajectory",
-                                            polled_callback, best_effort(DEPTH),
-                                            callback_group=polled),
-    }
+        topic: node.create_subscription(msg_type, topic, polled_callback, best_effort(depth),
+                                        callback_group=polled)
+        for topic, msg_type, depth in (
+            ("/joint_states", JointState, 1), ("/tip_pose", PoseStamped, DEPTH),
+            ("/contact/wrench", WrenchStamped, DEPTH), ("/reference/wrench", WrenchStamped, DEPTH),
+            ("/reference/trajectory", MultiDOFJointTrajectory, DEPTH))}
     poller = SubscriptionPoller(node, subscriptions.values())
     node.create_subscription(String, f"{config['controller']}/active_algorithm",
                              lambda msg: buffer.set_algorithm(msg.data), LATCHED_QOS)
@@ -250,24 +244,10 @@ def run_live(args) -> int:
 
     def drain():
         got = False
-        while (msg := poller.take(subscriptions["joints"])) is not None:
-            buffer.add_joint_state(stamp_ns(msg.header), msg.name, msg.position)
-            got = True
-        while (msg := poller.take(subscriptions["tip"])) is not None:
-            p = msg.pose.position
-            buffer.add_tip(stamp_ns(msg.header), (p.x, p.y, p.z))
-            got = True
-        while (msg := poller.take(subscriptions["force"])) is not None:
-            f = msg.wrench.force
-            buffer.add_force(stamp_ns(msg.header), (f.x, f.y, f.z))
-            got = True
-        while (msg := poller.take(subscriptions["desired"])) is not None:
-            f = msg.wrench.force
-            buffer.add_desired(stamp_ns(msg.header), (f.x, f.y, f.z))
-            got = True
-        while (msg := poller.take(subscriptions["horizon"])) is not None:
-            buffer.add_horizon(stamp_ns(msg.header), horizon_points(msg))
-            got = True
+        for topic, subscription in subscriptions.items():
+            while (msg := poller.take(subscription)) is not None:
+                add_message(buffer, topic, msg)
+                got = True
         return got
 
     sim = SimParameters(AsyncParameterClient(node, config["sim"]))

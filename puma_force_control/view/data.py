@@ -307,6 +307,26 @@ def horizon_points(msg):
     return out
 
 
+def add_message(buffer: RunBuffer, topic: str, msg):
+    """One message of a topic the view draws (rclpy's or rosbags' type) into ``buffer``; live and
+    bag mode both feed it through here."""
+    if topic == "/joint_states":
+        buffer.add_joint_state(stamp_ns(msg.header), msg.name, msg.position)
+    elif topic == "/tip_pose":
+        p = msg.pose.position
+        buffer.add_tip(stamp_ns(msg.header), (p.x, p.y, p.z))
+    elif topic == "/contact/wrench":
+        f = msg.wrench.force
+        buffer.add_force(stamp_ns(msg.header), (f.x, f.y, f.z))
+    elif topic == "/reference/wrench":
+        f = msg.wrench.force
+        buffer.add_desired(stamp_ns(msg.header), (f.x, f.y, f.z))
+    elif topic == "/reference/trajectory":
+        buffer.add_horizon(stamp_ns(msg.header), horizon_points(msg))
+    else:
+        raise ValueError(f"the view draws no {topic}")
+
+
 @dataclass
 class BagTimeline:
     """A bag read into a RunBuffer once, with what else the view takes from it."""
@@ -328,23 +348,17 @@ def load_bag(path, sim_node="/puma_sim") -> BagTimeline:
     messages = read_messages(path, VIEW_TOPICS)
     buffer = RunBuffer(joint_history=True)
     for msg in messages["/joint_states"]:
-        buffer.add_joint_state(stamp_ns(msg.header), msg.name, msg.position)
+        add_message(buffer, "/joint_states", msg)
     # tips and forces in stamp order, as they came live: the buffer pairs them by stamp and keeps
     # only a bounded number of unpaired ones (all tips before all forces would lose all but those)
-    samples = [(stamp_ns(m.header), 0, m) for m in messages["/tip_pose"]] + \
-              [(stamp_ns(m.header), 1, m) for m in messages["/contact/wrench"]]
-    for stamp, kind, msg in sorted(samples, key=lambda s: s[:2]):
-        if kind == 0:
-            p = msg.pose.position
-            buffer.add_tip(stamp, (p.x, p.y, p.z))
-        else:
-            f = msg.wrench.force
-            buffer.add_force(stamp, (f.x, f.y, f.z))
+    samples = [(stamp_ns(m.header), 0, "/tip_pose", m) for m in messages["/tip_pose"]] + \
+              [(stamp_ns(m.header), 1, "/contact/wrench", m) for m in messages["/contact/wrench"]]
+    for _, _, topic, msg in sorted(samples, key=lambda s: s[:2]):
+        add_message(buffer, topic, msg)
     for msg in sorted(messages["/reference/wrench"], key=lambda m: stamp_ns(m.header)):
-        f = msg.wrench.force
-        buffer.add_desired(stamp_ns(msg.header), (f.x, f.y, f.z))
+        add_message(buffer, "/reference/wrench", msg)
     for msg in messages["/reference/trajectory"]:
-        buffer.add_horizon(stamp_ns(msg.header), horizon_points(msg))
+        add_message(buffer, "/reference/trajectory", msg)
     laws = list(dict.fromkeys(m.data for m in messages["/force_controller/active_algorithm"]))
     if laws:   # latched Strings without a stamp: the laws the run had, in order
         buffer.set_algorithm(" -> ".join(laws))
