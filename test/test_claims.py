@@ -163,7 +163,7 @@ def test_hybrid_reaches_the_surface_later(t_hybrid, passed):
 
 # -- 7 discontinuous -------------------------------------------------------------------------
 
-def corner_runs(transient=True, softer_matters=True):
+def corner_runs(transient=True, softer_matters=True, past_corner=True):
     def force(t):
         f = np.zeros((len(t), 3))
         f[:, 0] = np.where((t > 0.1) & (t < 3.0), 15.0, 0.0)
@@ -174,7 +174,8 @@ def corner_runs(transient=True, softer_matters=True):
     def tip(extra):
         def positions(t):
             p = np.column_stack([0.6 + 0 * t, 0.05 * np.cos(t), 0.05 * np.sin(t)])
-            p[:, 1] += 0.001 + (extra * np.exp(-10 * np.clip(t - 3.0, 0, None)) * (t >= 3.0))
+            p[:, 1] += (0.001 if extra >= 0 else -0.001) + (
+                extra * np.exp(-10 * np.clip(t - 3.0, 0, None)) * (t >= 3.0))
             return p
         return positions
 
@@ -183,8 +184,10 @@ def corner_runs(transient=True, softer_matters=True):
     desired = lambda t: np.where((t >= 3.0)[:, None], 15.0 * U2, 15.0 * U1)
     common = dict(t_end=6.0, switch_time=3.0, reference=reference, desired=desired)
     group = {label: run(force, tip=tip(bump), **common) for label in ("stiffness", "admittance")}
-    gains = {"u2 as u1": run(force, tip=tip(0.006 if softer_matters else 0.003), **common),
-             "u2 softer": run(force, tip=tip(0.003), **common)}
+    sign = 1.0 if past_corner else -1.0   # short of the corner: no overshoot at all
+    gains = {"u2 as u1": run(force, tip=tip(sign * (0.006 if softer_matters else 0.003)),
+                             **common),
+             "u2 softer": run(force, tip=tip(sign * 0.003), **common)}
     return {"discontinuous_all": group, "admittance_discontinuous_u2": gains}
 
 
@@ -192,8 +195,11 @@ def test_discontinuous_passes_with_transients_and_the_softer_u2_gains_mattering(
     assert verdict(claims.claim_discontinuous, corner_runs()).passed
 
 
-@pytest.mark.parametrize("broken", [dict(transient=False), dict(softer_matters=False)])
+@pytest.mark.parametrize("broken", [dict(transient=False), dict(softer_matters=False),
+                                    dict(past_corner=False)])
 def test_discontinuous_fails_without_a_transient_or_a_gain_effect(broken):
+    """past_corner=False: both gain sets stay short of the corner's reference (the deeper one
+    twice as far short): neither overshoots, whatever the ratio of the two."""
     assert not verdict(claims.claim_discontinuous, corner_runs(**broken)).passed
 
 

@@ -354,3 +354,44 @@ def test_composed_nodes_stay_visible_and_swap_the_law_at_runtime(tmp_path, ros_e
     assert "started puma_container" in output and "started puma_sim" not in output
     assert code == 128 + signal.SIGINT, output[-2000:]
     assert_nothing_left(output)
+
+
+# A node slow to stop: it takes SIGINT and SIGTERM, and exits 1.5 s after the first.
+SLOW_TO_STOP = """import signal, sys, time
+stop = []
+for s in (signal.SIGINT, signal.SIGTERM):
+    signal.signal(s, lambda *_: stop.append(time.monotonic()))
+print('ready', flush=True)
+while not stop or time.monotonic() - stop[0] < 1.5:
+    time.sleep(0.02)
+sys.exit(0)
+"""
+
+
+@pytest.mark.parametrize("own_grace, killed", [(None, True), (5.0, False)])
+def test_a_node_with_its_own_grace_is_given_that_long_to_stop(own_grace, killed):
+    """The recorder's case (RECORDER_GRACE): a node that needs longer than --grace to write and
+    close its files is not killed before its own grace has passed."""
+    with open(os.devnull, "w") as devnull:
+        output = launch.Output(devnull)
+        child = launch.Child(launch.NodeCommand("slow", [sys.executable, "-c", SLOW_TO_STOP],
+                                                grace=own_grace), dict(os.environ), output)
+        time.sleep(0.5)   # its handlers are set
+        launch.stop_all([child], 0.3, output)
+    assert child.killed is killed
+    assert child.exit_code() == (-signal.SIGKILL if killed else 0)
+
+
+def test_a_bag_its_recorder_did_not_close_is_rebuilt(tmp_path, capsys):
+    from rosbags.rosbag2 import Reader
+
+    from view_bags import write_bag
+
+    write_bag(tmp_path / "bag", seconds=2.0)
+    (tmp_path / "bag" / "metadata.yaml").unlink()   # what a SIGKILL leaves (no index either)
+    launch.recover_bag(tmp_path / "bag")
+    assert "the recorder did not close" in capsys.readouterr().out
+    with Reader(tmp_path / "bag") as reader:
+        assert sum(1 for _ in reader.messages()) == 100 * 3 + 10
+    launch.recover_bag(tmp_path / "bag")   # a closed bag is left alone
+    assert capsys.readouterr().out == ""

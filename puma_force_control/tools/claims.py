@@ -376,16 +376,18 @@ def claim_discontinuous(runs):
         same, soft = gains["u2 as u1"], gains["u2 softer"]
         p_same = _corner_penetration(same, same.switch_time, same.switch_time + 1.0)
         p_soft = _corner_penetration(soft, soft.switch_time, soft.switch_time + 1.0)
-        softer_ok = p_same >= (1.0 + 0.1) * p_soft
-        parts.append(f"u2 position overshoot past the corner reference after the switch: u1 gains "
-                     f"on u2 {_f(1000 * p_same)} mm, softer u2 gains {_f(1000 * p_soft)} mm")
+        # an overshoot is a tip past its reference; short of it (< 0) is none, however far short
+        softer_ok = p_same > 0.0 and p_same >= (1.0 + 0.1) * max(p_soft, 0.0)
+        parts.append(f"u2 position past the corner reference after the switch (< 0: short of "
+                     f"it): u1 gains on u2 {_f(1000 * p_same)} mm, softer u2 gains "
+                     f"{_f(1000 * p_soft)} mm")
     passed = all(transients.values()) and all(positions.values()) and softer_ok is not False
     reason = "; ".join([f"no force transient at the switch for {k}" for k, ok in
                         transients.items() if not ok]
                        + [f"no u2/u3 position transient for {k}" for k, ok in positions.items()
                           if not ok]
-                       + (["the u1 gains on u2 do not overshoot 10 % more than the softer ones"]
-                          if softer_ok is False else []))
+                       + (["the u1 gains on u2 do not overshoot the corner's reference (or not "
+                           "10 % more than the softer ones)"] if softer_ok is False else []))
     return Claim("7", "Discontinuous surface (figs. 5.14-5.18, 5.44-5.48): 'as the surface "
                       "changes after 3 seconds, transient state is seen like the transient state "
                       "at the start', in the force and in u2/u3; with the u1 PID gains on u2 "

@@ -30,7 +30,9 @@ Every output line of a node is printed as ``[name] line``, interleaved as it arr
 Stopping: the launcher listens to /trajectory/done (latched) with a small rclpy node of its own.
 When the task is done, on Ctrl-C/SIGTERM, on ``--timeout`` (wall clock) or when any node exits
 first, it stops every node: SIGINT, then SIGTERM after ``--grace`` seconds, then SIGKILL after
-another grace period. Each node runs in its own process group (its own session, so a terminal's
+another grace period (the recorder gets RECORDER_GRACE, 30 s, each time: it writes what it holds
+and closes the bag; a bag left unclosed is rebuilt from its chunks, as ``puma_ros bag reindex``
+does, and the launcher says so). Each node runs in its own process group (its own session, so a terminal's
 Ctrl-C reaches only the launcher, which then stops them all) and the signals go to the
 whole group, so grandchildren stop too; only a process that starts a session of its own, or a
 SIGKILL of the launcher itself, escapes this.
@@ -71,10 +73,17 @@ EXIT_DIED, EXIT_TIMEOUT = 1, 124
 POLL_PERIOD = 0.05  # s
 
 
+# s between the signals to the recorder: on its stop it writes what it still holds and closes
+# the bag, which on a loaded machine can take longer than a node's exit; a SIGKILL loses the
+# bag's index (the launcher then rebuilds it: recorder.reindex)
+RECORDER_GRACE = 30.0
+
+
 @dataclass(frozen=True)
 class NodeCommand:
     name: str
     argv: list
+    grace: float = None   # s between its stop signals; None: the launcher's --grace
 
 
 def find_executable(name: str) -> str:
@@ -122,7 +131,8 @@ def scenario_commands(params_file: Path, record_dir=None, view_port=None, compos
                     "--node-name", RECORDER] + [a for n in NODES for a in ("--ready-for", n)]
         # the run's file: the recorder reads its own section and /** (the robot, for the bag's
         # /robot_description and /tf)
-        commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file])))
+        commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file]),
+                                    grace=RECORDER_GRACE))
     if view_port is not None:
         commands.append(NodeCommand(VIEW, [find_executable(VIEW)] + _params_args([params_file])
                                     + ["-p", f"port:={int(view_port)}"]))
@@ -162,7 +172,8 @@ class Child:
     """One node process, leader of its own process group, its output pumped to Output."""
 
     def __init__(self, command: NodeCommand, env: dict, output: Output):
-        self.name = command.name
+        self.name, self.grace = command.name, command.grace
+        self.killed = False
         self.proc = subprocess.Popen(
             command.argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
@@ -209,17 +220,20 @@ class DoneListener(BackgroundNode):
 
 
 def stop_all(children, grace: float, output: Output):
-    """SIGINT every group, then SIGTERM, then SIGKILL, each after ``grace`` seconds."""
+    """SIGINT every group, then SIGTERM, then SIGKILL, each after ``grace`` seconds (a child's
+    own ``grace`` where it has one)."""
     for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
         alive = [c for c in children if c.group_alive()]
         if not alive:
             break
         if sig != signal.SIGINT:
             output.info(f"{', '.join(c.name for c in alive)} still running: {sig.name}")
+        now = time.monotonic()
+        deadlines = [now + (grace if c.grace is None else c.grace) for c in alive]
         for child in alive:
             child.signal(sig)
-        deadline = time.monotonic() + grace
-        while time.monotonic() < deadline and any(c.group_alive() for c in alive):
+            child.killed = sig == signal.SIGKILL
+        while any(c.group_alive() and time.monotonic() < d for c, d in zip(alive, deadlines)):
             time.sleep(POLL_PERIOD)
     for child in children:
         child.finish(grace)
@@ -341,12 +355,30 @@ def main(argv=None) -> int:
             _error(str(exc))
             return EXIT_DIED
         code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
+        if args.record:
+            recover_bag(Path(args.record))
         if code == 0 and args.record and not args.no_result:
             try:
                 print(f"{LOG_PREFIX} {result_line(args.record, params_file)}", flush=True)
             except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
                 pass
         return code
+
+
+def recover_bag(bag: Path):
+    """A bag left without metadata.yaml (its recorder killed before it closed it): rebuilt from
+    its complete chunks, as ``puma_ros bag reindex`` does, and said so."""
+    from puma_force_control.tools.recorder import reindex
+
+    if not bag.is_dir() or (bag / "metadata.yaml").exists():
+        return
+    try:
+        counts = reindex(bag, log=lambda line: print(f"{LOG_PREFIX} {line}", flush=True))
+    except (OSError, ValueError) as exc:
+        _error(f"the recorder did not close {bag}, and it cannot be rebuilt: {exc}")
+        return
+    print(f"{LOG_PREFIX} the recorder did not close {bag}: rebuilt from its "
+          f"{sum(counts.values())} readable messages (puma_ros bag reindex)", flush=True)
 
 
 def result_line(bag, params_file) -> str:
