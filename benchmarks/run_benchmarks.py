@@ -335,7 +335,8 @@ def bench_publish(count: int) -> dict:
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64MultiArray
 
-    from puma_force_control.ros_common import CONTROL_QOS, JOINT_NAMES
+    from puma_force_control.robots import load_robot
+    from puma_force_control.ros_common import CONTROL_QOS
 
     domain = DOMAINS["ping_pong"]
     echo = start([sys.executable, str(HERE / "ping_pong.py"), "echo"], ros_env(domain),
@@ -352,7 +353,7 @@ def bench_publish(count: int) -> dict:
         deadline = time.monotonic() + 20.0
         while one.get_subscription_count() == 0 and time.monotonic() < deadline:
             time.sleep(0.02)
-        msg = JointState(name=list(JOINT_NAMES), position=[0.1] * 6, velocity=[0.0] * 6,
+        msg = JointState(name=list(load_robot().joint_names), position=[0.1] * 6, velocity=[0.0] * 6,
                          effort=[0.0] * 6)
         q = np.linspace(-1.0, 1.0, 6)
         cmd = Float64MultiArray(data=q.tolist())

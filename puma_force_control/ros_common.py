@@ -4,6 +4,7 @@ QoS choice (see docs/architecture.md): one reliable profile for all loop topics,
 """
 import json
 import os
+import signal
 import sys
 import threading
 
@@ -248,6 +249,14 @@ def set_thread_priority(priority: int, logger, whole_process=False) -> bool:
     return True
 
 
+def ignore_further_interrupts():
+    """Once a node stops, a second SIGINT must not cut its exit work (the statistics, a bag)
+    short: rclpy's handler shuts the context down, which ends the loop, and then passes the same
+    SIGINT on to Python, whose KeyboardInterrupt can land in the middle of that work."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def run_with_spinner(node, loop, on_exit=None) -> int:
     """Run ``loop()`` (a node's own input loop) in this thread while an executor in a second
     thread serves the node's callbacks (parameters, services); Ctrl-C or an external shutdown
@@ -265,6 +274,7 @@ def run_with_spinner(node, loop, on_exit=None) -> int:
         if node.context.ok():
             raise
     finally:
+        ignore_further_interrupts()
         if on_exit is not None:
             on_exit()
         executor.shutdown(timeout_sec=1.0)
