@@ -117,9 +117,11 @@ def test_a_bag_in_the_browser_the_arm_moves_and_the_force_shown_is_the_bags(
         assert_drawn_and_moving(first, second)
         for values in (shown, later):
             t = float(values["time"])
-            # the force shown is the bag's at the time shown (its sample at or before it)
-            expected = force_at(np.floor(t * 50.0 + 1e-6) / 50.0)
-            assert float(values["force"]) == pytest.approx(expected, abs=0.006), values
+            # the force shown is the bag's at the time shown (its sample at or before it; the
+            # time is shown to 1 ms, so within 0.5 ms of a sample either neighbour is right)
+            expected = {force_at(np.floor((t + dt) * 50.0) / 50.0) for dt in (-5e-4, 5e-4)}
+            assert any(float(values["force"]) == pytest.approx(f, abs=0.006)
+                       for f in expected), (values, expected)
         assert float(later["time"]) > float(shown["time"])   # it plays
         page = browser.page_source
         assert "assumed: no simulator parameters recorded with the bag" in page

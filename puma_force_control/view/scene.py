@@ -125,8 +125,14 @@ class ViewScene:
         host = self.server.get_host()
         return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.server.get_port()}"
 
-    def close(self):
-        self.server.stop()
+    def close(self, timeout=1.0):
+        """Stop the server, waiting at most ``timeout`` s: with a browser connected viser's stop
+        waits ~5 s for the websocket's closing handshake (measured 4.5-6.5 s), which a node that
+        exits need not do; the rest goes on in a daemon thread, and the sockets close with the
+        process."""
+        closer = threading.Thread(target=self.server.stop, name="viser stop", daemon=True)
+        closer.start()
+        closer.join(timeout)
 
     # -- the scene --------------------------------------------------------------------------------
 
