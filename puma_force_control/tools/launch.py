@@ -32,8 +32,8 @@ When the task is done, on Ctrl-C/SIGTERM, on ``--timeout`` (wall clock) or when 
 first, it stops every node: SIGINT, then SIGTERM after ``--grace`` seconds, then SIGKILL after
 another grace period (the recorder gets RECORDER_GRACE, 30 s, each time: it writes what it holds
 and closes the bag; a bag left unclosed is rebuilt from its chunks, as ``puma_ros bag reindex``
-does, and the launcher says so). Each node runs in its own process group (its own session, so a terminal's
-Ctrl-C reaches only the launcher, which then stops them all) and the signals go to the
+does, and the launcher says so). Each node runs in its own process group (its own session, so a
+terminal's Ctrl-C reaches only the launcher, which then stops them all) and the signals go to the
 whole group, so grandchildren stop too; only a process that starts a session of its own, or a
 SIGKILL of the launcher itself, escapes this.
 

@@ -3,8 +3,8 @@
 A stand-in for where ros2cli is not installed. It reaches nodes the way ros2cli does (graph
 queries, the standard parameter services, rosbag2 directories), so on a full ROS 2 install the
 real `ros2` commands work against the same nodes and bags. ROS_DOMAIN_ID comes from the
-environment; each command runs one short-lived hidden node `_puma_ros_<pid>` and exits non-zero with a
-message on stderr on error.
+environment; each command runs one short-lived hidden node `_puma_ros_<pid>` and exits non-zero
+with a message on stderr on error.
 """
 import argparse
 import math
