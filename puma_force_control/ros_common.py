@@ -2,6 +2,7 @@
 
 QoS choice (see docs/architecture.md): one reliable profile for all loop topics, in both sim modes.
 """
+import contextlib
 import json
 import os
 import signal
@@ -249,12 +250,20 @@ def set_thread_priority(priority: int, logger, whole_process=False) -> bool:
     return True
 
 
-def ignore_further_interrupts():
-    """Once a node stops, a second SIGINT must not cut its exit work (the statistics, a bag)
-    short: rclpy's handler shuts the context down, which ends the loop, and then passes the same
-    SIGINT on to Python, whose KeyboardInterrupt can land in the middle of that work."""
-    if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+@contextlib.contextmanager
+def interrupts_ignored():
+    """SIGINT ignored inside (main thread only; the previous handler is put back after): once a
+    node stops, a second SIGINT must not cut its exit work (the statistics, a bag) short. rclpy's
+    handler shuts the context down, which ends the loop, and then passes the same SIGINT on to
+    Python, whose KeyboardInterrupt could land in the middle of that work."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler if previous is None else previous)
 
 
 def run_with_spinner(node, loop, on_exit=None) -> int:
@@ -274,13 +283,13 @@ def run_with_spinner(node, loop, on_exit=None) -> int:
         if node.context.ok():
             raise
     finally:
-        ignore_further_interrupts()
-        if on_exit is not None:
-            on_exit()
-        executor.shutdown(timeout_sec=1.0)
-        spinner.join(timeout=2.0)
-        node.destroy_node()
-        rclpy.try_shutdown()
+        with interrupts_ignored():
+            if on_exit is not None:
+                on_exit()
+            executor.shutdown(timeout_sec=1.0)
+            spinner.join(timeout=2.0)
+            node.destroy_node()
+            rclpy.try_shutdown()
     return code
 
 

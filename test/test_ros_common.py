@@ -1,5 +1,6 @@
 """ros_common helpers that need no DDS traffic."""
 import os
+import signal
 import threading
 
 from puma_force_control.ros_common import set_thread_priority
@@ -114,5 +115,9 @@ def test_a_shutdown_racing_the_loop_ends_it_cleanly(ros_domain):
         reached.append(True)
         pub.publish(String(data="late"))  # RCLError on the dead context
 
+    handler = signal.getsignal(signal.SIGINT)
     assert run_with_spinner(node, loop) == 0
     assert reached
+    # its exit ignores SIGINT only while it runs: later processes of this one (the tests' nodes)
+    # must not inherit an ignored SIGINT
+    assert signal.getsignal(signal.SIGINT) is handler

@@ -27,7 +27,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from puma_force_control.controller_config import SUMMARY as CONTROLLER_SUMMARY
 from puma_force_control.controller_config import controller_parameters
 from puma_force_control.parameters import ParameterError, help_text, wants_help
-from puma_force_control.ros_common import ignore_further_interrupts
+from puma_force_control.ros_common import interrupts_ignored
 from puma_force_control.trajectory_config import SUMMARY as TRAJECTORY_SUMMARY
 from puma_force_control.trajectory_config import TRAJECTORY_PARAMETERS
 from puma_sim.config import SIM_PARAMETERS
@@ -91,14 +91,14 @@ def main(args=None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
-        ignore_further_interrupts()
-        report_and_close(sim)
-        rclpy.try_shutdown()      # ends the controller's loop and the executor
-        for thread in threads:
-            thread.join(timeout=2.0)
-        executor.shutdown(timeout_sec=1.0)
-        for node in nodes:
-            node.destroy_node()
+        with interrupts_ignored():
+            report_and_close(sim)
+            rclpy.try_shutdown()      # ends the controller's loop and the executor
+            for thread in threads:
+                thread.join(timeout=2.0)
+            executor.shutdown(timeout_sec=1.0)
+            for node in nodes:
+                node.destroy_node()
     for exc in failures:
         rclpy.logging.get_logger("puma_container").error(f"a loop failed: {exc!r}")
     return 1 if failures and not code else code
