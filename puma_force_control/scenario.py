@@ -17,6 +17,7 @@ name), since a ROS node silently ignores a parameter it does not declare.
 """
 import copy
 import difflib
+from pathlib import PurePosixPath
 
 import yaml
 
@@ -29,6 +30,22 @@ OPTIONAL = (RECORDER, VIEW)
 WILDCARD = "/**"  # a ros2 params file's section for every node
 DEFAULT_ALGORITHM = "admittance"
 STANDARD_PARAMETERS = ("use_sim_time",)   # every rclpy node has it; no spec lists it
+
+
+def task_and_law(name):
+    """('scenarios/<task>.yaml', law) for a name of the form ``scenarios/<task>_<law>.yaml``
+    (a task's scenario with the law chosen, as the scenario files were once named per law), else
+    None."""
+    from puma_force_control.control.registry import BUILTIN_LAWS
+    from puma_force_control.trajectory import TASKS
+
+    path = PurePosixPath(str(name))
+    for task in sorted(TASKS, key=len, reverse=True):   # discontinuous_circle before circle
+        prefix = f"{task}_"
+        if path.suffix == ".yaml" and path.stem.startswith(prefix) \
+                and path.stem[len(prefix):] in BUILTIN_LAWS:
+            return str(path.with_name(f"{task}.yaml")), path.stem[len(prefix):]
+    return None
 
 
 def check_sections(sections, source) -> dict:

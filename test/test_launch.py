@@ -395,3 +395,22 @@ def test_a_bag_its_recorder_did_not_close_is_rebuilt(tmp_path, capsys):
         assert sum(1 for _ in reader.messages()) == 100 * 3 + 10
     launch.recover_bag(tmp_path / "bag")   # a closed bag is left alone
     assert capsys.readouterr().out == ""
+
+
+def test_a_task_and_law_name_means_the_tasks_scenario_with_that_law(tmp_path, monkeypatch):
+    from puma_force_control.scenario import task_and_law
+
+    assert task_and_law("scenarios/circle_admittance.yaml") == ("scenarios/circle.yaml",
+                                                                "admittance")
+    assert task_and_law("scenarios/discontinuous_circle_hybrid_impedance.yaml") == (
+        "scenarios/discontinuous_circle.yaml", "hybrid_impedance")
+    assert task_and_law("scenarios/circle_magic.yaml") is None
+    assert task_and_law("scenarios/circle.yaml") is None
+    monkeypatch.chdir(tmp_path)   # no config/ here: the installed share's files
+    path, origin, law = launch.find_scenario("scenarios/line_stiffness.yaml", None)
+    assert (path.name, law) == ("line.yaml", "stiffness") and "--algorithm stiffness" in origin
+    assert launch.find_scenario("scenarios/line_stiffness.yaml", "stiffness")[2] == "stiffness"
+    with pytest.raises(ValueError, match="names the law stiffness, --algorithm hybrid"):
+        launch.find_scenario("scenarios/line_stiffness.yaml", "hybrid")
+    with pytest.raises(FileNotFoundError, match="no config file 'scenarios/line_magic.yaml'"):
+        launch.find_scenario("scenarios/line_magic.yaml", None)

@@ -7,8 +7,10 @@
 SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
 ``scenarios/circle.yaml``: the current directory's config/ first, then the installed share; the
 launcher prints which file it uses) with one section per node: ``puma_sim``, ``force_controller``
-and ``trajectory`` (optionally ``recorder``, and ``/**`` for every node). ``--algorithm`` picks the
-law (default: the file's), ``--robot`` the robot (default: the file's, else the thesis PUMA);
+and ``trajectory`` (optionally ``recorder``, ``puma_view``, and ``/**`` for every node); a name
+``scenarios/<task>_<law>.yaml`` that is no file means ``scenarios/<task>.yaml --algorithm <law>``.
+``--algorithm`` picks the law (default: the file's), ``--robot`` the robot (default: the file's,
+else the thesis PUMA);
 puma_force_control.scenario composes the run's params file from them: the law's
 config/controller_<law>.yaml beneath the scenario, the robot in ``/**``, every parameter name
 checked against the nodes' specs. Each node runs as ``<console script> --ros-args --params-file
@@ -62,7 +64,14 @@ from std_msgs.msg import Bool
 
 from puma_force_control.paths import locate_config
 from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
-from puma_force_control.scenario import NODES, RECORDER, VIEW, check_sections, compose
+from puma_force_control.scenario import (
+    NODES,
+    RECORDER,
+    VIEW,
+    check_sections,
+    compose,
+    task_and_law,
+)
 
 CONTAINER = "puma_container"   # the three nodes in one process (--compose)
 DONE_TOPIC = "/trajectory/done"
@@ -311,7 +320,8 @@ def _error(text: str):
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(prog="puma_launch", description=__doc__.split("\n\n")[0])
     parser.add_argument("scenario", help="ros2 params file, a path or a name under config/ "
-                        "(e.g. scenarios/circle.yaml)")
+                        "(e.g. scenarios/circle.yaml; scenarios/circle_admittance.yaml: the "
+                        "circle with admittance)")
     parser.add_argument("--algorithm", help="the control law (default: the scenario's, else "
                         "admittance)")
     parser.add_argument("--robot", help="the robot's model file (puma560_thesis, xarm6, panda or "
@@ -338,7 +348,7 @@ def main(argv=None) -> int:
     args = parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="puma_launch_") as directory:
         try:
-            scenario, origin = locate_config(args.scenario)
+            scenario, origin, args.algorithm = find_scenario(args.scenario, args.algorithm)
             scenario = scenario.resolve()
             print(f"{LOG_PREFIX} scenario {scenario} (from {origin})", flush=True)
             viewed = args.view or args.view_port is not None
@@ -363,6 +373,23 @@ def main(argv=None) -> int:
             except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
                 pass
         return code
+
+
+def find_scenario(name, algorithm):
+    """(path, where it was found, algorithm): the file ``name``, or for a name such as
+    ``scenarios/circle_admittance.yaml`` that is not a file, its task's scenario with that law."""
+    try:
+        path, origin = locate_config(name)
+        return path, origin, algorithm
+    except FileNotFoundError:
+        shorthand = task_and_law(name)
+        if shorthand is None:
+            raise
+    task_file, law = shorthand
+    if algorithm not in (None, law):
+        raise ValueError(f"{name} names the law {law}, --algorithm {algorithm}: choose one")
+    path, origin = locate_config(task_file)
+    return path, f"{origin}, as {task_file} --algorithm {law}", law
 
 
 def recover_bag(bag: Path):
