@@ -254,3 +254,19 @@ def test_help_prints_the_parameters_and_starts_no_node(ros_env):
     for spec in VIEW_PARAMETERS:
         assert f"\n  {spec.name} ({spec.type}, default " in done.stdout, spec.name
     assert "viser" not in done.stderr and "[INFO]" not in done.stdout + done.stderr
+
+
+@pytest.mark.parametrize("robot", ["puma560_thesis", "xarm6", "panda"])
+def test_every_robots_urdf_loads_with_its_meshes_from_its_file_and_from_a_bag(robot):
+    """The live view reads the model's URDF file, the bag view the recorded /robot_description
+    (mesh paths as file:// URLs); xArm6 and Panda have meshes (on main: a TypeError, yourdfpy
+    names the mesh fname=)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    from puma_force_control.robots import load_robot
+    from puma_force_control.tools.robot_topics import RobotTopics
+    from puma_force_control.view.scene import load_urdf
+
+    from_file = load_urdf(load_robot(robot).urdf)
+    from_bag = load_urdf(RobotTopics(robot, get_typestore(Stores.ROS2_KILTED)).description)
+    assert len(from_file.scene.geometry) == len(from_bag.scene.geometry) > 0

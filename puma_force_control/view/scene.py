@@ -72,12 +72,12 @@ class Controls:
 def load_urdf(source) -> yourdfpy.URDF:
     """A URDF with its meshes: a path, or the text of a description (``/robot_description``,
     whose mesh paths are file:// URLs or absolute paths)."""
-    def mesh_path(name, directory=None):
-        if name.startswith("file://"):
-            return name[len("file://"):]
-        if directory is not None and not Path(name).is_absolute():
-            return str(Path(directory) / name)
-        return name
+    def mesh_path(fname, directory=None):   # yourdfpy passes the name as fname=
+        if fname.startswith("file://"):
+            return fname[len("file://"):]
+        if directory is not None and not Path(fname).is_absolute():
+            return str(Path(directory) / fname)
+        return fname
 
     if isinstance(source, Path):
         return yourdfpy.URDF.load(str(source), filename_handler=partial(
