@@ -271,38 +271,76 @@ def bench_view(work: Path, pairs: int) -> dict:
 
 
 def bench_pybullet(steps: int) -> dict:
-    """Steps/s of raw stepSimulation (the arm loaded by SimWorld) and of SimWorld.step."""
+    """Raw stepSimulation (the arm loaded by SimWorld) against SimWorld: its step (one 1 ms step of
+    ``physics_substeps`` substeps at the default, the sim's whole work per control period), the
+    marginal cost of one substep (from a world with one substep per step) and what a substep
+    does besides stepSimulation (torque, joint read, tip position, contact force)."""
     import pybullet as p
 
     from puma_force_control import geometry
     from puma_force_control.robots.puma import PumaModel
-    from puma_sim.world import SimWorld
+    from puma_sim.config import SIM_PARAMETERS
+    from puma_sim.world import contact_force, SimWorld
 
-    world = SimWorld(rate_hz=RATE_HZ, surfaces=geometry.surfaces_for("planar"))
+    substeps = next(spec.default for spec in SIM_PARAMETERS if spec.name == "physics_substeps")
+    surfaces = geometry.surfaces_for("planar")
+
+    def per_step_us(world, tau, chunks):
+        times = []
+        for _chunk in range(chunks):
+            world.reset()
+            for _ in range(1000):
+                t0 = time.perf_counter_ns()
+                world.step(tau)
+                times.append(time.perf_counter_ns() - t0)
+        return np.array(times) * 1e-3
+
+    def component_us(fn, n=2000):
+        t0 = time.perf_counter_ns()
+        for _ in range(n):
+            fn()
+        return (time.perf_counter_ns() - t0) * 1e-3 / n
+
+    chunks = max(1, steps // 1000)
+    world = SimWorld(rate_hz=RATE_HZ, physics_substeps=substeps, surfaces=surfaces)
+    single = SimWorld(rate_hz=RATE_HZ, physics_substeps=1, surfaces=surfaces)
     try:
-        client = world.physics_client
+        client, model = world.physics_client, world.model
         q0 = world.initial_joint_positions
         tau = PumaModel().gravity_torque(q0)   # holds the arm roughly still
         raw = []
-        for _chunk in range(steps // 1000):
+        for _chunk in range(chunks):
             world.reset()
             start_ns = time.perf_counter_ns()
             for _ in range(1000):
                 p.stepSimulation(physicsClientId=client)
             raw.append((time.perf_counter_ns() - start_ns) / 1000)
-        per_step = []
-        for _chunk in range(steps // 1000):
-            world.reset()
-            for _ in range(1000):
-                t0 = time.perf_counter_ns()
-                world.step(tau)
-                per_step.append(time.perf_counter_ns() - t0)
+        per_step = per_step_us(world, tau, chunks)
+        per_single = per_step_us(single, tau, chunks)
+        world.reset()
+        body, joints, forces = world._body, world._joints, tau.tolist()
+        position = world.state.tip_position
+        parts = {
+            "setJointMotorControlArray": component_us(lambda: p.setJointMotorControlArray(
+                body, joints, p.TORQUE_CONTROL, forces=forces, physicsClientId=client)),
+            "getJointStates": component_us(lambda: p.getJointStates(body, joints,
+                                                                    physicsClientId=client)),
+            "tip position (model.fk)": component_us(lambda: model.fk(q0)),
+            "contact force": component_us(lambda: contact_force(surfaces, world.contact,
+                                                                position, np.zeros(3))),
+        }
     finally:
         world.close()
-    raw_ns = float(np.median(raw))
-    step = percentiles(np.array(per_step) * 1e-3)
-    return {"stepSimulation_us": raw_ns * 1e-3, "stepSimulation_steps_per_s": 1e9 / raw_ns,
-            "stepSimulation_max_rtf": 1e9 / raw_ns / RATE_HZ,
+        single.close()
+    raw_us = float(np.median(raw)) * 1e-3
+    step = percentiles(per_step)
+    substep_us = ((float(np.median(per_step)) - float(np.median(per_single)))
+                  / max(1, substeps - 1))
+    return {"stepSimulation_us": raw_us, "stepSimulation_steps_per_s": 1e6 / raw_us,
+            "stepSimulation_max_rtf": 1e6 / raw_us / RATE_HZ / substeps,
+            "physics_substeps": substeps, "substep_us": substep_us,
+            "substep_rest_us": substep_us - raw_us, "substep_parts_us": parts,
+            "snapshot_us": float(np.median(per_single)) - substep_us,
             "simworld_step": step, "simworld_steps_per_s": 1e6 / step["mean_us"],
             "simworld_max_rtf": 1e6 / step["mean_us"] / RATE_HZ, "load": load()}
 
@@ -979,8 +1017,15 @@ def rows(results: dict) -> list:
     def vs(limit):
         return rtf / limit if rtf else None
     if pb := lim.get("pybullet"):
-        row("1  limit: raw stepSimulation", shown, f"{pb['stepSimulation_max_rtf']:.1f}x",
-            vs(pb["stepSimulation_max_rtf"]), None, pb)
+        row(f"1  limit: raw stepSimulation x {pb.get('physics_substeps', 1)} substeps", shown,
+            f"{pb['stepSimulation_max_rtf']:.1f}x", vs(pb["stepSimulation_max_rtf"]), None, pb)
+        if "substep_us" in pb:
+            parts = pb["substep_parts_us"]
+            row("1  SimWorld substep: " + " + ".join(["stepSimulation", *parts]),
+                f"{pb['substep_us']:.1f} us", f"stepSimulation {pb['stepSimulation_us']:.1f} + "
+                + " + ".join(f"{v:.1f}" for v in parts.values()) + " us", None, None, pb)
+            row("1  SimWorld snapshot (state, sensor) per step", f"{pb['snapshot_us']:.1f} us",
+                "-", None, None, pb)
         row("1  limit: SimWorld.step", shown, f"{pb['simworld_max_rtf']:.1f}x",
             vs(pb["simworld_max_rtf"]), None, pb)
     if pp := lim.get("ping_pong"):

@@ -25,8 +25,12 @@ SIM_PARAMETERS = (
     robot_parameter(),
     ParameterSpec("mode", "realtime", "lockstep (deterministic, as fast as the loop allows) | "
                   "realtime", choices=MODES, read_only=True),
-    ParameterSpec("rate_hz", 1000.0, "physics and publishing rate (Hz)", 10.0, 10000.0,
+    ParameterSpec("rate_hz", 1000.0, "step rate (Hz): the grid of the states' stamps; the "
+                  "control period is a whole number of steps", 10.0, 10000.0,
                   read_only=True),
+    ParameterSpec("physics_substeps", 1, "PyBullet integration steps per step of 1/rate_hz (the "
+                  "physics substep is 1 / (rate_hz physics_substeps)); the default is the "
+                  "convergence study's choice (docs/convergence.md)", 1, 1000, read_only=True),
     ParameterSpec("clock_rate_hz", 100.0, "/clock publishing rate (Hz); rate_hz must be a whole "
                   "multiple of it", 0.1, 10000.0, read_only=True),
     ParameterSpec("control_period", 0.0, "the controller's sample time (s): the state is "
@@ -140,7 +144,8 @@ def make_world(config: dict, model) -> SimWorld:
                                   lowpass_hz=config["ft_lowpass_hz"],
                                   seed=config["ft_noise_seed"])
         return SimWorld(model, rate_hz=config["rate_hz"],
-                        control_period=config["control_period"] or None, surfaces=surfaces,
+                        control_period=config["control_period"] or None,
+                        physics_substeps=config["physics_substeps"], surfaces=surfaces,
                         contact=contact, sensor=sensor, torque_limits=config["torque_limits"],
                         initial_joint_positions=config["initial_joint_positions"],
                         gui=config["gui"])

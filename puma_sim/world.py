@@ -25,7 +25,7 @@ Contact (thesis section 4.2)
     (k_E >> k_S). The thesis' 15 N is then 3.0 mm of interference: small against the paths, large
     enough to resolve. The contact mode (the arm's effective mass at the tip along u1 is 2-5 kg
     at the task poses) is then sqrt(k_SE / m) = 30-48 rad/s: slower than the wn = 50 rad/s joint
-    loop, so the inner loop can follow it, and well resolved at 1 kHz (omega dt < 0.05).
+    loop, so the inner loop can follow it; the substeps resolve it finely (Timing).
 
 Sign conventions
     F (``SimState.contact_force``) is the force the tool applies to the environment, in world:
@@ -43,12 +43,21 @@ Sign conventions
     it, inertial part included. Optional: Gaussian noise of standard deviation ``noise_std`` on all six
     components (N, N m), then a first-order low-pass at ``lowpass_hz``.
 
-Timing
-    State k is at t_k = k / rate_hz. ``step(tau)`` applies tau (clamped to the torque limits) and
-    the contact force of state k for one step and returns state k + 1. ``step_control(tau)``
-    holds tau for one control period (``control_period``, a whole number of physics steps; the
-    zero-order hold of a digital servo, which is what limits the force gains: thesis section 5.1)
-    and returns the state at its end. ``reset`` keeps the clock.
+Timing: three clocks
+    * The step, 1 / rate_hz: state k is at t_k = k / rate_hz (the stamps, /clock's grid).
+    * The control period (``control_period``, a whole number of steps): ``step_control(tau)``
+      holds tau for it (the zero-order hold of a digital servo, which is what limits the force
+      gains: thesis section 5.1) and returns the state at its end. ``step(tau)`` is one step.
+    * The physics substep, 1 / (rate_hz physics_substeps): PyBullet's semi-implicit Euler step.
+      Under a held torque it moves the position by T^2 u / m (N + 1) / (2 N) over N substeps
+      instead of the exact T^2 u / (2 m): at N = 1 the sampled loop's response inside a period
+      is off by a factor of two, which moves every stability boundary. ``physics_substeps`` is
+      chosen by the convergence study (docs/convergence.md); nothing above the world sees it.
+    A substep does only what changes within the period: the contact force from the tip's
+    position (its velocity only where contact damping or friction needs it), the held torque,
+    the external force, the PyBullet step. The full state (twist, the tool's acceleration, the
+    F/T sensor model) is computed once, at the end of ``step`` or ``step_control``; the tool's
+    acceleration is then the mean over that interval. ``reset`` keeps the clock.
 """
 import math
 from dataclasses import dataclass
@@ -69,6 +78,9 @@ DIVERGENCE_SPEED = 1.0e3
 # PyBullet clamps joint speeds (default 100 rad/s): moved beyond the divergence check, where it
 # cannot hide a blow-up.
 PYBULLET_SPEED_CLAMP = 10.0 * DIVERGENCE_SPEED
+
+
+_ZERO3 = np.zeros(3)
 
 
 class PhysicsDivergence(RuntimeError):
@@ -203,13 +215,18 @@ class SimWorld:
     live in one process: every PyBullet call names this world's physics client.
     """
 
-    def __init__(self, model=None, *, rate_hz=1000.0, control_period=None, surfaces=(),
-                 contact=ContactParameters(), sensor=SensorParameters(), torque_limits=None,
-                 initial_joint_positions=None, gui=False):
+    def __init__(self, model=None, *, rate_hz=1000.0, control_period=None, physics_substeps=1,
+                 surfaces=(), contact=ContactParameters(), sensor=SensorParameters(),
+                 torque_limits=None, initial_joint_positions=None, gui=False):
         """``model``: a robot model (robots.RobotModel; default the thesis PUMA): its URDF, joint
-        names, tip and sensor links, tool, torque limits and start pose."""
+        names, tip and sensor links, tool, torque limits and start pose. ``physics_substeps``:
+        PyBullet steps per step (module docstring, Timing)."""
         if not rate_hz > 0.0:
             raise ValueError(f"rate_hz must be positive, got {rate_hz}")
+        if isinstance(physics_substeps, bool) or int(physics_substeps) != physics_substeps \
+                or physics_substeps < 1:
+            raise ValueError(f"physics_substeps must be a whole number >= 1, got "
+                             f"{physics_substeps}")
         if model is None:
             from puma_force_control.robots import load_robot
             model = load_robot()
@@ -219,15 +236,20 @@ class SimWorld:
         self.dt = 1.0 / self.rate_hz
         self.steps_per_control = steps_per_control(control_period, self.rate_hz)
         self.control_period = self.steps_per_control * self.dt
+        self.physics_substeps = int(physics_substeps)
+        self.physics_dt = self.dt / self.physics_substeps
         self.surfaces = tuple(surfaces)
         self.contact = contact
+        self._contact_uses_velocity = contact.damping > 0.0 or contact.friction_coefficient > 0.0
         self.torque_limits = np.asarray(
             model.torque_limits if torque_limits is None else torque_limits, float)
         if self.torque_limits.shape != (self.dof,) or not (self.torque_limits > 0.0).all():
             raise ValueError(f"torque_limits must be {self.dof} positive values, got "
                              f"{torque_limits}")
         self.gravity = -float(model.gravity[2])
-        self.sensor = WristSensor(sensor, self.dt, model.tool_mass, model.tool_com, self.gravity)
+        # the sensor is read once per control period (step_control, what the nodes use)
+        self.sensor = WristSensor(sensor, self.control_period, model.tool_mass, model.tool_com,
+                                  self.gravity)
         self._client = p.connect(p.GUI if gui else p.DIRECT)
         self._body = self._load_robot(str(model.urdf))
         self._joints = [self._joint_index(name) for name in model.joint_names]
@@ -243,7 +265,7 @@ class SimWorld:
 
     def _load_robot(self, urdf) -> int:
         c = self._client
-        p.setTimeStep(self.dt, physicsClientId=c)
+        p.setTimeStep(self.physics_dt, physicsClientId=c)
         p.setGravity(0.0, 0.0, -self.gravity, physicsClientId=c)
         body = p.loadURDF(urdf, useFixedBase=True, flags=p.URDF_USE_INERTIA_FROM_FILE,
                           physicsClientId=c)
@@ -329,47 +351,63 @@ class SimWorld:
         Raises ValueError for a malformed tau and PhysicsDivergence if the state blew up (the
         world must then be reset; the failed step did not advance the clock).
         """
+        return self._advance(tau, 1)
+
+    def step_control(self, tau) -> SimState:
+        """Hold tau (clamped) for one control period, ``steps_per_control`` steps (a zero-order
+        hold); the state at its end. ``saturated``: the clamped joints. Raises as ``step``; a
+        divergence inside the period leaves the clock at the period's start, so that a
+        ``reset(next_step=True)`` in its place stays on the control grid."""
+        return self._advance(tau, self.steps_per_control)
+
+    def _advance(self, tau, steps) -> SimState:
+        """Hold tau for ``steps`` steps of ``physics_substeps`` substeps each; one snapshot at the
+        end (module docstring, Timing)."""
         tau = _finite_vector("tau", tau, self.dof)
         applied = np.minimum(np.maximum(tau, -self.torque_limits), self.torque_limits)
         self.saturated = applied != tau
-        c = self._client
-        p.setJointMotorControlArray(self._body, self._joints, p.TORQUE_CONTROL,
-                                    forces=applied.tolist(), physicsClientId=c)
+        c, body, joints, tip = self._client, self._body, self._joints, self._tip_link
+        forces = applied.tolist()
         force = self.state.contact_force
-        if force.any():
-            p.applyExternalForce(self._body, self._tip_link, (-force).tolist(),
-                                 self.state.tip_position.tolist(), p.WORLD_FRAME, physicsClientId=c)
-        p.stepSimulation(physicsClientId=c)
-        q, qd = self._read_joints()
-        self._step += 1
+        position = self.state.tip_position
+        substeps = steps * self.physics_substeps
+        for i in range(substeps):
+            # a torque command lasts one PyBullet step: it is set again each substep
+            p.setJointMotorControlArray(body, joints, p.TORQUE_CONTROL, forces=forces,
+                                        physicsClientId=c)
+            if force.any():
+                p.applyExternalForce(body, tip, (-force).tolist(), position.tolist(),
+                                     p.WORLD_FRAME, physicsClientId=c)
+            p.stepSimulation(physicsClientId=c)
+            q, qd = self._read_joints((i + 1) * self.physics_dt)
+            if i + 1 < substeps:
+                position, force = self._substep_contact(q, qd)
+        self._step += steps
         kin = self._tip_kinematics(q, qd)
         com_velocity = self._tool_com_velocity(kin)
-        com_acceleration = (com_velocity - self._com_velocity) * self.rate_hz
+        com_acceleration = (com_velocity - self._com_velocity) / (steps * self.dt)
         self._com_velocity = com_velocity
         self.state = self._snapshot(q, qd, applied, kin, com_acceleration)
         if self._trace:
             self._trace.add(self.state)
         return self.state
 
-    def step_control(self, tau) -> SimState:
-        """Hold tau (clamped) for one control period, ``steps_per_control`` physics steps (a
-        zero-order hold); the state at its end. ``saturated``: the clamped joints. Raises as
-        ``step``; a divergence inside the period leaves the clock at the period's start, so that
-        a ``reset(next_step=True)`` in its place stays on the control grid."""
-        start = self._step
-        try:
-            for _ in range(self.steps_per_control):
-                state = self.step(tau)
-        except PhysicsDivergence:
-            self._step = start
-            raise
-        return state
+    def _substep_contact(self, q, qd):
+        """(tip position, F) inside a period: the tip's velocity only where the contact needs it
+        (damping or friction), the Jacobian being the dearest part of the substep."""
+        position, _ = self.model.fk(q)
+        if self._contact_uses_velocity:
+            velocity = self.model.jacobian(q)[:3] @ qd
+        else:
+            velocity = _ZERO3
+        return position, contact_force(self.surfaces, self.contact, position, velocity)
 
-    def _read_joints(self):
+    def _read_joints(self, elapsed):
+        """q, qd after ``elapsed`` seconds of the current advance; PhysicsDivergence if blown up."""
         states = p.getJointStates(self._body, self._joints, physicsClientId=self._client)
         q = np.array([s[0] for s in states])
         qd = np.array([s[1] for s in states])
-        t = self.time + self.dt
+        t = self.time + elapsed
         if not (np.isfinite(q).all() and np.isfinite(qd).all()):
             raise PhysicsDivergence(f"non-finite joint state at t = {t:.3f} s: "
                                     f"q = {q.tolist()}, qd = {qd.tolist()}")

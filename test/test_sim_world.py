@@ -284,3 +284,63 @@ def test_divergence_inside_a_control_period_keeps_the_clock_on_its_grid(model):
                 world.step_control(model.gravity_torque(world.state.q))
         assert world.state.step % 4 == 0
         assert world.reset(next_step=True).step % 4 == 0
+
+
+# -- physics substeps (issue 18: results must not depend on the integration step) -------------
+
+def _displacement_after_one_period(substeps, tau_extra):
+    """q after one 1 ms step from rest under gravity compensation plus ``tau_extra``, minus q0."""
+    with SimWorld(physics_substeps=substeps) as world:
+        state = world.reset()
+        tau = PumaModel().gravity_torque(state.q) + tau_extra
+        return world.step_control(tau).q - state.q
+
+
+def test_substeps_converge_to_the_held_torque_response():
+    """Semi-implicit Euler moves a body by T^2 a (N + 1) / (2 N) over N substeps under a held
+    torque: twice the exact T^2 a / 2 at N = 1, 9/8 of it at N = 8. The world's substeps must
+    show that ratio against a fine reference (N = 64), joint by joint where the push moves it."""
+    tau = np.array([2.0, -3.0, 1.5, 0.05, 0.05, 0.02])
+    fine = _displacement_after_one_period(64, tau)
+    exact = fine * (2 * 64) / (64 + 1)   # the limit N -> infinity of the Euler series
+    moved = np.abs(exact) > 1e-9
+    for n in (1, 2, 8):
+        ratio = _displacement_after_one_period(n, tau)[moved] / exact[moved]
+        np.testing.assert_allclose(ratio, (n + 1) / (2 * n), rtol=2e-3)
+
+
+def test_substeps_recompute_the_contact_force_within_a_period(model):
+    """A tip resting on the wall and pushed harder: with substeps, the wall's reaction builds up
+    inside the period, so the tip penetrates less than with the force of the period's start held
+    (one substep); a finer N converges (N = 16 and 32 agree far better than 1 and 16)."""
+    target = np.array([WALL_X + 0.003, 0.0, 0.0])
+
+    def depth_after(substeps):
+        with SimWorld(surfaces=surfaces_for("planar"), physics_substeps=substeps,
+                      control_period=0.005) as world:
+            state = world.reset(pose_at(model, target))
+            push = cartesian_push(model, state, np.array([60.0, 0.0, 0.0]), target)
+            return world.step_control(push).tip_position[0] - WALL_X
+
+    d1, d16, d32 = depth_after(1), depth_after(16), depth_after(32)
+    assert d16 < d1
+    assert abs(d32 - d16) < 0.2 * abs(d16 - d1)
+
+
+@pytest.mark.parametrize("bad", [0, -1, 1.5, True])
+def test_physics_substeps_must_be_a_whole_number(bad):
+    with pytest.raises(ValueError, match="physics_substeps"):
+        SimWorld(physics_substeps=bad)
+
+
+def test_substeps_keep_the_world_deterministic(model):
+    def run():
+        with SimWorld(surfaces=surfaces_for("planar"), physics_substeps=4,
+                      control_period=0.002) as world:
+            state = world.reset(pose_at(model, [WALL_X - 0.002, 0.0, 0.0]))
+            for _ in range(100):
+                state = world.step_control(cartesian_push(model, state, [15.0, 0.0, 0.0],
+                                                          [WALL_X, 0.0, 0.0]))
+            return np.concatenate((state.q, state.qd, state.contact_force, state.ft_force))
+
+    assert np.array_equal(run(), run())

@@ -22,10 +22,10 @@ setup:
      note: "'no dry friction is considered for the simulations' (chapter 5)"}
   - {parameter: "force_controller:error_mapping", origin: thesis, value: ik,
      note: "the comparisons in joint space through the inverse kinematics (eq. 5.3)"}
-  - {parameter: "puma_sim:control_period", origin: added here,
-     note: "the thesis gives no sample time; 2 ms is the period whose stiffness-control limit matches its finding, stable at K_F = 0.01 and unstable above (see the stability section: 1 ms would hold to 0.08, 3 ms fails at 0.01)"}
-  - {parameter: "puma_sim:rate_hz", origin: added here, value: 1000.0,
-     note: "the physics step (the thesis' Simulink solver step is not given)"}
+  - {parameter: "puma_sim:control_period", origin: added here, value: 0.001,
+     note: "the thesis gives no sample time; 1 ms is the period at which its finding (stable at K_F = 0.01, unstable above) holds, in the exact sampled-data theory (K_F,crit 0.0127) and in the converged physics (see the stability section; 2 and 3 ms stay in the stability study)"}
+  - {parameter: "puma_sim:physics_substeps", origin: added here,
+     note: "PyBullet steps per 1 ms step (the thesis' Simulink solver is not given): the smallest number at which the stability boundaries and the steady forces no longer depend on it (docs/convergence.md)"}
   - {parameter: "trajectory:surface_offset", origin: added here,
      note: "one path for every law, this far behind the wall: the thesis' stiffness and impedance results need an overrun ('the overrun into the surface is limited as K_F rises'), whose value it does not give"}
   - {parameter: "trajectory:radius", origin: added here, value: 0.1,
@@ -47,9 +47,8 @@ setup:
 
 variants:
   ours:
-    description: "Our setup where it differs from the thesis': the smooth reference (minimum-jerk approach to the path, aligned orientation, the discontinuous circle stopping at the seam), a 1 ms controller, impedance M = 20 kg (holds the contact), the hybrid law's guarded approach."
+    description: "Our setup where it differs from the thesis': the smooth reference (minimum-jerk approach to the path, aligned orientation, the discontinuous circle stopping at the seam), impedance M = 20 kg (holds the contact), the hybrid law's guarded approach."
     overrides:
-      puma_sim: {control_period: 0.001}
       force_controller: {impedance.mass: 20.0, hybrid.approach_depth: 0.005}
       trajectory: {profile: smooth}
 

@@ -11,9 +11,10 @@ puma_sim:
     # state 0 waits for the controller and the trajectory node (each announces its subscriptions
     # on its latched ~/ready)
     lockstep_wait_for: ["force_controller", "trajectory"]
-    # thesis setup: a 2 ms digital controller (added here: the thesis gives no sample time; 2 ms
-    # is the one whose stability limit matches its finding, stable at K_F = 0.01, unstable above)
-    control_period: 0.002   # s
+    # thesis setup: a 1 ms digital controller (the thesis gives no sample time; 1 ms is the
+    # period at which its finding, stable at K_F = 0.01 and unstable above, holds in the exact
+    # sampled-data theory and in the converged physics: docs/convergence.md)
+    control_period: 0.001   # s
     surface: planar
     duration: 7.5   # s, past the task's end: the launcher stops all nodes on done
 

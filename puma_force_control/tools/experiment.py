@@ -345,7 +345,8 @@ def measure_limit(cell, duration=2.5):
 
     def stable(value):
         run = inprocess.run_scenario(params, {
-            "puma_sim": {"control_period": period, "initial_joint_positions": on_wall},
+            "puma_sim": {"control_period": period, "initial_joint_positions": on_wall,
+                         **entry.get("puma_sim", {})},
             node: {parameter: float(value)}, "trajectory": {"duration": duration}})
         # stable: the target stays reachable, no sustained loss of contact or oscillation, and
         # the tip presses the wall at the end
