@@ -67,6 +67,8 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
         ("share/" + PACKAGE + "/config", sorted(glob("config/*.yaml") + glob("config/*.urdf"))),
         ("share/" + PACKAGE + "/config/scenarios", sorted(glob("config/scenarios/*.yaml"))),
         ("share/" + PACKAGE + "/config/experiments", sorted(glob("config/experiments/*.yaml"))),
+        # the physics convergence study, which the campaign report quotes
+        ("share/" + PACKAGE + "/docs", sorted(glob("docs/convergence.md"))),
     ]
     if any(cmd in sys.argv for cmd in ("bdist_wheel", "editable_wheel")):
         data_files.append(("lib/" + PACKAGE, _wrapper_scripts()))

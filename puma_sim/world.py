@@ -148,13 +148,10 @@ def contact_force(surfaces, contact: ContactParameters, position, velocity) -> n
     """F (tool on environment, world) for a tip at ``position`` moving at ``velocity``."""
     total = np.zeros(3)
     for surface in surfaces:
-        normal = np.asarray(surface.normal, float)
-        # Surface.penetration costs ~20 us; most of the time the tip is in front of the face plane
-        if float((position - np.asarray(surface.point, float)) @ normal) >= 0.0:
-            continue
-        depth = surface.penetration(position)
+        depth = surface.penetration(position)  # scalar math: a few us, every physics substep
         if depth <= 0.0:
             continue
+        normal = surface.arrays()[1]
         normal_speed = float(velocity @ normal)  # = -d(depth)/dt
         pressure = max(0.0, contact.stiffness * depth - contact.damping * normal_speed)
         total -= pressure * normal  # the tool pushes the surface against its outward normal
@@ -370,18 +367,20 @@ class SimWorld:
         forces = applied.tolist()
         force = self.state.contact_force
         position = self.state.tip_position
+        touching = self.state.in_contact
         substeps = steps * self.physics_substeps
         for i in range(substeps):
             # a torque command lasts one PyBullet step: it is set again each substep
             p.setJointMotorControlArray(body, joints, p.TORQUE_CONTROL, forces=forces,
                                         physicsClientId=c)
-            if force.any():
+            if touching:
                 p.applyExternalForce(body, tip, (-force).tolist(), position.tolist(),
                                      p.WORLD_FRAME, physicsClientId=c)
             p.stepSimulation(physicsClientId=c)
             q, qd = self._read_joints((i + 1) * self.physics_dt)
             if i + 1 < substeps:
                 position, force = self._substep_contact(q, qd)
+                touching = force[0] != 0.0 or force[1] != 0.0 or force[2] != 0.0
         self._step += steps
         kin = self._tip_kinematics(q, qd)
         com_velocity = self._tool_com_velocity(kin)
@@ -405,16 +404,16 @@ class SimWorld:
     def _read_joints(self, elapsed):
         """q, qd after ``elapsed`` seconds of the current advance; PhysicsDivergence if blown up."""
         states = p.getJointStates(self._body, self._joints, physicsClientId=self._client)
-        q = np.array([s[0] for s in states])
-        qd = np.array([s[1] for s in states])
-        t = self.time + elapsed
-        if not (np.isfinite(q).all() and np.isfinite(qd).all()):
-            raise PhysicsDivergence(f"non-finite joint state at t = {t:.3f} s: "
-                                    f"q = {q.tolist()}, qd = {qd.tolist()}")
-        if np.abs(qd).max() > DIVERGENCE_SPEED:
-            raise PhysicsDivergence(f"runaway joint speed at t = {t:.3f} s: qd = "
-                                    f"{np.round(qd, 1).tolist()} rad/s (limit {DIVERGENCE_SPEED})")
-        return q, qd
+        q = [s[0] for s in states]
+        qd = [s[1] for s in states]
+        # on the Python floats: numpy's reductions cost more than the PyBullet step's share here
+        if not (all(map(math.isfinite, q)) and all(map(math.isfinite, qd))):
+            raise PhysicsDivergence(f"non-finite joint state at t = {self.time + elapsed:.3f} s: "
+                                    f"q = {q}, qd = {qd}")
+        if max(map(abs, qd)) > DIVERGENCE_SPEED:
+            raise PhysicsDivergence(f"runaway joint speed at t = {self.time + elapsed:.3f} s: qd = "
+                                    f"{[round(v, 1) for v in qd]} rad/s (limit {DIVERGENCE_SPEED})")
+        return np.array(q), np.array(qd)
 
     def _tip_kinematics(self, q, qd) -> _Kinematics:
         """From PyBullet's joint state (double precision) through the model's kinematics (the

@@ -5,7 +5,7 @@ import math
 import time
 from pathlib import Path
 
-from puma_force_control import plots
+from puma_force_control import paths, plots
 from puma_force_control.analysis import SET_POINT_METRICS
 from puma_force_control.control import ALGORITHMS
 from puma_force_control.control.base import INNER_LOOP_GAINS, THESIS
@@ -198,6 +198,19 @@ def comparison_section(campaign) -> list:
     return lines
 
 
+def convergence_section() -> list:
+    """The physics convergence study's tables (docs/convergence.md, made by
+    ``python -m puma_force_control.tools.convergence``), which chose ``physics_substeps``."""
+    study = paths.share_dir() / "docs" / "convergence.md"
+    if not study.is_file():
+        return ["## Physics convergence", "", "The convergence study (docs/convergence.md) is not "
+                "installed here: `python -m puma_force_control.tools.convergence` makes it.", ""]
+    body = study.read_text().splitlines()
+    # its own title becomes a section of the report, its sections subsections
+    return ["## Physics convergence: the substeps the results no longer depend on", ""] + [
+        ("#" + line if line.startswith("## ") else line) for line in body[1:]] + [""]
+
+
 def write_report(campaign, out_dir: Path, title: str, command: str, stability_rows=(),
                  timing=None):
     """report.md, metrics.csv and figures/ for the campaign's groups (results filled in)."""
@@ -222,6 +235,7 @@ def write_report(campaign, out_dir: Path, title: str, command: str, stability_ro
                       f"jobs; the rest stability bisections and figures).")
     lines += [""]
     lines += setup_section(campaign)
+    lines += convergence_section()
     lines += claims_section(claims)
     rows = []
     for group in campaign.groups:
