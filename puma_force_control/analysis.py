@@ -66,6 +66,9 @@ class RunMetrics:
     max_force: float
     diverged: bool
     force_set_point: bool = True  # False: SET_POINT_METRICS are n/a (nan), NO_FORCE_SET_POINT
+    # the controller's max_contact_force back-offs (extra["backoffs"]): a run where it fired is
+    # not the law's own response, and every table and claim it feeds says so
+    backoffs: int = 0
 
     def as_dict(self):
         return asdict(self)
@@ -161,6 +164,7 @@ def force_slope(run: RunSeries, t_from, t_to) -> float:
     return float(np.polyfit(run.t[sel], f_n[sel], 1)[0])
 
 
+NO_CONTACT = "no contact"  # instability()'s verdict for a run that never touched: not stable
 UNSTABLE_LOSSES = 3       # contact losses after the impact: a sustained bounce or chatter
 IMPACT_SETTLE = 0.3       # s after the first contact in which an impact may bounce
 UNSTABLE_SWING = 0.5      # peak-to-peak of F over its mean in the final window: an oscillation
@@ -172,14 +176,16 @@ def instability(run: RunSeries, window=STABILITY_WINDOW) -> str:
     contact losses from IMPACT_SETTLE s after the first contact on (at any force level: a contact
     loss is F returning to exactly 0; a tip that chatters and then floats off the wall lost it
     too), or a sustained force oscillation in the last ``window`` s (peak-to-peak above
-    UNSTABLE_SWING of the mean). A run that never touched is stable (nothing to lose)."""
+    UNSTABLE_SWING of the mean). A run that never touched the wall gets NO_CONTACT: no evidence
+    of stability (a gain that keeps the tip off the wall tells nothing of the contact loop), so
+    it is never '' and every ``not instability(run)`` test counts it as not stable."""
     f_abs = np.linalg.norm(run.force, axis=1)
     if not (np.all(np.isfinite(run.force)) and np.all(np.isfinite(run.tip))) or \
             float(np.nanmax(f_abs)) > 1e4:
         return "diverged"
     contact = contact_mask(f_abs)
     if not contact.any():
-        return ""
+        return NO_CONTACT
     after = run.t >= run.t[int(np.argmax(contact))] + IMPACT_SETTLE
     losses = int(np.count_nonzero(contact[after][:-1] & ~contact[after][1:]))
     if losses >= UNSTABLE_LOSSES:
@@ -208,7 +214,7 @@ def compute_metrics(run: RunSeries) -> RunMetrics:
     if not contact.any():
         nan = float("nan")
         return RunMetrics(nan, nan, nan, nan, nan, nan, nan, nan, 0, _path_rmse(run),
-                          float(np.nanmax(f_abs)), diverged, set_point)
+                          float(np.nanmax(f_abs)), diverged, set_point, backoffs(run))
     first = int(np.argmax(contact))
     t_contact = t[first]
     # the contact window runs to the end of the run: the hold after the path still presses
@@ -240,7 +246,13 @@ def compute_metrics(run: RunSeries) -> RunMetrics:
         max_force=float(np.nanmax(f_abs)),
         diverged=bool(diverged),
         force_set_point=set_point,
+        backoffs=backoffs(run),
     )
+
+
+def backoffs(run: RunSeries) -> int:
+    """How often the controller's max_contact_force back-off fired in the run (0 if not told)."""
+    return int((run.extra or {}).get("backoffs", 0))
 
 
 def _settling_time(t, f_n, f_d, t_contact):

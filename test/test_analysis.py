@@ -129,6 +129,23 @@ def test_instability_sees_repeated_losses_and_sustained_swings_not_one_bounce():
     assert instability(series(np.where(t > 0.1, np.inf, 0.0))) == "diverged"
 
 
+def test_a_run_that_never_touches_is_no_contact_never_stable():
+    from puma_force_control.analysis import NO_CONTACT, instability
+
+    verdict = instability(series(np.zeros(2000)))
+    assert verdict == NO_CONTACT and verdict   # truthy: ``not instability(run)`` is False
+
+
+def test_the_back_off_count_comes_into_the_metrics():
+    from puma_force_control.analysis import compute_metrics
+
+    t = np.arange(2000) * DT
+    run = series(np.where(t > 0.1, 15.0, 0.0))
+    assert compute_metrics(run).backoffs == 0
+    run.extra["backoffs"] = 3
+    assert compute_metrics(run).backoffs == 3
+
+
 def test_bounces_need_a_free_flight_and_report_approach_and_leaving_speeds():
     from puma_force_control.analysis import bounces
 

@@ -45,9 +45,13 @@ def verdict(check, runs):
     return claim
 
 
+def reproduced(claim):
+    return claim.verdict == claims.REPRODUCED
+
+
 # -- 1 stiffness -----------------------------------------------------------------------------
 
-def stiffness_runs(largest_unstable=True, decreasing=True, slope=-0.3):
+def stiffness_runs(largest_unstable=True, decreasing=True, slope=-1.0):
     levels = {"k_f=0.0001": 14.0, "k_f=0.001": 4.0 if decreasing else 16.0, "k_f=0.01": 0.5}
     group = {label: run(contact_from(0.1, lambda t, lv=lv: lv + slope * lv / 14.0 * t),
                         label=label) for label, lv in levels.items()}
@@ -55,15 +59,29 @@ def stiffness_runs(largest_unstable=True, decreasing=True, slope=-0.3):
     return {"stiffness_line_kf": group}
 
 
-def test_stiffness_passes_when_force_falls_with_kf_unstable_above_001_and_drifts():
-    assert verdict(claims.claim_stiffness, stiffness_runs()).passed
+def test_stiffness_passes_when_force_falls_with_kf_unstable_above_001():
+    assert reproduced(verdict(claims.claim_stiffness, stiffness_runs()))
 
 
-@pytest.mark.parametrize("broken", [dict(largest_unstable=False), dict(decreasing=False),
-                                    dict(slope=+0.3)])
-def test_stiffness_fails_without_its_instability_its_trend_or_its_drift(broken):
+@pytest.mark.parametrize("broken", [dict(largest_unstable=False), dict(decreasing=False)])
+def test_stiffness_fails_without_its_instability_or_its_trend(broken):
     claim = verdict(claims.claim_stiffness, stiffness_runs(**broken))
-    assert not claim.passed and claim.reason
+    assert claim.verdict == claims.NOT_REPRODUCED and claim.reason
+
+
+@pytest.mark.parametrize("line_slope, circle_slope, ok", [
+    (-1.0, -1.0, True),      # -1 N/s of 14 N over ~4.4 s: about -30 %
+    (-0.1, -1.0, False),     # -3 %: a negative slope, no real effect
+    (-1.0, +0.3, False)])    # the circle's force rises
+def test_stiffness_drift_needs_a_real_fall_on_the_line_and_the_circle(line_slope, circle_slope,
+                                                                     ok):
+    runs = {"stiffness_line_kf": stiffness_runs(slope=line_slope)["stiffness_line_kf"],
+            "stiffness_circle_kf": {k: v for k, v in stiffness_runs(
+                slope=circle_slope)["stiffness_line_kf"].items() if k != "k_f=0.02"}}
+    claim = verdict(claims.claim_stiffness_drift, runs)
+    assert reproduced(claim) is ok
+    if circle_slope > 0:
+        assert "rises" in claim.reason and "circle" in claim.reason
 
 
 # -- 2 decoupling ----------------------------------------------------------------------------
@@ -78,11 +96,11 @@ def decoupling_runs(shift):
 
 def test_decoupling_passes_within_a_few_percent_of_the_travel_and_predicts_the_coupling():
     claim = verdict(claims.claim_decoupling, decoupling_runs(0.002))  # 1 % of 0.2 m
-    assert claim.passed and "predicts" in claim.evidence
+    assert reproduced(claim) and "predicts" in claim.evidence
 
 
 def test_decoupling_fails_when_the_force_gain_moves_the_tangential_path():
-    assert not verdict(claims.claim_decoupling, decoupling_runs(0.02)).passed  # 10 %
+    assert not reproduced(verdict(claims.claim_decoupling, decoupling_runs(0.02)))  # 10 %
 
 
 # -- 3 impedance -----------------------------------------------------------------------------
@@ -96,12 +114,12 @@ def impedance_runs(excursion_low, force_low):
 
 
 def test_impedance_passes_with_more_excursion_and_less_force_at_lower_wn():
-    assert verdict(claims.claim_impedance, impedance_runs(0.036, 0.35)).passed
+    assert reproduced(verdict(claims.claim_impedance, impedance_runs(0.036, 0.35)))
 
 
 @pytest.mark.parametrize("excursion, force", [(0.01, 0.35), (0.036, 1.3)])
 def test_impedance_fails_without_either_effect(excursion, force):
-    assert not verdict(claims.claim_impedance, impedance_runs(excursion, force)).passed
+    assert not reproduced(verdict(claims.claim_impedance, impedance_runs(excursion, force)))
 
 
 # -- 4 set-point -----------------------------------------------------------------------------
@@ -121,13 +139,24 @@ def set_point_runs(hybrid_follows=True, stiffness_moves=False):
     return {"set_point_step": group}
 
 
-def test_set_point_passes_when_force_laws_follow_and_compensators_do_not():
-    assert verdict(claims.claim_set_point, set_point_runs()).passed
+def test_set_point_passes_when_force_laws_follow():
+    assert reproduced(verdict(claims.claim_set_point, set_point_runs()))
+    assert not reproduced(verdict(claims.claim_set_point, set_point_runs(hybrid_follows=False)))
 
 
-@pytest.mark.parametrize("broken", [dict(hybrid_follows=False), dict(stiffness_moves=True)])
-def test_set_point_fails_otherwise(broken):
-    assert not verdict(claims.claim_set_point, set_point_runs(**broken)).passed
+def test_compensators_ignoring_f_d_is_a_check_not_a_reproduction():
+    claim = verdict(claims.claim_set_point_compensators, set_point_runs())
+    assert claim.verdict == claims.CHECK and "by construction" in claim.reason
+    moved = verdict(claims.claim_set_point_compensators, set_point_runs(stiffness_moves=True))
+    assert moved.verdict == claims.NOT_REPRODUCED and "bug" in moved.reason
+
+
+def test_a_back_off_is_flagged_in_every_claim_its_run_feeds():
+    runs = set_point_runs()
+    runs["set_point_step"]["hybrid"].extra["backoffs"] = 30
+    by_number = {c.number: c for c in claims.evaluate_claims(runs)}
+    assert by_number["4"].backoffs == ["set_point_step/hybrid: 30"]
+    assert by_number["4b"].backoffs == []        # it reads stiffness and impedance only
 
 
 # -- 5 hybrid gains --------------------------------------------------------------------------
@@ -144,13 +173,31 @@ def hybrid_runs(overshoot_grows=True):
     return {"hybrid_line_gains": group}
 
 
-def test_hybrid_gains_pass_with_ki_overshoot_small_ki_error_and_kp_timing():
-    assert verdict(claims.claim_hybrid_gains, hybrid_runs()).passed
+def test_hybrid_gains_pass_with_ki_overshoot_and_small_ki_error_and_state_the_impact_speed():
+    claim = verdict(claims.claim_hybrid_gains, hybrid_runs())
+    assert reproduced(claim) and "impact speed" in claim.evidence
 
 
-def test_hybrid_gains_fail_when_no_gain_overshoots():
-    claim = verdict(claims.claim_hybrid_gains, hybrid_runs(overshoot_grows=False))
-    assert not claim.passed and "overshoot" in claim.reason
+def test_hybrid_gains_fail_when_no_gain_overshoots_even_if_a_fast_impact_shows_it():
+    runs = hybrid_runs(overshoot_grows=False)
+    runs[claims.HYBRID_OFFSET_GROUP] = hybrid_runs()["hybrid_line_gains"]
+    claim = verdict(claims.claim_hybrid_gains, runs)
+    assert not reproduced(claim) and "overshoot" in claim.reason
+    assert "20 mm offset" in claim.reason and "20 mm behind the wall" in claim.evidence
+
+
+def test_hybrid_kp_needs_a_settling_change_at_some_offset():
+    assert reproduced(verdict(claims.claim_hybrid_kp, hybrid_runs()))
+    same = hybrid_runs()
+    same["hybrid_line_gains"]["kp=20 ki=7"] = same["hybrid_line_gains"]["kp=10 ki=7"]
+    claim = verdict(claims.claim_hybrid_kp, same)
+    assert not reproduced(claim) and "every offset" in claim.reason
+
+
+@pytest.mark.parametrize("grows", [True, False])
+def test_hybrid_on_the_circle_is_judged_as_the_line(grows):
+    runs = {"hybrid_circle_gains": hybrid_runs(grows)["hybrid_line_gains"]}
+    assert reproduced(verdict(claims.claim_hybrid_circle, runs)) is grows
 
 
 # -- 6 hybrid later --------------------------------------------------------------------------
@@ -158,49 +205,80 @@ def test_hybrid_gains_fail_when_no_gain_overshoots():
 @pytest.mark.parametrize("t_hybrid, passed", [(0.17, True), (0.03, False)])
 def test_hybrid_reaches_the_surface_later(t_hybrid, passed):
     group = {"hybrid": run(contact_from(t_hybrid, 15.0)), "admittance": run(contact_from(0.06, 15.0))}
-    assert verdict(claims.claim_hybrid_later, {"line_all": group}).passed is passed
+    assert reproduced(verdict(claims.claim_hybrid_later, {"line_all": group})) is passed
 
 
 # -- 7 discontinuous -------------------------------------------------------------------------
 
-def corner_runs(transient=True, softer_matters=True, past_corner=True):
+def depth(penetration, overshoot):
+    """Depth past the first touch (m), tau s after it: settles at ``penetration`` after an
+    overshoot of about ``overshoot``."""
+    return lambda tau: np.where(tau >= 0.0, penetration * (1 - np.exp(-30 * tau)) + overshoot * (
+        np.exp(-5 * tau) - np.exp(-30 * tau)) * 1.6, 0.0)
+
+
+def corner_run(corner_overshoot, start_overshoot=0.002, force_bump=8.0):
+    """u1 contact from 0.1 s to the switch at 3 s, u2 after it (the seam at y = 0.1 m)."""
+    p1, p2 = depth(0.003, start_overshoot), depth(0.003, corner_overshoot)
+
     def force(t):
         f = np.zeros((len(t), 3))
         f[:, 0] = np.where((t > 0.1) & (t < 3.0), 15.0, 0.0)
-        f[:, 1] = np.where(t >= 3.0, 15.0 + (8.0 * np.exp(-20 * (t - 3.0)) if transient
-                                             else 0.0), 0.0)
+        f[:, 1] = np.where(t >= 3.0, 15.0 + force_bump * np.exp(-20 * (t - 3.0)), 0.0)
         return f
 
-    def tip(extra):
-        def positions(t):
-            p = np.column_stack([0.6 + 0 * t, 0.05 * np.cos(t), 0.05 * np.sin(t)])
-            p[:, 1] += (0.001 if extra >= 0 else -0.001) + (
-                extra * np.exp(-10 * np.clip(t - 3.0, 0, None)) * (t >= 3.0))
-            return p
-        return positions
+    def tip(t):
+        x = np.where(t < 3.0, 0.6 + p1(t - 0.1), 0.6 - 0.01 * (t - 3.0))
+        y = np.where(t < 3.0, 0.1 - 0.02 * (3.0 - t), 0.1 + p2(t - 3.0))
+        return np.column_stack([x, y, 0.0 * t])
 
-    reference = lambda t: np.column_stack([0.6 + 0 * t, 0.05 * np.cos(t), 0.05 * np.sin(t)])
-    bump = 0.004 if transient else 0.0
     desired = lambda t: np.where((t >= 3.0)[:, None], 15.0 * U2, 15.0 * U1)
-    common = dict(t_end=6.0, switch_time=3.0, reference=reference, desired=desired)
-    group = {label: run(force, tip=tip(bump), **common) for label in ("stiffness", "admittance")}
-    sign = 1.0 if past_corner else -1.0   # short of the corner: no overshoot at all
-    gains = {"u2 as u1": run(force, tip=tip(sign * (0.006 if softer_matters else 0.003)),
-                             **common),
-             "u2 softer": run(force, tip=tip(sign * 0.003), **common)}
-    return {"discontinuous_all": group, "admittance_discontinuous_u2": gains}
+    return run(force, t_end=6.0, tip=tip, switch_time=3.0, desired=desired, path_end=5.5)
 
 
-def test_discontinuous_passes_with_transients_and_the_softer_u2_gains_mattering():
-    assert verdict(claims.claim_discontinuous, corner_runs()).passed
+def corner_runs(transient=True, softer_matters=True):
+    stiffness = corner_run(0.002 if transient else 0.0, force_bump=8.0 if transient else 0.0)
+    gains = {"u2 as u1": corner_run(0.006 if softer_matters else 0.0033),
+             "u2 softer": corner_run(0.003)}
+    return {"discontinuous_all": {"stiffness": stiffness}, "admittance_discontinuous_u2": gains}
 
 
-@pytest.mark.parametrize("broken", [dict(transient=False), dict(softer_matters=False),
-                                    dict(past_corner=False)])
+def test_the_corner_measures_overshoot_against_the_settled_penetration_and_the_start():
+    c = claims._corner(corner_run(0.004))
+    # from the first sample in contact, already a sample deep
+    assert c["start_penetration"] == pytest.approx(0.003, rel=0.15)
+    assert c["corner_penetration"] == pytest.approx(0.003, rel=0.15)
+    assert c["corner"] > 1.5 * c["start"] and c["start"] > 0.001   # overshoots of 4 and 2 mm
+
+
+def test_discontinuous_passes_with_transients_and_great_overshoots_of_the_u1_gains():
+    assert reproduced(verdict(claims.claim_discontinuous, corner_runs()))
+
+
+@pytest.mark.parametrize("broken", [dict(transient=False), dict(softer_matters=False)])
 def test_discontinuous_fails_without_a_transient_or_a_gain_effect(broken):
-    """past_corner=False: both gain sets stay short of the corner's reference (the deeper one
-    twice as far short): neither overshoots, whatever the ratio of the two."""
-    assert not verdict(claims.claim_discontinuous, corner_runs(**broken)).passed
+    """softer_matters=False: the u1 gains overshoot past the settled depth by more than the
+    softer ones, but by only 10 %: no 'great' overshoot."""
+    claim = verdict(claims.claim_discontinuous, corner_runs(**broken))
+    assert claim.verdict == claims.NOT_REPRODUCED and claim.reason
+
+
+@pytest.mark.parametrize("transient", [True, False])
+def test_impedance_on_the_discontinuous_surface_needs_a_corner_transient(transient):
+    group = {"wn=15": corner_run(0.002 if transient else 0.0,
+                                 force_bump=8.0 if transient else 0.0)}
+    claim = verdict(claims.claim_impedance_discontinuous, {"impedance_discontinuous_wn": group})
+    assert reproduced(claim) is transient
+
+
+@pytest.mark.parametrize("shift, same", [(0.1, True), (2.0, False)])
+def test_u1_force_is_the_same_across_the_u2_gain_sets(shift, same):
+    base = corner_run(0.003)
+    other = corner_run(0.003)
+    other.force[:, 0] += np.where(other.force[:, 0] > 0, shift, 0.0)
+    claim = verdict(claims.claim_same_u1_force, {"admittance_discontinuous_u2": {
+        "u2 as u1": base, "u2 softer": other}})
+    assert reproduced(claim) is same
 
 
 # -- 8 bounce --------------------------------------------------------------------------------
@@ -221,7 +299,17 @@ def bouncing(out_factor):
 @pytest.mark.parametrize("factor, passed", [(1.5, True), (0.5, False)])
 def test_bounce_compares_the_leaving_to_the_approach_speed(factor, passed):
     claim = verdict(claims.claim_bounce, {"impedance_bounce": {"M=1 wn=15": bouncing(factor)}})
-    assert claim.passed is passed and "bounces" in claim.evidence
+    assert reproduced(claim) is passed and "bounces" in claim.evidence
+
+
+def test_bounce_counts_each_distinct_run_once_and_says_when_stiffness_never_bounces():
+    same = bouncing(1.5)
+    runs = {"impedance_bounce": {"M=1 wn=15": same}, "impedance_line_wn": {"wn=15": same},
+            "line_all": {"impedance": same, "stiffness": run(contact_from(0.1, 13.5))}}
+    claim = verdict(claims.claim_bounce, runs)
+    assert claim.evidence.startswith("2 distinct runs")
+    assert "impedance: 11 of 11 bounces" in claim.evidence
+    assert "stiffness: no bounce" in claim.evidence
 
 
 # -- 9 error mapping -------------------------------------------------------------------------
@@ -234,12 +322,12 @@ def test_error_mapping_needs_ik_to_recover_where_the_inverse_jacobian_does_not(
               extra={"divergences": 2 if jacobian_diverges else 0})
     claim = verdict(claims.claim_error_mapping,
                     {"error_mapping_large_error": {"ik": ik, "jacobian_inverse": jac}})
-    assert claim.passed is passed
+    assert reproduced(claim) is passed
     # the start next to the singularity is reported, not judged (the thesis names large errors)
     both = verdict(claims.claim_error_mapping,
                    {"error_mapping_large_error": {"ik": ik, "jacobian_inverse": jac},
                     "error_mapping_singular": {"ik": ik, "jacobian_inverse": ik}})
-    assert both.passed is passed and "elbow singularity" in both.evidence
+    assert reproduced(both) is passed and "elbow singularity" in both.evidence
 
 
 # -- 10 start transient ----------------------------------------------------------------------
@@ -250,7 +338,7 @@ def test_start_transient_wants_the_tip_to_move_against_the_circle(sign, passed):
     tip = lambda t: np.column_stack([0.45 + 0 * t, sign * 0.2 * np.minimum(t, 0.05), 0 * t])
     group = {law: run(contact_from(0.1, 15.0), tip=tip, reference=reference)
              for law in ("stiffness", "impedance", "admittance")}
-    assert verdict(claims.claim_start_transient, {"circle_all": group}).passed is passed
+    assert reproduced(verdict(claims.claim_start_transient, {"circle_all": group})) is passed
 
 
 # -- 11 hybrid chattering --------------------------------------------------------------------
@@ -270,29 +358,45 @@ def test_chattering_counts_mode_switches_per_contact_loss(toggles, passed):
     group = {"hybrid, switch at contact": with_modes(toggles),
              "hybrid, hysteresis and dwell": with_modes(1),
              "admittance": run(contact_from(0.1, 15.0), t_end=4.0)}
-    assert verdict(claims.claim_hybrid_chattering, {"hybrid_contact_loss": group}).passed is passed
+    assert reproduced(verdict(claims.claim_hybrid_chattering,
+                              {"hybrid_contact_loss": group})) is passed
 
 
 # -- 12 environment stiffness ----------------------------------------------------------------
 
-@pytest.mark.parametrize("soft_unstable, passed", [(True, True), (False, False)])
-def test_environment_claim_wants_the_soft_wall_to_destabilise(soft_unstable, passed):
+@pytest.mark.parametrize("soft_unstable, expected", [(True, claims.REPRODUCED),
+                                                     (False, claims.CONTRADICTED)])
+def test_environment_claim_is_contradicted_when_the_soft_wall_and_the_model_stay_stable(
+        soft_unstable, expected):
     settle = contact_from(0.1, lambda t: 15.0 + 5.0 * np.exp(-10 * (t - 0.1)))
     group = {"k_E=1e+06": run(settle),
              "k_E=5000": run(chatter(0.1, 15.0) if soft_unstable else
                              contact_from(0.1, 15.0))}
-    assert verdict(claims.claim_admittance_environment,
-                   {"admittance_environment": group}).passed is passed
+    claim = verdict(claims.claim_admittance_environment, {"admittance_environment": group})
+    assert claim.verdict == expected
+    assert "spectral radius" in claim.evidence and "1 kg tool" in claim.evidence
+    if expected == claims.CONTRADICTED:
+        assert "never simulated" in claim.reason
 
 
 # -- 13 two-sided ----------------------------------------------------------------------------
 
-@pytest.mark.parametrize("fewer, passed", [(True, True), (False, False)])
-def test_two_sided_laws_must_lose_contact_less(fewer, passed):
-    one = run(chatter(0.5, 5.0))
-    two = run(contact_from(0.1, 5.0)) if fewer else run(chatter(0.3, 5.0))
-    group = {"impedance, one-sided": one, "impedance, two-sided": two}
-    assert verdict(claims.claim_two_sided, {"two_sided": group}).passed is passed
+def impact(first_peak, out_factor):
+    """A run bouncing at out_factor whose first contact peaks at ``first_peak`` N."""
+    r = bouncing(out_factor)
+    first = r.t < 0.05
+    r.force[first, 0] = first_peak
+    return r
+
+
+@pytest.mark.parametrize("two_sided, passed", [
+    (dict(first_peak=54.0, out_factor=0.2), True),     # slower out, the predicted excess force
+    (dict(first_peak=15.5, out_factor=0.2), False),    # no excess force at the first contact
+    (dict(first_peak=54.0, out_factor=1.5), False)])   # no smaller bounce
+def test_two_sided_laws_leave_slower_and_press_harder_at_the_first_contact(two_sided, passed):
+    group = {"impedance, one-sided": impact(15.5, 1.3), "impedance, two-sided": impact(**two_sided)}
+    claim = verdict(claims.claim_two_sided, {"two_sided": group})
+    assert reproduced(claim) is passed and "out/in" in claim.evidence
 
 
 # -- 14 variable force -----------------------------------------------------------------------
@@ -302,24 +406,73 @@ def test_variable_force_is_tracked_within_a_fifth_of_its_variation(lag, passed):
     sine = lambda t: np.outer(15.0 + 5.0 * np.sin(np.pi * t), U1)
     tracked = contact_from(0.1, lambda t: 15.0 + 5.0 * np.sin(np.pi * (t - lag)))
     group = {"admittance, sine": run(tracked, desired=sine, path_end=6.0)}
-    assert verdict(claims.claim_variable_force, {"variable_force": group}).passed is passed
+    assert reproduced(verdict(claims.claim_variable_force, {"variable_force": group})) is passed
 
 
 # -- 15 first-order impedance ----------------------------------------------------------------
 
-@pytest.mark.parametrize("measured, passed", [(None, True), (13.0, False)])
-def test_first_order_impedance_follows_the_series_spring_prediction(measured, passed):
+@pytest.mark.parametrize("measured, expected", [(None, claims.CHECK),
+                                                 (13.0, claims.NOT_REPRODUCED)])
+def test_first_order_impedance_is_a_check_of_the_series_spring_prediction(measured, expected):
     # stiffness: 5 mm overrun, 13.5 N -> total compliance 3.7e-4; + 2 zeta K_F2 / wn = 1.6e-4
-    expected = 0.005 / (0.005 / 13.5 + 2.0 * 0.8 * 0.005 / 50.0)
+    predicted = 0.005 / (0.005 / 13.5 + 2.0 * 0.8 * 0.005 / 50.0)
     params = {"trajectory": {"surface_offset": 0.005}}
     group = {"stiffness": run(contact_from(0.3, 13.5), parameters=params),
-             "first_order_impedance": run(contact_from(0.3, measured or expected),
+             "first_order_impedance": run(contact_from(0.3, measured or predicted),
                                           parameters=params)}
-    assert verdict(claims.claim_first_order_impedance, {"line_all": group}).passed is passed
+    assert verdict(claims.claim_first_order_impedance, {"line_all": group}).verdict == expected
+
+
+# -- 16 overrun ------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("limited", [True, False])
+def test_the_overrun_is_limited_as_kf_rises_and_free_motion_is_alike(limited):
+    overruns = {"k_f=0.0001": 0.004, "k_f=0.001": 0.002 if limited else 0.0038,
+                "k_f=0.01": 0.001 if limited else 0.0036}
+    group = {k: run(contact_from(0.1, 5.0), tip=lambda t, o=o: np.column_stack(
+        [0.6 + o * (1 - np.exp(-20 * np.clip(t - 0.1, 0, None))), 0 * t, 0 * t]), label=k)
+        for k, o in overruns.items()}
+    claim = verdict(claims.claim_overrun, {"stiffness_line_kf": group})
+    assert reproduced(claim) is limited and "True" in claim.evidence
+
+
+# -- 19 the hybrid's switch ------------------------------------------------------------------
+
+@pytest.mark.parametrize("after, steeper", [(0.3, True), (0.05, False)])
+def test_the_hybrid_motion_gets_steeper_at_the_switch(after, steeper):
+    t = np.arange(0.0, 2.0, DT)
+    speed = np.select([t < 0.1, t < 0.2, t < 0.22], [0.5, 0.5 - 4.0 * (t - 0.1), after], 0.0)
+    x = 0.45 + np.cumsum(speed) * DT
+    tip = np.column_stack([x, 0 * t, 0 * t])
+    group = {"hybrid": run(contact_from(0.2, 15.0), t_end=2.0, tip=tip, reference=tip)}
+    claim = verdict(claims.claim_hybrid_switch_slope, {"line_all": group})
+    assert reproduced(claim) is steeper
+
+
+# -- 21 gains against the environment --------------------------------------------------------
+
+@pytest.mark.parametrize("soft_force, changes", [(8.0, True), (13.8, False)])
+def test_a_fixed_kf_gives_another_force_on_another_wall(soft_force, changes):
+    group = {"k_E=1e+06": run(contact_from(0.1, 14.0)),
+             "k_E=5000": run(contact_from(0.1, soft_force))}
+    claim = verdict(claims.claim_gains_environment, {"stiffness_environment": group})
+    assert reproduced(claim) is changes and "k_E 5000" in claim.evidence
+
+
+def test_a_verdict_is_a_word_and_the_summary_counts_each():
+    with pytest.raises(TypeError):
+        claims.Claim("0", "text", True, "evidence")
+    with pytest.raises(ValueError):
+        claims.Claim("0", "text", "PASS", "evidence")
+    made = [claims.Claim(str(k), "t", v, "e") for k, v in enumerate(
+        [claims.REPRODUCED, claims.REPRODUCED, claims.CHECK, claims.CONTRADICTED])]
+    assert claims.summary(made) == ("4 claims: 2 REPRODUCED, 0 NOT REPRODUCED, 1 CONTRADICTED, "
+                                    "1 CHECK")
 
 
 def test_claims_without_their_groups_are_left_out():
     assert claims.evaluate_claims({}) == []
-    # the K_F sweep serves the stiffness, decoupling and bounce claims
-    assert [c.number for c in claims.evaluate_claims(stiffness_runs())] == ["1", "2", "8"]
+    # the K_F sweep serves the stiffness, drift, decoupling, bounce and overrun claims
+    assert [c.number for c in claims.evaluate_claims(stiffness_runs())] == [
+        "1", "1b", "2", "8", "16"]
     assert math.isnan(claims._first_contact(run(lambda t: 0.0 * t)))

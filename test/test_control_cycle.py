@@ -137,10 +137,14 @@ def test_backs_off_above_max_contact_force_and_resumes_bumplessly(model):
     arm.k += 1
     cycle.step(arm.t, arm.q, arm.qd, arm.reading([95.0, 0.0, 0.0]), reference)
     assert cycle.backing_off  # hysteresis: 10 % below the limit to release
+    assert cycle.backoffs == 1  # one back-off, however many cycles it lasts
     arm.k += 1
     cycle.step(arm.t, arm.q, arm.qd, arm.reading([50.0, 0.0, 0.0]), reference)
     assert not cycle.backing_off
     assert cycle.restarts == 0
+    arm.k += 1
+    cycle.step(arm.t, arm.q, arm.qd, arm.reading(push), reference)
+    assert cycle.backing_off and cycle.backoffs == 2  # a new one counts
 
 
 def test_discontinuity_restarts_afresh(model, caplog):

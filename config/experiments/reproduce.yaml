@@ -141,6 +141,19 @@ groups:
       "kp=10 ki=15": {force_controller: {hybrid.kp: 10.0, hybrid.ki: 15.0}}
       "kp=20 ki=7": {force_controller: {hybrid.kp: 20.0, hybrid.ki: 7.0}}
 
+  - name: hybrid_line_gains_offset20
+    title: "Hybrid position/force control, straight line, PI sets, the path 20 mm behind the wall (impact ~0.9 m/s)"
+    scenario: scenarios/line.yaml
+    algorithm: hybrid
+    note: "The line's PI sets with the path 20 mm (not 5 mm) behind the wall: the arm hits it at ~0.9 m/s instead of ~0.17 m/s; the overshoot comes from the impact (claims 5 and 5b state each run's impact speed)."
+    overrides:
+      trajectory: {surface_offset: 0.02}
+    runs:
+      "kp=10 ki=7": {force_controller: {hybrid.kp: 10.0, hybrid.ki: 7.0}}
+      "kp=10 ki=2": {force_controller: {hybrid.kp: 10.0, hybrid.ki: 2.0}}
+      "kp=10 ki=15": {force_controller: {hybrid.kp: 10.0, hybrid.ki: 15.0}}
+      "kp=20 ki=7": {force_controller: {hybrid.kp: 20.0, hybrid.ki: 7.0}}
+
   - name: hybrid_circle_gains
     title: "Hybrid position/force control, circle, PI sets (figs. 5.54-5.59)"
     scenario: scenarios/circle.yaml
@@ -236,6 +249,8 @@ groups:
       "stiffness, two-sided": {scenario: scenarios/line.yaml, algorithm: stiffness, force_controller: {stiffness.k_f: 0.01, stiffness.two_sided_stiffness: 4975.124378109453}}
       "impedance, one-sided": {scenario: scenarios/line.yaml, algorithm: impedance}
       "impedance, two-sided": {scenario: scenarios/line.yaml, algorithm: impedance, force_controller: {impedance.two_sided_stiffness: 4975.124378109453}}
+      "impedance wn=6, one-sided": {scenario: scenarios/line.yaml, algorithm: impedance, force_controller: {impedance.wn: 6.0}}
+      "impedance wn=6, two-sided": {scenario: scenarios/line.yaml, algorithm: impedance, force_controller: {impedance.wn: 6.0, impedance.two_sided_stiffness: 4975.124378109453}}
 
   - name: hybrid_contact_loss
     title: "Losing contact on purpose: the line across a 3 cm slot in the wall (chapter 6)"
@@ -251,6 +266,13 @@ groups:
     title: "Admittance control with preset PID, straight line, environment stiffness down to the sensor's (chapter 6)"
     scenario: scenarios/line.yaml
     algorithm: admittance
+    sweep: {node: puma_sim, parameter: environment_stiffness, values: [1000000.0, 20000.0, 10000.0, 5000.0], label: "k_E={:g}"}
+
+  - name: stiffness_environment
+    title: "Stiffness control with a fixed K_F, straight line, environment stiffness down to the sensor's (sections 3.1-3.3: the gains 'should change' with the environment)"
+    scenario: scenarios/line.yaml
+    algorithm: stiffness
+    note: "K_F at its default (the thesis' 0.0001, fig. 5.12); k_E = 1e6 is the setup's (the run of line_all)."
     sweep: {node: puma_sim, parameter: environment_stiffness, values: [1000000.0, 20000.0, 10000.0, 5000.0], label: "k_E={:g}"}
 
   - name: variable_force

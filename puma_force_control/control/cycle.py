@@ -99,6 +99,7 @@ class ControlCycle:
         self.modified_position = np.zeros(3)
         self.force_error = np.zeros(3)
         self.backing_off = False
+        self.backoffs = 0          # over-force back-offs begun (a run's fact: the reports flag it)
         self.force_clamped = False
         self._resume = None        # (t, hold) of a blend-in: after a back-off or a gap
         self._gap = False          # the discontinuity found was a gap in time
@@ -259,6 +260,7 @@ class ControlCycle:
         limit = self.max_contact_force * (OVERFORCE_RELEASE if self.backing_off else 1.0)
         if magnitude > limit:
             if not self.backing_off:
+                self.backoffs += 1
                 self.log.error(
                     f"contact force {magnitude:.1f} N exceeds max_contact_force "
                     f"{self.max_contact_force} N at t={t:.3f} s: backing off")

@@ -18,7 +18,8 @@ controller_config.controller_parameters lists them (``force_controller --help``)
 (switches bumplessly at the next joint state: the new law starts from the state that reproduces
 the last command), ``<law>.<gain>`` for every law, the inner loop's ``wn`` and ``zeta``,
 ``error_mapping``, ``selected_axes``, the tool compensation, ``max_contact_force`` (|F| above it:
-back off along F until it is 10 % lower), ``ft_max_age``, ``input_wait_timeout`` and
+back off along F until it is 10 % lower; the latched ~/backoffs (std_msgs/UInt32) counts the
+back-offs begun), ``ft_max_age``, ``input_wait_timeout`` and
 ``stale_timeout`` (a sim-time gap between joint states longer than this restarts the law from the
 current state; a sim reset, which moves the clock by one step only, is caught as a discontinuity
 of the joint angles instead). Read-only: ``robot``, ``thread_priority``.
@@ -45,7 +46,7 @@ import rclpy
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, String
+from std_msgs.msg import Float64MultiArray, String, UInt32
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from puma_force_control.control import ALGORITHMS
@@ -113,6 +114,10 @@ class ForceController(Node):
         self.algorithm_pub = self.create_publisher(String, "~/active_algorithm", LATCHED_QOS)
         self.reference_pub = self.create_publisher(PoseStamped, "~/modified_reference", CONTROL_QOS)
         self.error_pub = self.create_publisher(WrenchStamped, "~/force_error", CONTROL_QOS)
+        # the count of max_contact_force back-offs, latched (a bag has the last): a run's fact
+        self.backoffs_pub = self.create_publisher(UInt32, "~/backoffs", LATCHED_QOS)
+        self._backoffs = 0
+        self.backoffs_pub.publish(UInt32(data=0))
         # taken by run() in this order (joint states last): a joint state's other inputs first
         polled = CallerPolled()
         self._inputs = [
@@ -303,6 +308,9 @@ class ForceController(Node):
         self._sent += 1
         if self.cycle.algorithm != self._published_algorithm:
             self._publish_algorithm()
+        if self.cycle.backoffs != self._backoffs:
+            self._backoffs = self.cycle.backoffs
+            self.backoffs_pub.publish(UInt32(data=self._backoffs))
         if reference is not None:
             self._publish_diagnostics(t_ns, reference)
         if self.inner.failures != self._ik_failures:

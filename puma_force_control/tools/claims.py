@@ -1,26 +1,36 @@
-"""The thesis' findings (chapters 5 and 6), each checked against the runs of a reproduce campaign.
+"""The thesis' findings (chapters 3, 5 and 6), each checked against the runs of a reproduce campaign.
 
-Every claim states what the thesis says (with where), tests that with a criterion fixed here
-(effect sizes, not a bare ">" on numerical noise), and reports the numbers it used. A claim that
-does not hold is a FAIL with the measured reason: a finding, not something to tune away. A claim
-whose groups were not run is left out.
+Every claim states what the thesis says (with where, quoted), tests that with a criterion fixed
+here (effect sizes, not a bare ">" on numerical noise), and reports the numbers it used. Its
+verdict is one word (VERDICTS):
+
+* REPRODUCED: our runs show what the thesis says, by the criterion;
+* NOT REPRODUCED: they do not, with the measured reason (a finding, not something to tune away);
+* CONTRADICTED: the thesis' statement is wrong under its own model, with the evidence;
+* CHECK: holds by construction, or tests our code against its own formula: not a reproduction.
+
+A run in which the controller's max_contact_force back-off fired (analysis.backoffs) is not the
+law's own response: every claim it feeds names it (``Claim.backoffs``). A claim whose groups were
+not run is left out.
 
 ``evaluate_claims(runs)`` takes {group name: {run label: analysis.RunSeries}}; the group names and
 run labels are those of config/experiments/reproduce.yaml.
 """
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from puma_force_control.analysis import (
     CONTACT_EPS,
+    backoffs,
     bounces,
     contact_episodes,
     contact_mask,
     force_slope,
     instability,
     normal_force,
+    normal_speed,
 )
 
 F_D = 15.0                  # N, the thesis' set-point (chapter 5)
@@ -32,29 +42,52 @@ DECOUPLING = 0.03           # "no effect" along u2/u3: within 3 % of the plotted
 TRANSIENT = 1.2             # a transient: 20 % above the level before it
 SETTLE = 0.3                # s after the first contact before a contact window starts
 STEADY_TAIL = 0.5           # s at the run's end over which a steady value is averaged
+SAME = 0.02                 # "came out to be the same": within 2 % of the force
+
+REPRODUCED, NOT_REPRODUCED, CONTRADICTED, CHECK = (
+    "REPRODUCED", "NOT REPRODUCED", "CONTRADICTED", "CHECK")
+VERDICTS = (REPRODUCED, NOT_REPRODUCED, CONTRADICTED, CHECK)
 
 
 @dataclass
 class Claim:
     number: str
     text: str
-    passed: bool
+    verdict: str
     evidence: str
-    reason: str = ""        # why not, measured (a FAIL only)
+    reason: str = ""        # why not (NOT REPRODUCED, CONTRADICTED), or what a CHECK checks
+    backoffs: list = field(default_factory=list)   # "group/run: N" where the back-off fired
 
     def __post_init__(self):
-        self.passed = bool(self.passed)
+        if isinstance(self.verdict, (bool, np.bool_)):
+            raise TypeError("a claim's verdict is one of VERDICTS, not a bool")
+        if self.verdict not in VERDICTS:
+            raise ValueError(f"verdict {self.verdict!r}: one of {', '.join(VERDICTS)}")
+
+    @property
+    def holds(self) -> bool:
+        """REPRODUCED or CHECK."""
+        return self.verdict in (REPRODUCED, CHECK)
+
+
+def _reproduced(ok) -> str:
+    return REPRODUCED if ok else NOT_REPRODUCED
 
 
 def _f(x, digits=3):
     return "n/a" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{digits}g}"
 
 
+_READ = []   # (group, labels) a claim read: evaluate_claims flags the back-offs among them
+
+
 def _group(runs, name, *labels):
-    """The group's {label: series} if every label is there (and the group at all), else None."""
+    """The group's {label: series} if every label is there (and the group at all), else None.
+    Records the runs read (``labels``, or all the group's) for the claim's back-off flags."""
     group = runs.get(name)
     if not group or any(label not in group or group[label] is None for label in labels):
         return None
+    _READ.append((name, labels or tuple(group)))
     return group
 
 
@@ -90,7 +123,6 @@ def claim_stiffness(runs):
     line = _group(runs, "stiffness_line_kf")
     if not line:
         return None
-    circle = _group(runs, "stiffness_circle_kf") or {}
     labels = sorted(line, key=_value)
     verdicts = {k: instability(line[k]) for k in labels}
     stable = [k for k in labels if not verdicts[k]]
@@ -101,28 +133,96 @@ def claim_stiffness(runs):
     above = [k for k in labels if _value(k) > 0.01]
     limit_ok = bool(above) and all(verdicts[k] for k in above) and all(
         not verdicts[k] for k in labels if _value(k) <= 0.01)
-    # fig. 5.7 (the line): "seems to reach steady state at a positive value ... has a trend to
-    # converge to zero force in time": a negative slope of the force in contact, along the path
-    slopes = {k: _drift(line[k]) for k in stable}
-    drifting = bool(slopes) and all(slope < 0.0 for slope, _ in slopes.values())
-    circle_slopes = {k: _drift(s) for k, s in circle.items() if not instability(s)}
-    passed = decreasing and respectable and limit_ok and drifting
+    ok = decreasing and respectable and limit_ok
     evidence = ("mean contact force by K_F (stable runs): " + ", ".join(
         f"{k}: {_f(forces[k])} N" for k in stable) + "; stability: " + ", ".join(
-        f"{k}: {verdicts[k] or 'stable'}" for k in labels) + "; force change in contact along "
-        "the line: " + ", ".join(f"{k}: {_f(100 * rel)} %" for k, (_, rel) in slopes.items())
-        + ("; on the circle (the force follows the pose): " + ", ".join(
-            f"{k}: {_f(100 * rel)} %" for k, (_, rel) in circle_slopes.items())
-           if circle_slopes else ""))
+        f"{k}: {verdicts[k] or 'stable'}" for k in labels))
     reason = "; ".join(r for r, bad in (
         ("the force does not fall with every K_F step", not decreasing),
         ("the largest stable K_F keeps more than half the force", not respectable),
-        ("the stability boundary is not at 0.01 m/N in this setup", not limit_ok),
-        ("the force in contact does not fall along the path", not drifting)) if bad)
-    return Claim("1", "Stiffness control (section 5.1, figs. 5.4-5.11): increasing K_F decreases the "
-                      "applied force 'by a respectable amount'; 'as K_F increased over 0.01 ... "
-                      "the system becomes unstable'; the force 'has a trend to converge to zero "
-                      "force in time'", passed, evidence, reason)
+        ("the stability boundary is not at 0.01 m/N in this setup", not limit_ok)) if bad)
+    return Claim("1", "Stiffness control (section 5.1, fig. 5.7): 'Applied force is decreased by a "
+                      "respectable amount by increasing the K_F parameter. As the K_F parameter "
+                      "increased over 0.01 for this simulation system becomes unstable' (to half "
+                      "the force or less; stable up to 0.01, unstable above)", _reproduced(ok),
+                 evidence, reason)
+
+
+def claim_stiffness_drift(runs):
+    """The drift 'to zero force in time', with an effect size: the force in contact falls by at
+    least EFFECT (20 %) of its mean along the path, on the line and 'clearly' on the circle."""
+    line = _group(runs, "stiffness_line_kf")
+    circle = _group(runs, "stiffness_circle_kf")
+    if not line and not circle:
+        return None
+    parts, ok, reasons = [], True, []
+    for name, group in (("line", line), ("circle", circle)):
+        if not group:
+            continue
+        stable = {k: s for k, s in sorted(group.items(), key=lambda kv: _value(kv[0]))
+                  if not instability(s)}
+        drifts = {k: _drift(s) for k, s in stable.items()}
+        falls = bool(drifts) and all(rel <= -EFFECT for _, rel in drifts.values())
+        ok = ok and falls
+        parts.append(f"{name}: " + ", ".join(
+            f"{k}: {_f(slope)} N/s, {_f(100 * rel)} % of the contact force over the path"
+            for k, (slope, rel) in drifts.items()))
+        if not falls:
+            rising = [k for k, (_, rel) in drifts.items() if rel > 0.0]
+            reasons.append(f"on the {name} the force does not fall by {100 * EFFECT:g} % along "
+                           "the path" + (f" (it rises for {', '.join(rising)}: on the circle the "
+                                         "contact force follows the arm's pose, its servo "
+                                         "compliance changing along the path)" if rising else ""))
+    return Claim("1b", "Stiffness control (section 5.1, fig. 5.7): 'Although the applied force "
+                       "seems to reach steady state at a positive value ... it has a trend to "
+                       "converge to zero force in time. This can be seen clearly in the circle "
+                       "trajectory following case' (the force in contact falls by "
+                       f"{100 * EFFECT:g} % of its mean or more along the path)", _reproduced(ok),
+                 "; ".join(parts), "; ".join(reasons))
+
+
+def _depth(series) -> np.ndarray:
+    """The tip's position along the surface normal, into the surface (m)."""
+    from puma_force_control.analysis import normal_directions
+    return np.einsum("ij,ij->i", series.tip, normal_directions(series))
+
+
+def claim_overrun(runs):
+    """Fig. 5.4: the overrun into the surface falls as K_F rises; before the contact (K_F inactive)
+    every run moves alike."""
+    line = _group(runs, "stiffness_line_kf")
+    if not line:
+        return None
+    stable = [k for k in sorted(line, key=_value) if not instability(line[k])]
+    if len(stable) < 2:
+        return None
+    overrun = {}
+    for k in stable:
+        s = line[k]
+        t0 = _first_contact(s)
+        d = _depth(s)
+        i0 = int(np.searchsorted(s.t, t0))
+        overrun[k] = float(np.max(d[i0:]) - d[i0])
+    values = [overrun[k] for k in stable]
+    limited = all(b <= (1.0 - EFFECT) * a for a, b in zip(values, values[1:]))
+    base = line[stable[0]]
+    t_free = min(_first_contact(line[k]) for k in stable)
+    free = base.t < t_free
+    same_free = bool(free.any()) and all(np.allclose(base.tip[free], np.column_stack(
+        [np.interp(base.t[free], line[k].t, line[k].tip[:, a]) for a in range(3)]), atol=1e-4)
+        for k in stable[1:])
+    ok = limited and same_free
+    reason = "; ".join(r for r, bad in (
+        (f"the overrun does not fall by {100 * EFFECT:g} % with every K_F step", not limited),
+        ("the runs differ before the first contact", not same_free)) if bad)
+    return Claim("16", "Stiffness control (section 5.1, fig. 5.4): 'The overrun into the surface "
+                       "is limited as K_F parameter rises but this parameter is not active when "
+                       "the contact is lost. This causes the same response in all simulation for "
+                       "no contact cases'", _reproduced(ok),
+                 "overrun past the first-contact point along the normal: " + ", ".join(
+                     f"{k}: {_f(1000 * overrun[k])} mm" for k in stable)
+                 + f"; free motion alike before the first contact (to 0.1 mm): {same_free}",
+                 reason)
 
 
 def _drift(series):
@@ -134,9 +234,10 @@ def _drift(series):
     return slope, change
 
 
-def _predicted_coupling(series, d_force):
+def _predicted_coupling(series, d_force, normal_only=False):
     """|C_tn| dF: the tangential shift a normal force change causes through the servo's
-    compliance C = J K_p^-1 J' (m), at the mid-path pose of the run's robot and task."""
+    compliance C = J K_p^-1 J' (m), at the mid-path pose of the run's robot and task
+    (``normal_only``: C_nn, the servo's compliance along the normal, m/N)."""
     from puma_force_control.tools import inprocess
     params = (series.labels or {}).get("parameters") or inprocess.load_params("scenarios/line.yaml")
     model, _, task = inprocess.task_of(params, _model(inprocess.robot_of(params)))
@@ -145,6 +246,8 @@ def _predicted_coupling(series, d_force):
     Jv = model.jacobian(q)[:3]
     wn = float(params.get("force_controller", {}).get("inner_loop.wn", 50.0))
     compliance = (Jv / (wn ** 2 * model.mass_matrix_diagonal(q))) @ Jv.T
+    if normal_only:
+        return float(compliance[0, 0])
     return float(np.linalg.norm(compliance[1:, 0])) * abs(d_force)
 
 
@@ -195,7 +298,7 @@ def claim_decoupling(runs):
     passed = worst <= DECOUPLING
     return Claim("2", "The force gains do not affect the motion along u2 and u3 (figs. 5.5-5.6, "
                       "5.20-5.21, 5.35-5.36, 5.51-5.52: 'the change in K_F does not have an effect "
-                      "on the motion along u2')", passed,
+                      "on the motion along u2')", _reproduced(passed),
                  f"largest u2/u3 difference to the sweep's first run after the first contact: "
                  f"{_f(100 * worst)} % of the travel (tolerance {100 * DECOUPLING:g} %); "
                  + "; ".join(rows),
@@ -230,7 +333,7 @@ def claim_impedance(runs):
         ("lower wn does not lower the contact force by 20 %", not less_force)) if bad)
     return Claim("3", "Impedance control (section 5.2, figs. 5.19-5.22): 'decreasing the wn ... "
                       "increases the overshoot in the only unconstrained motion but decreases the "
-                      "magnitude of interaction forces'", passed,
+                      "magnitude of interaction forces'", _reproduced(passed),
                  f"excursion off the wall after the first contact: wn=15 {_f(1000 * ex_h)} mm, "
                  f"wn=6 {_f(1000 * ex_l)} mm; mean force from the first contact on: wn=15 "
                  f"{_f(f_h)} N, wn=6 {_f(f_l)} N", reason)
@@ -245,10 +348,10 @@ def _step_time(series):
 
 
 def claim_set_point(runs):
-    group = _group(runs, "set_point_step", "admittance", "hybrid", "stiffness", "impedance")
+    group = _group(runs, "set_point_step", "admittance", "hybrid")
     if not group:
         return None
-    parts, follows, still = [], {}, {}
+    parts, follows = [], {}
     for label in ("admittance", "hybrid"):
         s = group[label]
         t_s, before, after = _step_time(s)
@@ -256,6 +359,19 @@ def claim_set_point(runs):
         follows[label] = abs(end - after) <= SET_POINT_BAND * after
         parts.append(f"{label}: F_D {_f(before)} -> {_f(after)} N at {_f(t_s)} s, force at the "
                      f"end {_f(end)} N")
+    ok = all(follows.values())
+    return Claim("4", "Position/force controllers: 'The first group is composed of admittance and "
+                      "hybrid controls where there is a desired force trajectory specified' "
+                      "(chapter 6): both follow a step of F_D (to 5 %)", _reproduced(ok),
+                 "; ".join(parts), "; ".join(f"{k} does not reach the new set-point"
+                                             for k, good in follows.items() if not good))
+
+
+def claim_set_point_compensators(runs):
+    group = _group(runs, "set_point_step", "stiffness", "impedance")
+    if not group:
+        return None
+    parts, still = [], {}
     for label in ("stiffness", "impedance"):
         s = group[label]
         t_s, before, after = _step_time(s)
@@ -263,13 +379,15 @@ def claim_set_point(runs):
         f_after = _mean_normal_force(s, t_s + 1.0, t_s + 2.0)
         still[label] = abs(f_after - f_before) < 0.1 * abs(after - before)
         parts.append(f"{label}: force {_f(f_before)} N before, {_f(f_after)} N after")
-    passed = all(follows.values()) and all(still.values())
-    reason = "; ".join([f"{k} does not reach the new set-point" for k, ok in follows.items()
-                        if not ok] + [f"{k}'s force moves with F_D" for k, ok in still.items()
-                                      if not ok])
-    return Claim("4", "Position/force controllers (admittance, hybrid) follow a desired force; "
-                      "stiffness and impedance have none and do not move with it (chapter 6)",
-                 passed, "; ".join(parts), reason)
+    ok = all(still.values())
+    return Claim("4b", "Position controllers/force compensators: 'stiffness and impedance "
+                       "controls where there is no desired force trajectory specified' (chapter "
+                       "6): their force does not move with F_D", CHECK if ok else NOT_REPRODUCED,
+                 "; ".join(parts),
+                 "holds by construction: neither law reads F_D (analysis.NO_FORCE_SET_POINT), so "
+                 "this checks our code, not the thesis" if ok else "; ".join(
+                     f"{k}'s force moves with F_D, which it does not read: a bug"
+                     for k, good in still.items() if not good))
 
 
 def _time_to_band(series, band):
@@ -291,40 +409,110 @@ def _overshoot(series) -> float:
     return max(0.0, float(np.max(f_n[sel] - f_d[sel]) / np.median(f_d[sel]) * 100.0))
 
 
-def claim_hybrid_gains(runs):
-    names = ("kp=10 ki=7", "kp=10 ki=2", "kp=10 ki=15", "kp=20 ki=7")
-    group = _group(runs, "hybrid_line_gains", *names)
-    if not group:
-        return None
-    base, low, high, stiff = (group[k] for k in names)
-    o = {k: _overshoot(group[k]) for k in names}
-    err = {k: abs(_steady(group[k]) - F_D) for k in names}
-    t5 = {k: _time_to_band(group[k], SET_POINT_BAND) for k in names}
+HYBRID_SETS = ("kp=10 ki=7", "kp=10 ki=2", "kp=10 ki=15", "kp=20 ki=7")
+# the line's PI sets again with the path 20 mm (not 5 mm) behind the wall: the arm hits it at
+# ~0.9 m/s instead of ~0.17 m/s (the overshoot comes from the impact)
+HYBRID_OFFSET_GROUP = "hybrid_line_gains_offset20"
+
+
+def _impact_speed(series) -> float:
+    """The tip's speed into the surface at the last sample before the first contact (m/s)."""
+    contact = contact_mask(np.linalg.norm(series.force, axis=1))
+    if not contact.any():
+        return float("nan")
+    i = int(np.argmax(contact))
+    return float(normal_speed(series)[max(i - 1, 0)])
+
+
+def _hybrid_effects(group):
+    """The thesis' ki and kp effects in one group of HYBRID_SETS: (ki overshoot effect, small-ki
+    steady error, kp timing effect, evidence)."""
+    o = {k: _overshoot(group[k]) for k in HYBRID_SETS}
+    err = {k: abs(_steady(group[k]) - F_D) for k in HYBRID_SETS}
+    t5 = {k: _time_to_band(group[k], SET_POINT_BAND) for k in HYBRID_SETS}
+    v = {k: _impact_speed(group[k]) for k in HYBRID_SETS}
     more_overshoot = o["kp=10 ki=15"] >= o["kp=10 ki=2"] + OVERSHOOT_EFFECT and \
         o["kp=10 ki=15"] > o["kp=10 ki=7"]
     steady_error = err["kp=10 ki=2"] >= 0.02 * F_D and err["kp=10 ki=2"] >= 2 * err["kp=10 ki=7"]
     a, b = t5["kp=10 ki=7"], t5["kp=20 ki=7"]
     kp_time = (math.isnan(a) != math.isnan(b)) or (
         not math.isnan(a) and abs(b - a) >= EFFECT * max(a, 1e-3))
-    passed = more_overshoot and steady_error and kp_time
-    circle = _group(runs, "hybrid_circle_gains", *names)
-    circle_note = ("; on the circle: overshoot " + ", ".join(
-        f"{k}: {_f(_overshoot(circle[k]))} %" for k in names)) if circle else ""
+    evidence = ("impact speed: " + ", ".join(f"{k}: {_f(1000 * v[k])} mm/s" for k in HYBRID_SETS)
+                + "; overshoot: " + ", ".join(f"{k}: {_f(o[k])} %" for k in HYBRID_SETS)
+                + "; error at the end: " + ", ".join(f"{k}: {_f(err[k])} N" for k in HYBRID_SETS)
+                + "; time to the 5 % band: " + ", ".join(f"{k}: {_f(t5[k])} s"
+                                                          for k in HYBRID_SETS))
+    return more_overshoot, steady_error, kp_time, evidence
+
+
+KI_SLOW = ("the PI on the contact, damped by the servo's K_v, approaches F_D from below, its "
+           "integral (time constant (1 + k_p) / k_i, over a second) far slower than the contact "
+           "mode")
+
+
+def claim_hybrid_gains(runs):
+    group = _group(runs, "hybrid_line_gains", *HYBRID_SETS)
+    if not group:
+        return None
+    over, error, _, evidence = _hybrid_effects(group)
+    parts = [f"the campaign's line (path 5 mm behind the wall): {evidence}"]
+    fast = _group(runs, HYBRID_OFFSET_GROUP, *HYBRID_SETS)
+    fast_over = None
+    if fast:
+        fast_over, fast_error, _, fast_evidence = _hybrid_effects(fast)
+        parts.append(f"path 20 mm behind the wall: {fast_evidence}")
+    ok = over and error
     reason = "; ".join(r for r, bad in (
-        (f"ki changes the overshoot by less than {OVERSHOOT_EFFECT:g} points: the PI on the "
-         "contact, damped by the servo's K_v, approaches F_D from below, its integral "
-         "(time constant (1 + k_p) / k_i, over a second) far slower than the contact mode",
-         not more_overshoot),
-        ("the small ki leaves no steady error of 2 %", not steady_error),
+        (f"at the campaign's impact ki changes the overshoot by less than {OVERSHOOT_EFFECT:g} "
+         f"points: {KI_SLOW}" + (
+             "; the ki effect does appear at the 20 mm offset's impact, which the thesis does "
+             "not imply: its hybrid approaches under position control, slowing near the "
+             "surface ('when the end-effector is near the surface the slope of the motion to "
+             "the surface decreases', fig. 5.50)" if fast_over else
+             "" if fast_over is None else "; nor at the 20 mm offset's faster impact"),
+         not over),
+        ("the small ki leaves no steady error of 2 %", not error)) if bad)
+    return Claim("5", "Hybrid control (section 5.4, figs. 5.50, 5.53): 'when the integral gain, "
+                      "k_i, rises the overshoot becomes bigger and when small values are selected "
+                      "for the integral gain, overshoot becomes smaller but a steady state error "
+                      "arises' (judged at the campaign's impact; the overshoot comes from the "
+                      "impact, so each run's impact speed is stated)", _reproduced(ok),
+                 "; ".join(parts), reason)
+
+
+def claim_hybrid_kp(runs):
+    group = _group(runs, "hybrid_line_gains", *HYBRID_SETS)
+    if not group:
+        return None
+    *_, kp_time, evidence = _hybrid_effects(group)
+    parts, ok = [f"the campaign's line: {evidence}"], kp_time
+    fast = _group(runs, HYBRID_OFFSET_GROUP, *HYBRID_SETS)
+    if fast:
+        *_, fast_kp, fast_evidence = _hybrid_effects(fast)
+        parts.append(f"path 20 mm behind the wall: {fast_evidence}")
+        ok = ok or fast_kp
+    return Claim("5b", "Hybrid control (section 5.4, figs. 5.50, 5.53): 'Change in the "
+                       "proportional gain, k_p, changes the time to reach the steady state' "
+                       "(kp 10 -> 20 moves the time to the 5 % band by 20 % or more, at either "
+                       "impact)", _reproduced(ok), "; ".join(parts),
+                 "" if ok else "kp changes the time to the 5 % band by less than 20 % at every "
+                 "offset tried: the settling is the integral's, (1 + k_p) / k_i")
+
+
+def claim_hybrid_circle(runs):
+    group = _group(runs, "hybrid_circle_gains", *HYBRID_SETS)
+    if not group:
+        return None
+    over, error, kp_time, evidence = _hybrid_effects(group)
+    ok = over and error and kp_time
+    reason = "; ".join(r for r, bad in (
+        (f"ki changes the overshoot by less than {OVERSHOOT_EFFECT:g} points", not over),
+        ("the small ki leaves no steady error of 2 %", not error),
         ("kp changes the time to the 5 % band by less than 20 %", not kp_time)) if bad)
-    return Claim("5", "Hybrid control (section 5.4, figs. 5.50-5.57): 'when the integral gain "
-                      "rises the overshoot becomes bigger ... small values ... a steady state "
-                      "error arises'; 'change in the proportional gain changes the time to reach "
-                      "the steady state'", passed,
-                 "overshoot: " + ", ".join(f"{k}: {_f(o[k])} %" for k in names)
-                 + "; error at the end: " + ", ".join(f"{k}: {_f(err[k])} N" for k in names)
-                 + "; time to the 5 % band: " + ", ".join(f"{k}: {_f(t5[k])} s" for k in names)
-                 + circle_note, reason)
+    return Claim("20", "Hybrid control on the circle (section 5.4, figs. 5.54-5.57): 'Same kinds "
+                       "of responses are measured for the circle drawing on a planar surface "
+                       "task' (the line's ki and kp effects, claims 5 and 5b, on the circle)",
+                 _reproduced(ok), evidence, reason)
 
 
 def claim_hybrid_later(runs):
@@ -341,95 +529,242 @@ def claim_hybrid_later(runs):
         return None
     return Claim("6", "Hybrid control reaches the surface later than admittance with the same "
                       "position gains (fig. 5.59: 'in the admittance control, force control is "
-                      "always active')", passed, "first contact: " + "; ".join(parts),
+                      "always active')", _reproduced(passed), "first contact: " + "; ".join(parts),
                  "" if passed else "hybrid touches first")
 
 
-def _corner_penetration(series, t_from, t_to, axis=1):
-    """Deepest tip position past its reference along ``axis`` in [t_from, t_to] (m)."""
-    sel = (series.t >= t_from) & (series.t <= t_to)
-    return float(np.max(series.tip[sel, axis] - series.reference[sel, axis])) if sel.any() \
-        else float("nan")
+def claim_hybrid_switch_slope(runs):
+    group = _group(runs, "line_all", "hybrid")
+    if not group:
+        return None
+    s = group["hybrid"]
+    t0 = _first_contact(s)
+    if math.isnan(t0):
+        return Claim("19", HYBRID_SLOPE_TEXT, NOT_REPRODUCED, "no contact", "hybrid never touched")
+    v = normal_speed(s)
+    i0 = int(np.searchsorted(s.t, t0))
+    approach = float(np.max(v[:i0])) if i0 else float("nan")
+    v_in = float(v[max(i0 - 1, 0)])
+    after = (s.t > t0) & (s.t <= t0 + 0.2)
+    v_after = float(np.max(v[after])) if after.any() else float("nan")
+    slows = v_in <= (1.0 - EFFECT) * approach
+    steeper = v_after >= (1.0 + EFFECT) * max(v_in, 0.0)
+    ok = slows and steeper
+    reason = "; ".join(r for r, bad in (
+        ("the approach does not slow near the surface", not slows),
+        ("the motion into the surface does not get steeper after the switch: the wall's spring "
+         "(k_SE) stops the tip within millimetres, and the force subspace's PI pushes the "
+         "reference in no faster than the approach came", not steeper)) if bad)
+    return Claim("19", HYBRID_SLOPE_TEXT, _reproduced(ok),
+                 f"speed into the surface: fastest on the approach {_f(1000 * approach)} mm/s, at "
+                 f"the contact {_f(1000 * v_in)} mm/s, fastest in the 0.2 s after the switch "
+                 f"{_f(1000 * v_after)} mm/s", reason)
+
+
+HYBRID_SLOPE_TEXT = (
+    "Hybrid control (section 5.4, fig. 5.50): 'The slope of the motion along u1 changes and "
+    "becomes steeper as the manipulator hits the surface and the control switches to Hybrid "
+    "Control ... when the end-effector is near the surface the slope of the motion to the surface "
+    "decreases' (the approach's speed at the contact 20 % below its fastest; after the switch 20 % "
+    "above the contact's)")
+
+
+def _corner(series) -> dict:
+    """Position transients of a run on the discontinuous surface, along each plane's normal (m):
+    the overshoot past the settled depth after the first contact ("start") and after the
+    switch ("corner"), and the settled penetration of each plane (depth past where the tip first
+    touched it)."""
+    t, t_sw = series.t, series.switch_time
+    f_d = series.desired_force
+    n1 = f_d[int(np.searchsorted(t, t_sw)) - 1]
+    n2 = f_d[-1]
+    n1, n2 = n1 / max(np.linalg.norm(n1), 1e-9), n2 / max(np.linalg.norm(n2), 1e-9)
+    d1, d2 = series.tip @ n1, series.tip @ n2
+    f1, f2 = series.force @ n1, series.force @ n2
+    out = {}
+    for key, d, f, t_from, t_to, settle_to in (
+            ("start", d1, f1, 0.0, t_sw, t_sw),
+            ("corner", d2, f2, t_sw, t[-1], min(series.path_end, t[-1]))):
+        touch = np.flatnonzero((t >= t_from) & (f > CONTACT_EPS))
+        if not len(touch):
+            out[key] = out[key + "_penetration"] = float("nan")
+            continue
+        i0 = touch[0]
+        settled_sel = (t >= settle_to - STEADY_TAIL) & (t <= settle_to - 0.1)
+        settled = float(np.mean(d[settled_sel])) if settled_sel.any() else float("nan")
+        window = (t >= t[i0]) & (t <= min(t[i0] + 1.0, t_to))
+        out[key] = float(np.max(d[window]) - settled)
+        out[key + "_penetration"] = settled - float(d[i0])
+    return out
+
+
+def _corner_text(c) -> str:
+    return (f"start overshoot {_f(1000 * c['start'])} mm past {_f(1000 * c['start_penetration'])}"
+            f" mm settled, corner overshoot {_f(1000 * c['corner'])} mm past "
+            f"{_f(1000 * c['corner_penetration'])} mm settled")
+
+
+def _force_transient(series):
+    """(|F| before the switch, its peak in the 0.3 s after): the corner's force transient."""
+    f = np.linalg.norm(series.force, axis=1)
+    t_sw = series.switch_time
+    before = float(np.mean(f[(series.t >= t_sw - 1.0) & (series.t <= t_sw - 0.1)]))
+    peak = float(np.max(f[(series.t >= t_sw) & (series.t <= t_sw + 0.3)]))
+    return before, peak
+
+
+def _like_start(c) -> bool:
+    """A corner transient 'like the transient state at the start': past the settled depth by
+    20 % of the penetration or more, and at least half the start's overshoot."""
+    return c["corner"] >= (TRANSIENT - 1.0) * abs(c["corner_penetration"]) and \
+        c["corner"] >= 0.5 * c["start"]
 
 
 def claim_discontinuous(runs):
-    group = _group(runs, "discontinuous_all", "stiffness", "admittance")
-    if not group:
-        return None
-    parts, transients, positions = [], {}, {}
-    for label in ("stiffness", "admittance"):
-        s = group[label]
-        t_sw = s.switch_time
-        f = np.linalg.norm(s.force, axis=1)
-        before = float(np.mean(f[(s.t >= t_sw - 1.0) & (s.t <= t_sw - 0.1)]))
-        peak = float(np.max(f[(s.t >= t_sw) & (s.t <= t_sw + 0.3)]))
-        transients[label] = peak >= TRANSIENT * before
-        error = np.linalg.norm((s.tip - s.reference)[:, 1:], axis=1)
-        e_before = float(np.max(error[(s.t >= t_sw - 1.0) & (s.t <= t_sw - 0.1)]))
-        e_after = float(np.max(error[(s.t >= t_sw) & (s.t <= t_sw + 0.5)]))
-        positions[label] = e_after >= 1.5 * e_before
-        parts.append(f"{label}: |F| {_f(before)} N before the switch, peak {_f(peak)} N after; "
-                     f"u2/u3 error {_f(1000 * e_before)} mm before, {_f(1000 * e_after)} mm after")
+    group = _group(runs, "discontinuous_all", "stiffness")
     gains = _group(runs, "admittance_discontinuous_u2", "u2 as u1", "u2 softer")
-    softer_ok = None
+    if not group and not gains:
+        return None
+    parts, reasons = [], []
+    if group:
+        s = group["stiffness"]
+        before, peak = _force_transient(s)
+        c = _corner(s)
+        force_ok, position_ok = peak >= TRANSIENT * before, _like_start(c)
+        parts.append(f"stiffness: |F| {_f(before)} N before the switch, peak {_f(peak)} N after; "
+                     + _corner_text(c))
+        if not force_ok:
+            reasons.append("no force transient at the switch for stiffness")
+        if not position_ok:
+            reasons.append("stiffness' corner transient is not like its start's")
     if gains:
-        same, soft = gains["u2 as u1"], gains["u2 softer"]
-        p_same = _corner_penetration(same, same.switch_time, same.switch_time + 1.0)
-        p_soft = _corner_penetration(soft, soft.switch_time, soft.switch_time + 1.0)
-        # an overshoot is a tip past its reference; short of it (< 0) is none, however far short
-        softer_ok = p_same > 0.0 and p_same >= (1.0 + 0.1) * max(p_soft, 0.0)
-        parts.append(f"u2 position past the corner reference after the switch (< 0: short of "
-                     f"it): u1 gains on u2 {_f(1000 * p_same)} mm, softer u2 gains "
-                     f"{_f(1000 * p_soft)} mm")
-    passed = all(transients.values()) and all(positions.values()) and softer_ok is not False
-    reason = "; ".join([f"no force transient at the switch for {k}" for k, ok in
-                        transients.items() if not ok]
-                       + [f"no u2/u3 position transient for {k}" for k, ok in positions.items()
-                          if not ok]
-                       + (["the u1 gains on u2 do not overshoot the corner's reference (or not "
-                           "10 % more than the softer ones)"] if softer_ok is False else []))
+        same, soft = _corner(gains["u2 as u1"]), _corner(gains["u2 softer"])
+        great = same["corner"] >= abs(same["corner_penetration"]) and \
+            same["corner"] >= (1.0 + EFFECT) * max(soft["corner"], 0.0)
+        parts.append(f"admittance, the thesis' u1 gains (kp 0.002, ki 0.01, kd 1e-7) on u2: "
+                     f"{_corner_text(same)}; softer u2 gains: {_corner_text(soft)}")
+        if not great:
+            reasons.append("the u1 gains on u2 do not overshoot the corner by the settled "
+                           "penetration or more, 20 % beyond the softer gains")
     return Claim("7", "Discontinuous surface (figs. 5.14-5.18, 5.44-5.48): 'as the surface "
                       "changes after 3 seconds, transient state is seen like the transient state "
-                      "at the start', in the force and in u2/u3; with the u1 PID gains on u2 "
-                      "'great overshoots in position' (why the thesis softened u2)", passed,
-                 "; ".join(parts), reason)
+                      "at the start of the motion' (stiffness: a force peak 20 % above the level "
+                      "before, a position overshoot past the settled depth of 20 % of the "
+                      "penetration and half the start's); admittance with the u1 PID gains on u2: "
+                      "'great overshoots in position trajectories observed' (at least the settled "
+                      "penetration, 20 % beyond the softer u2 gains)",
+                 _reproduced(not reasons), "; ".join(parts), "; ".join(reasons))
+
+
+def claim_impedance_discontinuous(runs):
+    group = _group(runs, "impedance_discontinuous_wn")
+    if not group:
+        return None
+    parts, reasons = [], []
+    for label, s in sorted(group.items()):
+        before, peak = _force_transient(s)
+        c = _corner(s)
+        ok = peak >= TRANSIENT * before or _like_start(c)
+        parts.append(f"{label}: |F| {_f(before)} N before the switch, peak {_f(peak)} N after; "
+                     + _corner_text(c))
+        if not ok:
+            reasons.append(f"no transient at the switch for {label}")
+    return Claim("17", "Impedance control on the discontinuous surface (section 5.2, fig. 5.29): "
+                       "'Transient state is visible just like in the stiffness control when "
+                       "moving from one surface to the other' (a force peak or a position "
+                       "overshoot as claim 7 judges stiffness')", _reproduced(not reasons),
+                 "; ".join(parts), "; ".join(reasons))
+
+
+def claim_same_u1_force(runs):
+    group = _group(runs, "admittance_discontinuous_u2", "u2 as u1")
+    if not group or len(group) < 2:
+        return None
+    base = group["u2 as u1"]
+    f_base = base.force[:, 0]
+    parts, worst = [], 0.0
+    for label, s in sorted(group.items()):
+        if label == "u2 as u1":
+            continue
+        f = np.interp(base.t, s.t, s.force[:, 0])
+        diff = f - f_base
+        before = base.t < base.switch_time
+        rms = float(np.sqrt(np.mean(diff ** 2)))
+        rms_before = float(np.sqrt(np.mean(diff[before] ** 2)))
+        worst = max(worst, rms / F_D)
+        parts.append(f"{label}: RMS difference of the u1 force to 'u2 as u1' {_f(rms)} N over the "
+                     f"run ({_f(rms_before)} N before the switch)")
+    ok = worst <= SAME
+    return Claim("18", "Admittance on the discontinuous surface (fig. 5.47): 'The applied force "
+                       "responses in u1 axis came out to be the same because the same PID force "
+                       "control parameters are used for the force control in u1 axis' (RMS "
+                       f"difference within {100 * SAME:g} % of F_D over the whole run)",
+                 _reproduced(ok), "; ".join(parts),
+                 "" if ok else "the u2 gains change the u1 force: the corner's u2 transient moves "
+                 "the tip along u1 too (the servo couples the axes)")
 
 
 BOUNCE_GROUPS = ("impedance_bounce", "impedance_line_wn", "stiffness_line_kf", "line_all",
-                 "circle_all")
+                 "circle_all", "stiffness_circle_kf", "impedance_circle_wn")
+
+
+def _fingerprint(series):
+    """Identical runs (run once, listed in several groups) have identical series."""
+    return (len(series.t), float(series.t[-1]), series.force.tobytes()[-4096:],
+            series.tip.tobytes()[-4096:])
+
+
+def _law_of(name, label):
+    if name.startswith("stiffness") or label == "stiffness":
+        return "stiffness"
+    if name.startswith("impedance") or label == "impedance":
+        return "impedance"
+    return None
 
 
 def claim_bounce(runs):
-    ratios, parts, found = [], [], False
+    ratios, parts, found, seen = {"stiffness": [], "impedance": []}, [], False, {}
     for name in BOUNCE_GROUPS:
         group = _group(runs, name)
         if not group:
             continue
         found = True
         for label, s in group.items():
-            if name in ("line_all", "circle_all") and label not in ("stiffness", "impedance"):
+            law = _law_of(name, label)
+            if law is None:
                 continue
+            key = _fingerprint(s)
+            if key in seen:       # each distinct run once
+                continue
+            seen[key] = f"{name}/{label}"
             episodes = [(v_in, v_out) for _, v_in, _, v_out in bounces(s)
                         if v_in > 0.0 and not math.isnan(v_in)]
             if not episodes:
                 continue
             r = [v_out / v_in for v_in, v_out in episodes]
-            ratios += r
+            ratios[law] += r
             parts.append(f"{name}/{label}: {len(r)} bounces, out/in {_f(float(np.median(r)))} "
                          f"(first: in {_f(1000 * episodes[0][0])} mm/s, out "
                          f"{_f(1000 * episodes[0][1])} mm/s)")
     if not found:
         return None
-    faster = sum(r > 1.0 for r in ratios)
-    passed = bool(ratios) and faster >= 0.75 * len(ratios)
-    reason = ("no stiffness or impedance run lost contact" if not ratios else
-              f"only {faster} of {len(ratios)} bounces leave faster than they came")
-    return Claim("8", "Stiffness and impedance control: 'when the contact is lost ... the "
-                      "end-effector bounces off the contact surfaces with a higher speed than it "
-                      "goes into the surface' (chapter 6); in = free-flight approach speed before "
-                      "the contact, out = leaving speed after it", passed,
-                 f"{faster} of {len(ratios)} bounces leave faster; " + "; ".join(parts),
-                 "" if passed else reason)
+    judged = ratios["stiffness"] + ratios["impedance"]
+    faster = sum(r > 1.0 for r in judged)
+    ok = bool(judged) and faster >= 0.75 * len(judged)
+    by_law = "; ".join(
+        f"{law}: {sum(r > 1.0 for r in rs)} of {len(rs)} bounces leave faster" if rs else
+        f"{law}: no bounce in any of its {sum(_law_of(*n.split('/', 1)) == law for n in seen.values())}"
+        " distinct runs (it loses contact only by chattering in the unstable runs, flights under "
+        f"{1000 * 0.02:g} ms)" for law, rs in ratios.items())
+    reason = ("no stiffness or impedance run bounced" if not judged else
+              f"only {faster} of {len(judged)} bounces leave faster than they came")
+    return Claim("8", "Stiffness and impedance control: 'when the contact is lost in transient "
+                      "state ... the end-effector bounces off the contact surfaces with a higher "
+                      "speed than it goes into the surface' (chapter 6); in = free-flight "
+                      "approach speed before the contact, out = leaving speed after it, each "
+                      "distinct run counted once (3 in 4 bounces leave faster)", _reproduced(ok),
+                 f"{len(seen)} distinct runs; {by_law}; " + "; ".join(parts),
+                 "" if ok else reason)
 
 
 def _time_to_hold(series, band=0.1) -> float:
@@ -477,7 +812,8 @@ def claim_error_mapping(runs):
                        if bad)
     return Claim("9", "Comparing in joint space through the IK 'prevented the possible "
                       "instability that may arise using the Jacobian's inverse ... when the error "
-                      "in the Cartesian space is large' (chapter 6)", passed, "; ".join(parts),
+                      "in the Cartesian space is large' (chapter 6)", _reproduced(passed),
+                 "; ".join(parts),
                  reason)
 
 
@@ -499,7 +835,7 @@ def claim_start_transient(runs):
                      "in the first 30 ms")
     return Claim("10", "At the start the tool, misoriented, first moves against the circle: 'the "
                        "motion to correct the orientation dominates' (fig. 5.12, also impedance "
-                       "and admittance)", ok, "; ".join(parts),
+                       "and admittance)", _reproduced(ok), "; ".join(parts),
                  "" if ok else "the tip moves along the circle from the start")
 
 
@@ -525,9 +861,34 @@ def claim_hybrid_chattering(runs):
     chatters = n > 2 * (losses + 1)
     return Claim("11", "Hybrid control must switch to position control when contact is lost, "
                        "'this can cause chattering and instability' (chapter 6); a task that "
-                       "crosses a slot in the wall", chatters, "; ".join(parts),
+                       "crosses a slot in the wall", _reproduced(chatters), "; ".join(parts),
                  "" if chatters else "the plain switch leaves and re-enters force control once "
                  "per contact loss")
+
+
+TOOL_MASS = 1.0     # kg: the tool the F/T sensor carries (the setup), put between the springs
+SENSOR_STIFFNESS = 5000.0   # N/m: k_S of the setup (puma_sim's default)
+
+
+def _effective_mass(series) -> float:
+    """The tip's effective mass along the normal as the joint servo sees it (kg): 1 / (wn^2
+    C_nn), C = J K_p^-1 J' at the run's mid-path pose (as _predicted_coupling)."""
+    wn = float(_parameter(series, "force_controller", "inner_loop.wn", 50.0))
+    return 1.0 / (wn ** 2 * _predicted_coupling(series, 1.0, normal_only=True))
+
+
+def _model_radii(series, k_e):
+    """The sampled admittance loop's spectral radius (environment_loop) at ``k_e`` for the run's
+    gains and period: (without, with) the tool mass between the sensor spring and the wall."""
+    from puma_force_control.environment_loop import admittance_radius
+    k_s = float(_parameter(series, "puma_sim", "sensor_stiffness", SENSOR_STIFFNESS))
+    period = float(_parameter(series, "puma_sim", "control_period", 0.001))
+    gains = {k: _gain(series, "admittance", k) for k in ("kp", "ki", "kd")}
+    wn = float(_parameter(series, "force_controller", "inner_loop.wn", 50.0))
+    zeta = float(_parameter(series, "force_controller", "inner_loop.zeta", 0.8))
+    m = _effective_mass(series)
+    return tuple(admittance_radius(k_s, k_e, m, period, wn=wn, zeta=zeta, m_tool=m_tool, **gains)
+                 for m_tool in (0.0, TOOL_MASS))
 
 
 def claim_admittance_environment(runs):
@@ -541,47 +902,92 @@ def claim_admittance_environment(runs):
         rows.append((k, instability(s), _overshoot(s), _time_to_band(s, SET_POINT_BAND)))
     stiff, soft = rows[0], rows[-1]
     worse = bool(soft[1]) or (not stiff[1] and soft[2] >= stiff[2] + OVERSHOOT_EFFECT)
+    measured = "; ".join(f"k_E {k.split('=', 1)[1]} N/m: {v or 'stable'}, overshoot {_f(o)} %, "
+                         f"time to the 5 % band {_f(t)} s" for k, v, o, t in rows)
+    series = group[labels[0]]
+    k_s = float(_parameter(series, "puma_sim", "sensor_stiffness", SENSOR_STIFFNESS))
+    # the thesis' own model around k_E = k_S (a decade each side), and the campaign's k_E
+    grid = sorted({_value(k) for k in labels} | {k_s * f for f in (0.1, 0.5, 1.0, 2.0, 10.0)})
+    radii = {k_e: _model_radii(series, k_e) for k_e in grid}
+    near = [k_e for k_e in grid if 0.1 * k_s <= k_e <= 10.0 * k_s]
+    model_stable_near = all(max(radii[k]) < 1.0 for k in near)
+    model = ("the sampled 1-D loop (environment_loop, the run's gains and period, effective "
+             f"mass {_f(_effective_mass(series))} kg) has spectral radius, without / with a "
+             f"{TOOL_MASS:g} kg tool between the sensor spring and the wall: " + ", ".join(
+                 f"k_E {k_e:g}: {radii[k_e][0]:.5f} / {radii[k_e][1]:.5f}" for k_e in grid))
+    if worse:
+        verdict, reason = REPRODUCED, ""
+    elif model_stable_near:
+        verdict = CONTRADICTED
+        reason = ("the thesis never simulated it ('change in the stiffness of the environment "
+                  "will not be considered', chapter 5); under its own model the softer the wall, "
+                  "the calmer the loop: k_SE = 1/(1/k_E + 1/k_S) falls with k_E, and with it the "
+                  "loop gains k_p k_SE and k_i k_SE; with or without a tool mass between the "
+                  "springs the preset gains stay stable from k_E = k_S/10 to 10 k_S, and the "
+                  "simulated runs settle calmer as k_E nears k_S")
+    else:
+        verdict = NOT_REPRODUCED
+        reason = ("the simulated runs stay stable near k_S, though the 1-D model with the tool "
+                  "mass is unstable somewhere in k_S/10..10 k_S")
     return Claim("12", "Admittance control: 'when the stiffness of the environment is close to "
                        "the stiffness of the force sensor ... preset PID parameters ... could "
                        "fail and may cause destabilization of the contact force' (chapter 6)",
-                 worse, "; ".join(f"k_E {k.split('=', 1)[1]} N/m: {v or 'stable'}, overshoot "
-                                  f"{_f(o)} %, time to the 5 % band {_f(t)} s"
-                                  for k, v, o, t in rows),
-                 "" if worse else "the softer the environment, the calmer the loop: k_SE = "
-                 "1/(1/k_E + 1/k_S) falls with k_E, and with it the loop gains k_p k_SE and "
-                 "k_i k_SE; destabilising needs dynamics between sensor and environment (a mass "
-                 "between the springs), which the thesis' contact model (eq. 4.16) does not have")
+                 verdict, f"{measured}; {model}", reason)
+
+
+TWO_SIDED = (("stiffness", "stiffness, one-sided", "stiffness, two-sided"),
+             ("impedance wn=15", "impedance, one-sided", "impedance, two-sided"),
+             ("impedance wn=6", "impedance wn=6, one-sided", "impedance wn=6, two-sided"))
+
+
+def _first_peak(series) -> float:
+    """The force peak in the first IMPACT window after the first contact (N)."""
+    t0 = _first_contact(series)
+    if math.isnan(t0):
+        return float("nan")
+    sel = (series.t >= t0) & (series.t <= t0 + 0.2)
+    return float(np.max(np.linalg.norm(series.force[sel], axis=1)))
+
+
+def _leaving_ratio(series) -> float:
+    """Median out/in speed of the run's bounces (nan: none)."""
+    r = [v_out / v_in for _, v_in, _, v_out in bounces(series) if v_in > 0.0]
+    return float(np.median(r)) if r else float("nan")
 
 
 def claim_two_sided(runs):
     group = _group(runs, "two_sided")
     if not group:
         return None
-    parts, better = [], []
-    for law in ("stiffness", "impedance"):
-        one, two = group.get(f"{law}, one-sided"), group.get(f"{law}, two-sided")
+    parts, smaller, excessive, judged = [], [], [], 0
+    for name, one_label, two_label in TWO_SIDED:
+        one, two = group.get(one_label), group.get(two_label)
         if one is None or two is None:
             continue
-        stats = []
-        for s in (one, two):
-            b = [v_out / v_in for _, v_in, _, v_out in bounces(s) if v_in > 0.0]
-            stats.append((len(contact_episodes(s)) - 1, float(np.median(b)) if b else 0.0,
-                          float(np.max(np.linalg.norm(s.force[s.t <= _first_contact(s) + 0.2],
-                                                      axis=1)))))
-        (l1, r1, p1), (l2, r2, p2) = stats
-        better.append(l2 < l1 or (l1 == l2 == 0))
-        parts.append(f"{law}: one-sided {l1} contact losses (out/in {_f(r1)}), first impact "
-                     f"{_f(p1)} N; two-sided {l2} losses (out/in {_f(r2)}), first impact "
-                     f"{_f(p2)} N")
+        r1, r2 = _leaving_ratio(one), _leaving_ratio(two)
+        p1, p2 = _first_peak(one), _first_peak(two)
+        parts.append(f"{name}: leaving speed out/in {_f(r1)} one-sided -> {_f(r2)} two-sided, "
+                     f"first-contact force peak {_f(p1)} -> {_f(p2)} N")
+        if math.isnan(r1):
+            parts[-1] += " (one-sided: no bounce to make smaller)"
+            continue
+        judged += 1
+        smaller.append(math.isnan(r2) or r2 <= (1.0 - EFFECT) * r1)
+        excessive.append(p2 >= (1.0 + EFFECT) * p1)
     if not parts:
         return None
-    passed = all(better)
+    ok = judged > 0 and all(smaller) and all(excessive)
+    reason = "; ".join(r for r, bad in (
+        ("no one-sided run bounced", judged == 0),
+        ("the two-sided law does not cut the leaving speed by 20 %", not all(smaller)),
+        ("the predicted excess force at the first contact (20 % above the one-sided peak) does "
+         "not appear", not all(excessive))) if bad)
     return Claim("13", "'To make this bouncing off smaller, stiffness and impedance controls can "
-                       "be made to work for both sides' (chapter 6, proposed): the two-sided laws "
-                       "lose contact less", passed, "; ".join(parts),
-                 "" if passed else "the spring extended beyond the surface pulls the filter back "
-                 "as hard as the contact pushed it: with the thesis' unit M the loop rings through "
-                 "the surface instead of settling on it")
+                       "be made to work for both sides ... The only problem that may rise is the "
+                       "excessive amount of force exerted on the surface when the first contact "
+                       "is achieved' (chapter 6, proposed): the leaving speed (out/in) falls by "
+                       "20 %, the first-contact force peak rises by 20 %", _reproduced(ok),
+                 "; ".join(parts), reason)
 
 
 def claim_variable_force(runs):
@@ -601,7 +1007,8 @@ def claim_variable_force(runs):
         parts.append(f"{label}: RMS error {_f(rms)} N for an F_D variation of {_f(amplitude)} N")
     return Claim("14", "'Admittance and hybrid controls can be used for applications where a "
                        "steady or varying force is required' (chapter 6): both track a ramp and a "
-                       "sine of F_D (RMS error within 20 % of the variation)", ok, "; ".join(parts),
+                       "sine of F_D (RMS error within 20 % of the variation)", _reproduced(ok),
+                 "; ".join(parts),
                  "" if ok else "a law lags the varying set-point by more than 20 %")
 
 
@@ -639,21 +1046,78 @@ def claim_first_order_impedance(runs):
     passed = same_free and close and f_1 < f_s
     return Claim("15", "First-order impedance control (section 3.2, fig. 3.2, eq. 3.5): the "
                        "velocity modification K_F2 F acts only in contact, 'modifying the damping "
-                       "constant of the manipulator when it is in contact'", passed,
+                       "constant of the manipulator when it is in contact'",
+                 CHECK if passed else NOT_REPRODUCED,
                  f"free motion as stiffness control's (to 0.1 mm): {same_free}; steady force: "
                  f"stiffness {_f(f_s)} N, first-order impedance {_f(f_1)} N (series springs "
                  f"with 2 zeta K_F2 / wn predict {_f(predicted)} N)",
-                 "" if passed else "the steady force does not follow the series-spring "
-                 "prediction within 10 %")
+                 "tests our law against its own formula (eq. 3.5 with the series springs), "
+                 "not a result of the thesis (which has no figure of it)" if passed else
+                 "the steady force does not follow the series-spring prediction within 10 %: "
+                 "the law is not what eq. 3.5 says")
 
 
-CLAIMS = (claim_stiffness, claim_decoupling, claim_impedance, claim_set_point,
-          claim_hybrid_gains, claim_hybrid_later, claim_discontinuous, claim_bounce,
-          claim_error_mapping, claim_start_transient, claim_hybrid_chattering,
-          claim_admittance_environment, claim_two_sided, claim_variable_force,
-          claim_first_order_impedance)
+def claim_gains_environment(runs):
+    """Sections 3.1-3.3: a preset gain exerts a different force on a different environment."""
+    group = _group(runs, "stiffness_environment")
+    if not group or len(group) < 2:
+        return None
+    labels = sorted(group, key=lambda k: -_value(k))
+    forces = {k: _contact_window_force(group[k]) for k in labels}
+    values = [forces[k] for k in labels]
+    spread = (max(values) - min(values)) / max(max(values), CONTACT_EPS)
+    ok = spread >= EFFECT
+    parts = ["fixed K_F = " + _f(_gain(group[labels[0]], "stiffness", "k_f")) + " m/N, mean "
+             "contact force by k_E: " + ", ".join(f"k_E {k.split('=', 1)[1]} N/m: {_f(forces[k])} N"
+                                                 for k in labels)
+             + f" (spread {_f(100 * spread)} % of the largest)"]
+    admittance = _group(runs, "admittance_environment")
+    if admittance:
+        parts.append("admittance with preset gains holds F_D on every k_E (its integral) but its "
+                     "time to the 5 % band moves: " + ", ".join(
+                         f"{k}: {_f(_time_to_band(s, SET_POINT_BAND))} s"
+                         for k, s in sorted(admittance.items(), key=lambda kv: -_value(kv[0]))))
+    parts.append("the k_E maps (docs/results/map_kf_ke, docs/results/adaptive_admittance) show "
+                 "where preset gains fail")
+    return Claim("21", "'As the environment changes, the value of K_F should change to exert the "
+                       "same force on different environments. This could be achieved with an "
+                       "adaptive algorithm' (section 3.1; likewise the impedance and admittance "
+                       "terms, 3.2-3.3): with K_F fixed the force moves by 20 % or more over the "
+                       "k_E range", _reproduced(ok), "; ".join(parts),
+                 "" if ok else "the force hardly changes with k_E: the series springs' compliance "
+                 "is dominated by K_F and the servo's, not 1/k_SE")
+
+
+CLAIMS = (claim_stiffness, claim_stiffness_drift, claim_decoupling, claim_impedance,
+          claim_set_point, claim_set_point_compensators, claim_hybrid_gains, claim_hybrid_kp,
+          claim_hybrid_later, claim_discontinuous, claim_bounce, claim_error_mapping,
+          claim_start_transient, claim_hybrid_chattering, claim_admittance_environment,
+          claim_two_sided, claim_variable_force, claim_first_order_impedance, claim_overrun,
+          claim_impedance_discontinuous, claim_same_u1_force, claim_hybrid_switch_slope,
+          claim_hybrid_circle, claim_gains_environment)
 
 
 def evaluate_claims(runs: dict) -> list:
-    """The claims whose groups are in ``runs`` ({group: {label: RunSeries}})."""
-    return [c for c in (check(runs) for check in CLAIMS) if c is not None]
+    """The claims whose groups are in ``runs`` ({group: {label: RunSeries}}), each with the runs
+    it read in which the controller's max_contact_force back-off fired."""
+    out = []
+    for check in CLAIMS:
+        _READ.clear()
+        claim = check(runs)
+        if claim is None:
+            continue
+        flagged = {}
+        for name, labels in _READ:
+            for label in labels:
+                series = (runs.get(name) or {}).get(label)
+                if series is not None and backoffs(series):
+                    flagged[f"{name}/{label}"] = backoffs(series)
+        claim.backoffs = [f"{k}: {n}" for k, n in flagged.items()]
+        out.append(claim)
+    return out
+
+
+def summary(claims) -> str:
+    """'N claims: a REPRODUCED, b NOT REPRODUCED, c CONTRADICTED, d CHECK'."""
+    counts = {v: sum(c.verdict == v for c in claims) for v in VERDICTS}
+    return f"{len(claims)} claims: " + ", ".join(f"{n} {v}" for v, n in counts.items())

@@ -40,6 +40,7 @@ from puma_force_control.control import ALGORITHMS
 from puma_force_control.control.base import THESIS
 from puma_force_control.paths import config_file
 from puma_force_control.tools import inprocess
+from puma_force_control.tools.claims import summary as claim_summary
 from puma_force_control.tools.run_data import load_run
 
 DOMAIN_BASE = 102          # experiment domains start above the test suite's (1..90)
@@ -348,7 +349,9 @@ def measure_limit(cell, duration=2.5):
             "puma_sim": {"control_period": period, "initial_joint_positions": on_wall},
             node: {parameter: float(value)}, "trajectory": {"duration": duration}})
         # stable: the target stays reachable, no sustained loss of contact or oscillation, and
-        # the tip presses the wall at the end
+        # the tip presses the wall at the end; a probe that never touched the wall
+        # (analysis.NO_CONTACT) is not stable: it says nothing of the contact loop, and the
+        # bisection takes it as a failed probe (the gain's side of the boundary is unknown there)
         verdict = (f"modified reference out of reach ({run.ik_failures} cycles)"
                    if run.ik_failures else instability(run.series)) or (
             "" if holds_contact(run.series) else "not in contact at the end")
@@ -519,7 +522,7 @@ def main(argv=None) -> int:
     print(f"report: {out_dir / 'report.md'}  figures: {out_dir / 'figures'}"
           + (f"  bags: {out_dir / 'runs'}" if args.backend == "nodes" else ""))
     if claims:
-        print(f"claims: {sum(c.passed for c in claims)} of {len(claims)} hold in this simulation")
+        print(f"claims: {claim_summary(claims)}")
     print(f"total wall time {time.monotonic() - started:.0f} s")
     if failed:
         print(f"{len(failed)} run(s) failed:", *(f"  {r.spec.group}/{r.spec.label}: {r.error}" for r in failed),

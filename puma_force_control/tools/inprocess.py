@@ -189,7 +189,8 @@ def run_scenario(params: dict, overrides: dict = None, duration=None, model=None
                                     if task_params.task == "discontinuous_circle" else None),
                        labels=labels or {},
                        extra={"force_error": np.array(rows["force_error"]),
-                              "divergences": divergences, "max_joint_speed": max_speed})
+                              "divergences": divergences, "max_joint_speed": max_speed,
+                              "backoffs": cycle.backoffs})
     return InprocessRun(series, np.array(rows["torque"]), np.array(rows["measured"]),
                         cycle.inner.failures, cycle.restarts, divergences,
                         cycle.non_finite_outputs)

@@ -10,7 +10,13 @@ from puma_force_control.analysis import SET_POINT_METRICS
 from puma_force_control.control import ALGORITHMS
 from puma_force_control.control.base import INNER_LOOP_GAINS, THESIS
 from puma_force_control.tools import inprocess
-from puma_force_control.tools.claims import evaluate_claims
+from puma_force_control.tools.claims import (
+    CHECK,
+    CONTRADICTED,
+    NOT_REPRODUCED,
+    evaluate_claims,
+)
+from puma_force_control.tools.claims import summary as claim_summary
 
 METRIC_COLUMNS = [
     ("time_to_first_contact", "first contact (s)"), ("force_rmse", "force RMSE (N)"),
@@ -18,6 +24,7 @@ METRIC_COLUMNS = [
     ("steady_state_mean", "steady mean (N)"), ("steady_state_std", "steady std (N)"),
     ("peak_impact_force", "impact peak (N)"), ("peak_corner_force", "corner peak (N)"),
     ("contact_losses", "contact losses"), ("path_rmse", "path RMSE (m)"), ("diverged", "diverged"),
+    ("backoffs", "back-offs"),
 ]
 COMPARED = ("time_to_first_contact", "force_rmse", "overshoot_percent", "peak_corner_force",
             "contact_losses", "path_rmse")
@@ -107,15 +114,24 @@ def setup_section(campaign) -> list:
 def claims_section(claims) -> list:
     if not claims:
         return []
-    passed = sum(c.passed for c in claims)
     lines = ["## Claims of the thesis, checked from the data", "",
-             f"{passed} of {len(claims)} hold. Each states the thesis' words, the criterion and "
-             "the numbers; a FAIL names the measured reason.", "",
-             "| # | claim | result | evidence |", "|---|---|---|---|"]
+             f"{claim_summary(claims)}. Each states the thesis' words, the criterion and the "
+             "numbers. **REPRODUCED**: our runs show it; **NOT REPRODUCED**: they do not, with "
+             "the measured reason; **CONTRADICTED**: the statement is wrong under the thesis' own "
+             "model, with the evidence; **CHECK**: holds by construction or tests our code "
+             "against its own formula (not a reproduction). A run where the controller's "
+             "max_contact_force back-off fired is not the law's own response: the claims it "
+             "feeds name it.", "",
+             "| # | claim | verdict | evidence |", "|---|---|---|---|"]
     for c in claims:
-        why = f" **Why not:** {c.reason}." if not c.passed and c.reason else ""
-        lines.append(f"| {c.number} | {c.text} | **{'PASS' if c.passed else 'FAIL'}** | "
-                     f"{c.evidence}.{why} |")
+        why = ""
+        if c.reason:
+            why = (f" **What it checks:** {c.reason}." if c.verdict == CHECK else
+                   f" **Why:** {c.reason}." if c.verdict == CONTRADICTED else
+                   f" **Why not:** {c.reason}." if c.verdict == NOT_REPRODUCED else "")
+        flag = (f" **Back-off fired** (max_contact_force) in: {', '.join(c.backoffs)}."
+                if c.backoffs else "")
+        lines.append(f"| {c.number} | {c.text} | **{c.verdict}** | {c.evidence}.{why}{flag} |")
     return lines + [""]
 
 
@@ -133,8 +149,10 @@ def group_section(group, fig_dir, rows) -> list:
             rows.append({"group": group.name, "run": r.spec.label, "error": r.error})
             continue
         m = r.metrics.as_dict()
-        lines.append(f"| {r.spec.label} | " + " | ".join(_metric(m, k) for k, _ in METRIC_COLUMNS)
-                     + " |")
+        # a run where the max_contact_force back-off fired is not the law's own response
+        flag = f" **(back-off fired {m['backoffs']}x)**" if m.get("backoffs") else ""
+        lines.append(f"| {r.spec.label}{flag} | " + " | ".join(_metric(m, k) for k, _ in
+                                                               METRIC_COLUMNS) + " |")
         rows.append({"group": group.name, "run": r.spec.label,
                      "wall_time_s": round(r.wall_time, 2), **m})
     return lines + [""]

@@ -5,7 +5,8 @@ reference the trajectory node streamed (its horizon points, later messages overr
 ones, interpolated on the tip-pose time base), and as extras the controller's force error
 (``extra["force_error"]``, zero where no axis is force-controlled, e.g. the hybrid law before
 contact) and the simulator's count of physics divergences (``extra["divergences"]``, from its
-latest ~/statistics).
+latest ~/statistics) and the controller's count of max_contact_force back-offs
+(``extra["backoffs"]``, its latched ~/backoffs).
 """
 from pathlib import Path
 
@@ -16,7 +17,8 @@ from rosbags.typesys import Stores, get_typestore
 from puma_force_control.analysis import RunSeries
 
 TOPICS = ("/tip_pose", "/contact/wrench", "/reference/trajectory", "/reference/wrench",
-          "/joint_states", "/force_controller/force_error", "/puma_sim/statistics")
+          "/joint_states", "/force_controller/force_error", "/puma_sim/statistics",
+          "/force_controller/backoffs")
 
 
 def _stamp(header):
@@ -92,6 +94,8 @@ def load_run(bag_dir, path_start=0.0, path_end=np.inf, switch_time=None, labels=
     if msgs["/puma_sim/statistics"]:
         values = {kv.key: kv.value for kv in msgs["/puma_sim/statistics"][-1].values}
         extra["divergences"] = int(values.get("divergences", 0))
+    if msgs["/force_controller/backoffs"]:
+        extra["backoffs"] = int(msgs["/force_controller/backoffs"][-1].data)
     return RunSeries(t=t[keep], tip=tip[keep], force=force[keep],
                      reference=_interp_columns(t[keep], ref_t, ref_p), desired_force=desired[keep],
                      path_start=path_start, path_end=path_end, switch_time=switch_time,
