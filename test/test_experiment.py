@@ -42,6 +42,11 @@ def test_reproduce_campaign_has_every_group_and_run_the_claims_read():
         assert name in groups, name
         for label in re.findall(r'"([^"]+)"', labels):
             assert label in groups[name], (name, label)
+    # the labels the claims name through constants
+    assert set(claims.HYBRID_SETS) <= groups[claims.HYBRID_OFFSET_GROUP]
+    assert set(claims.HYBRID_SETS) <= groups["hybrid_circle_gains"]
+    for _, one_sided, two_sided in claims.TWO_SIDED:
+        assert {one_sided, two_sided} <= groups["two_sided"]
     from puma_force_control.control import ALGORITHMS
     from puma_force_control.control.base import THESIS
     assert {r.params["force_controller"]["ros__parameters"]["algorithm"]
