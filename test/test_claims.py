@@ -453,9 +453,9 @@ def test_the_hybrid_motion_gets_steeper_at_the_switch(after, steeper):
 
 @pytest.mark.parametrize("soft_force, changes", [(8.0, True), (13.8, False)])
 def test_a_fixed_kf_gives_another_force_on_another_wall(soft_force, changes):
-    group = {"k_E=1e+06": run(contact_from(0.1, 14.0)),
-             "k_E=5000": run(contact_from(0.1, soft_force))}
-    claim = verdict(claims.claim_gains_environment, {"stiffness_environment": group})
+    runs = {"line_all": {"stiffness": run(contact_from(0.1, 14.0))},   # the setup's k_E = 1e6
+            "stiffness_environment": {"k_E=5000": run(contact_from(0.1, soft_force))}}
+    claim = verdict(claims.claim_gains_environment, runs)
     assert reproduced(claim) is changes and "k_E 5000" in claim.evidence
 
 

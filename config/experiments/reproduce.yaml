@@ -272,8 +272,8 @@ groups:
     title: "Stiffness control with a fixed K_F, straight line, environment stiffness down to the sensor's (sections 3.1-3.3: the gains 'should change' with the environment)"
     scenario: scenarios/line.yaml
     algorithm: stiffness
-    note: "K_F at its default (the thesis' 0.0001, fig. 5.12); k_E = 1e6 is the setup's (the run of line_all)."
-    sweep: {node: puma_sim, parameter: environment_stiffness, values: [1000000.0, 20000.0, 10000.0, 5000.0], label: "k_E={:g}"}
+    note: "K_F at its default (the thesis' 0.0001, fig. 5.12); the setup's k_E = 1e6 is line_all's stiffness run (claim 21 takes it from there)."
+    sweep: {node: puma_sim, parameter: environment_stiffness, values: [20000.0, 10000.0, 5000.0], label: "k_E={:g}"}
 
   - name: variable_force
     title: "A varying desired force, straight line: a ramp over 2 s and a 5 N sine at 0.5 Hz (chapter 6)"

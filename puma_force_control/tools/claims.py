@@ -1060,7 +1060,11 @@ def claim_first_order_impedance(runs):
 def claim_gains_environment(runs):
     """Sections 3.1-3.3: a preset gain exerts a different force on a different environment."""
     group = _group(runs, "stiffness_environment")
-    if not group or len(group) < 2:
+    if not group:
+        return None
+    setup = _group(runs, "line_all", "stiffness")   # the same law and K_F on the setup's wall
+    group = {**({"k_E=1e+06": setup["stiffness"]} if setup else {}), **group}
+    if len(group) < 2:
         return None
     labels = sorted(group, key=lambda k: -_value(k))
     forces = {k: _contact_window_force(group[k]) for k in labels}
