@@ -142,10 +142,10 @@ groups:
       "kp=20 ki=7": {force_controller: {hybrid.kp: 20.0, hybrid.ki: 7.0}}
 
   - name: hybrid_line_gains_offset20
-    title: "Hybrid position/force control, straight line, PI sets, the path 20 mm behind the wall (impact ~0.9 m/s)"
+    title: "Hybrid position/force control, straight line, PI sets, the path 20 mm behind the wall (a faster impact)"
     scenario: scenarios/line.yaml
     algorithm: hybrid
-    note: "The line's PI sets with the path 20 mm (not 5 mm) behind the wall: the arm hits it at ~0.9 m/s instead of ~0.17 m/s; the overshoot comes from the impact (claims 5 and 5b state each run's impact speed)."
+    note: "The line's PI sets with the path 20 mm (not 5 mm) behind the wall: the arm hits it at 0.7-0.9 m/s (by the physics step) instead of ~0.17 m/s; the overshoot comes from the impact (claims 5 and 5b state each run's impact speed)."
     overrides:
       trajectory: {surface_offset: 0.02}
     runs:

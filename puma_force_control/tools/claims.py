@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from puma_force_control.analysis import (
+    BOUNCE_FLIGHT,
     CONTACT_EPS,
     backoffs,
     bounces,
@@ -411,7 +412,7 @@ def _overshoot(series) -> float:
 
 HYBRID_SETS = ("kp=10 ki=7", "kp=10 ki=2", "kp=10 ki=15", "kp=20 ki=7")
 # the line's PI sets again with the path 20 mm (not 5 mm) behind the wall: the arm hits it at
-# ~0.9 m/s instead of ~0.17 m/s (the overshoot comes from the impact)
+# 0.7-0.9 m/s (by the physics step) instead of ~0.17 m/s (the overshoot comes from the impact)
 HYBRID_OFFSET_GROUP = "hybrid_line_gains_offset20"
 
 
@@ -445,9 +446,13 @@ def _hybrid_effects(group):
     return more_overshoot, steady_error, kp_time, evidence
 
 
-KI_SLOW = ("the PI on the contact, damped by the servo's K_v, approaches F_D from below, its "
-           "integral (time constant (1 + k_p) / k_i, over a second) far slower than the contact "
-           "mode")
+def _ki_slow(group) -> str:
+    """Why ki hardly moves the overshoot: the points it moves (measured), beside the integral's
+    time constant (1 + k_p) / k_i of the hybrid's PI."""
+    o_low, o_high = _overshoot(group["kp=10 ki=2"]), _overshoot(group["kp=10 ki=15"])
+    return (f"ki 2 -> 15 moves it by {_f(o_high - o_low)} points; the overshoot follows the "
+            "impact, and the integral's time constant (1 + k_p) / k_i, 0.7-5.5 s here, is far "
+            "longer than the impact's transient")
 
 
 def claim_hybrid_gains(runs):
@@ -464,7 +469,7 @@ def claim_hybrid_gains(runs):
     ok = over and error
     reason = "; ".join(r for r, bad in (
         (f"at the campaign's impact ki changes the overshoot by less than {OVERSHOOT_EFFECT:g} "
-         f"points: {KI_SLOW}" + (
+         f"points ({_ki_slow(group)})" + (
              "; the ki effect does appear at the 20 mm offset's impact, which the thesis does "
              "not imply: its hybrid approaches under position control, slowing near the "
              "surface ('when the end-effector is near the surface the slope of the motion to "
@@ -753,9 +758,9 @@ def claim_bounce(runs):
     ok = bool(judged) and faster >= 0.75 * len(judged)
     by_law = "; ".join(
         f"{law}: {sum(r > 1.0 for r in rs)} of {len(rs)} bounces leave faster" if rs else
-        f"{law}: no bounce in any of its {sum(_law_of(*n.split('/', 1)) == law for n in seen.values())}"
-        " distinct runs (it loses contact only by chattering in the unstable runs, flights under "
-        f"{1000 * 0.02:g} ms)" for law, rs in ratios.items())
+        f"{law}: no bounce (a free flight of {1000 * BOUNCE_FLIGHT:g} ms or more after a "
+        f"contact) in any of its {sum(_law_of(*n.split('/', 1)) == law for n in seen.values())} "
+        "distinct runs" for law, rs in ratios.items())
     reason = ("no stiffness or impedance run bounced" if not judged else
               f"only {faster} of {len(judged)} bounces leave faster than they came")
     return Claim("8", "Stiffness and impedance control: 'when the contact is lost in transient "
