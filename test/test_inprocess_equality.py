@@ -40,3 +40,18 @@ def test_lockstep_nodes_and_inprocess_give_the_same_run(algorithm, compose, ros_
     np.testing.assert_allclose(recorded.force[pick(recorded)], alone.force[pick(alone)],
                                atol=1e-9, rtol=0)
     assert np.abs(alone.force[:, 0]).max() > 1.0  # the run did press the wall
+
+
+def test_the_back_off_count_is_recorded_and_equals_the_in_process_one(ros_domain, tmp_path):
+    """max_contact_force below the admittance impact's peak (~27 N): the back-off fires; the
+    controller's latched ~/backoffs carries the count into the bag, as tools.inprocess counts
+    it."""
+    params = with_overrides(load_scenario("scenarios/line.yaml", "admittance"),
+                            {**SHORT, "force_controller": {"max_contact_force": 20.0}})
+    spec = RunSpec("equality", "backoff", params, tmp_path / "backoff")
+    nodes = execute(spec, ros_domain)
+    assert not nodes.error, (tmp_path / "backoff" / "launch.log").read_text()[-3000:]
+    alone = inprocess.run_scenario(inprocess.merged(params)).series
+    assert alone.extra["backoffs"] >= 1
+    assert nodes.series.extra["backoffs"] == alone.extra["backoffs"]
+    assert nodes.metrics.backoffs == alone.extra["backoffs"]
