@@ -548,7 +548,9 @@ def claim_hybrid_switch_slope(runs):
         return Claim("19", HYBRID_SLOPE_TEXT, NOT_REPRODUCED, "no contact", "hybrid never touched")
     v = normal_speed(s)
     i0 = int(np.searchsorted(s.t, t0))
-    approach = float(np.max(v[:i0])) if i0 else float("nan")
+    # the approach's mean speed (the misoriented start's first swing would dominate a peak)
+    d = _depth(s)
+    approach = float((d[i0] - d[0]) / max(s.t[i0] - s.t[0], 1e-9))
     v_in = float(v[max(i0 - 1, 0)])
     after = (s.t > t0) & (s.t <= t0 + 0.2)
     v_after = float(np.max(v[after])) if after.any() else float("nan")
@@ -557,11 +559,11 @@ def claim_hybrid_switch_slope(runs):
     ok = slows and steeper
     reason = "; ".join(r for r, bad in (
         ("the approach does not slow near the surface", not slows),
-        ("the motion into the surface does not get steeper after the switch: the wall's spring "
-         "(k_SE) stops the tip within millimetres, and the force subspace's PI pushes the "
-         "reference in no faster than the approach came", not steeper)) if bad)
+        ("the motion into the surface does not get steeper after the switch: from the contact "
+         "on the wall's spring (k_SE) decelerates the tip, faster than the force subspace "
+         "accelerates it", not steeper)) if bad)
     return Claim("19", HYBRID_SLOPE_TEXT, _reproduced(ok),
-                 f"speed into the surface: fastest on the approach {_f(1000 * approach)} mm/s, at "
+                 f"speed into the surface: mean over the approach {_f(1000 * approach)} mm/s, at "
                  f"the contact {_f(1000 * v_in)} mm/s, fastest in the 0.2 s after the switch "
                  f"{_f(1000 * v_after)} mm/s", reason)
 
@@ -570,7 +572,7 @@ HYBRID_SLOPE_TEXT = (
     "Hybrid control (section 5.4, fig. 5.50): 'The slope of the motion along u1 changes and "
     "becomes steeper as the manipulator hits the surface and the control switches to Hybrid "
     "Control ... when the end-effector is near the surface the slope of the motion to the surface "
-    "decreases' (the approach's speed at the contact 20 % below its fastest; after the switch 20 % "
+    "decreases' (the speed at the contact 20 % below the approach's mean; after the switch 20 % "
     "above the contact's)")
 
 
