@@ -209,20 +209,26 @@ def claim_overrun(runs):
     base = line[stable[0]]
     t_free = min(_first_contact(line[k]) for k in stable)
     free = base.t < t_free
-    same_free = bool(free.any()) and all(np.allclose(base.tip[free], np.column_stack(
-        [np.interp(base.t[free], line[k].t, line[k].tip[:, a]) for a in range(3)]), atol=1e-4)
-        for k in stable[1:])
+    apart = {k: float(np.max(np.abs(base.tip[free] - np.column_stack(
+        [np.interp(base.t[free], line[k].t, line[k].tip[:, a]) for a in range(3)]))))
+        if free.any() else float("nan") for k in stable[1:]}
+    same_free = bool(free.any()) and all(d <= 1e-4 for d in apart.values())
     ok = limited and same_free
     reason = "; ".join(r for r, bad in (
         (f"the overrun does not fall by {100 * EFFECT:g} % with every K_F step", not limited),
-        ("the runs differ before the first contact", not same_free)) if bad)
+        ("the runs differ before the first contact: in free motion the compensated F/T reading "
+         "is not exactly zero (the tool's weight and inertia removed by a model), and K_F times "
+         "it moves the reference; the thesis feeds back the ideal contact force",
+         not same_free)) if bad)
     return Claim("16", "Stiffness control (section 5.1, fig. 5.4): 'The overrun into the surface "
                        "is limited as K_F parameter rises but this parameter is not active when "
                        "the contact is lost. This causes the same response in all simulation for "
                        "no contact cases'", _reproduced(ok),
                  "overrun past the first-contact point along the normal: " + ", ".join(
                      f"{k}: {_f(1000 * overrun[k])} mm" for k in stable)
-                 + f"; free motion alike before the first contact (to 0.1 mm): {same_free}",
+                 + f"; free motion alike before the first contact (to 0.1 mm): {same_free} "
+                 "(largest difference to " + stable[0] + ": " + ", ".join(
+                     f"{k}: {_f(1000 * d)} mm" for k, d in apart.items()) + ")",
                  reason)
 
 
@@ -579,9 +585,12 @@ HYBRID_SLOPE_TEXT = (
 def _corner(series) -> dict:
     """Position transients of a run on the discontinuous surface, along each plane's normal (m):
     the overshoot past the settled depth after the first contact ("start") and after the
-    switch ("corner"), and the settled penetration of each plane (depth past where the tip first
-    touched it)."""
+    switch ("corner"), and the settled penetration of each plane (the depth past the plane,
+    which runs through the seam (wall_x, seam_y, z): at the corner the tip may touch the second
+    plane while still on the first, so where it first touches is no reference)."""
     t, t_sw = series.t, series.switch_time
+    seam = np.array([float(_parameter(series, "puma_sim", "wall_x", 0.6)),
+                     float(_parameter(series, "puma_sim", "seam_y", 0.1)), 0.0])
     f_d = series.desired_force
     n1 = f_d[int(np.searchsorted(t, t_sw)) - 1]
     n2 = f_d[-1]
@@ -601,7 +610,7 @@ def _corner(series) -> dict:
         settled = float(np.mean(d[settled_sel])) if settled_sel.any() else float("nan")
         window = (t >= t[i0]) & (t <= min(t[i0] + 1.0, t_to))
         out[key] = float(np.max(d[window]) - settled)
-        out[key + "_penetration"] = settled - float(d[i0])
+        out[key + "_penetration"] = settled - float(seam @ (n1 if key == "start" else n2))
     return out
 
 
@@ -922,6 +931,11 @@ def claim_admittance_environment(runs):
              f"mass {_f(_effective_mass(series))} kg) has spectral radius, without / with a "
              f"{TOOL_MASS:g} kg tool between the sensor spring and the wall: " + ", ".join(
                  f"k_E {k_e:g}: {radii[k_e][0]:.5f} / {radii[k_e][1]:.5f}" for k_e in grid))
+    unstable = [f"k_E {k_e:g} with the tool" for k_e in grid if radii[k_e][1] >= 1.0] + [
+        f"k_E {k_e:g}" for k_e in grid if radii[k_e][0] >= 1.0]
+    where = ("; the model's only instability is at " + ", ".join(unstable) + ", the stiff "
+             "wall's end: the tool on k_E is an undamped mode at sqrt(k_E / m_t), near 1 / T "
+             "there, the opposite end from the thesis' k_E ~ k_S") if unstable else ""
     if worse:
         verdict, reason = REPRODUCED, ""
     elif model_stable_near:
@@ -931,7 +945,7 @@ def claim_admittance_environment(runs):
                   "the calmer the loop: k_SE = 1/(1/k_E + 1/k_S) falls with k_E, and with it the "
                   "loop gains k_p k_SE and k_i k_SE; with or without a tool mass between the "
                   "springs the preset gains stay stable from k_E = k_S/10 to 10 k_S, and the "
-                  "simulated runs settle calmer as k_E nears k_S")
+                  "simulated runs settle calmer as k_E nears k_S" + where)
     else:
         verdict = NOT_REPRODUCED
         reason = ("the simulated runs stay stable near k_S, though the 1-D model with the tool "
