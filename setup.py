@@ -88,12 +88,12 @@ if __name__ == "__main__":  # the list above is importable by the packaging test
         install_requires=[
             # ROS 2 kilted from PyPI wheels (on a full ROS install colcon uses the system ones)
             "ros-rclpy", "ros-common-interfaces", "ros-rmw-fastrtps-cpp",
-            "numpy", "pyyaml", "pybullet", "pin", "matplotlib", "rosbags", "mcap", "mcap-ros2-support",
+            "numpy", "scipy", "pyyaml", "pybullet", "pin", "matplotlib", "rosbags", "mcap", "mcap-ros2-support",
             "tqdm",   # progress over a campaign's, sweep's or map's runs
             "viser", "yourdfpy",   # puma_view: the 3D view in the browser, the URDF's meshes
         ],
         extras_require={
-            "test": ["pytest", "colcon-common-extensions", "ruff", "ray[default]", "selenium"],
+            "test": ["pytest", "hypothesis", "colcon-common-extensions", "ruff", "ray[default]", "selenium"],
             "ray": ["ray[default]"],   # puma_experiment --engine ray
         },
         zip_safe=True,

@@ -187,16 +187,18 @@ def plot_path_followed(runs, path, title, discontinuous=False):
 
 
 def plot_stability(rows, path):
-    """Critical gain against the control period: the closed form (line) and the measured
+    """Critical gain against the control period: the prediction (line) and the measured
     bracket (bar from the last stable to the first unstable probe), one panel per gain."""
     gains = list(dict.fromkeys(r["gain"] for r in rows))
     fig, axes = plt.subplots(1, len(gains), figsize=(3.2 * len(gains), 3.4), squeeze=False)
     for ax, gain in zip(axes[0], gains):
         cells = [r for r in rows if r["gain"] == gain]
         periods = np.array([r["period"] * 1e3 for r in cells])
-        closed = np.array([r["closed_form"][0] for r in cells])
-        if np.isfinite(closed).any():
-            ax.plot(periods, closed, "k--", marker="^", linewidth=0.9, label="closed form")
+        predicted = np.array([r.get("predicted", r.get("closed_form", (np.nan,)))[0]
+                              for r in cells], float)
+        if np.isfinite(predicted).any():
+            ax.plot(periods, predicted, "k--", marker="^", linewidth=0.9,
+                    label="predicted (exact ZOH)")
         for period, r in zip(periods, cells):
             if np.isfinite(r["stable"]):
                 ax.plot([period, period], [r["stable"], r["unstable"]], color="tab:red",

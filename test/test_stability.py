@@ -1,32 +1,243 @@
-"""Closed-form stability limits and the bisection that measures them (no simulation)."""
+"""The exact sampled-data stability theory against a brute-force simulation of the same loop, and
+the bisection that measures limits (no PyBullet).
+
+The brute force: the real law classes (control/*.py) on a point-mass arm (test_control_laws'
+PointMass: J = I, M = m, so the inner loop is exactly the 1-D servo m (wn^2 dx - 2 zeta wn v)),
+its normal axis integrated with RK4 at T/50 (20 us at 1 ms) under the torque held for each
+control period, against the contact spring k_SE. Started at the law's equilibrium with the tip
+displaced, it must follow the linear discrete loop A_cl^k z_0 of ``stability``.
+"""
 import math
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_control_laws import PointMass
 
+from puma_force_control import stability
+from puma_force_control.control import ALGORITHMS, JointSpaceInnerLoop, Measurement, Reference
 from puma_force_control.geometry import CONTACT_STIFFNESS
 from puma_force_control.stability import (
-    admittance_ki_closed_form,
+    ArmContactLoop,
+    ContactLoop,
+    admittance_law,
     bisect,
-    hybrid_ki_closed_form,
-    stiffness_closed_form,
+    closed_loop,
+    critical_value,
+    growth_rate,
+    hybrid_law,
+    impedance_law,
+    predicted_gain,
+    spectral_radius,
+    stiffness_law,
+    stiffness_approximation,
 )
 
-
-def test_stiffness_limit_is_wn_t_sqrt_1_plus_kf_kse_equal_one():
-    # the issue's figures: 0.080 at 1 ms, 0.020 at 2 ms, 0.0087 at 3 ms with k_SE = 4975 N/m
-    for period, expected in ((0.001, 0.080), (0.002, 0.020), (0.003, 0.0087)):
-        k_f = stiffness_closed_form(50.0, period, CONTACT_STIFFNESS)
-        assert k_f == pytest.approx(expected, rel=0.01)
-        assert 50.0 * period * math.sqrt(1.0 + k_f * CONTACT_STIFFNESS) == pytest.approx(1.0)
-    assert math.isnan(stiffness_closed_form(50.0, 0.03, CONTACT_STIFFNESS))  # wn T > 1
+K = CONTACT_STIFFNESS
+X_E, X_D, F_D = 0.6, 0.605, 15.0
+WN, ZETA = 50.0, 0.8
+SUBSTEPS = 50
+DISPLACEMENT = 2e-5  # m: 0.1 N of force, far from losing the 3 mm contact
 
 
-def test_accommodation_limits_put_the_integrator_pole_at_minus_one():
-    kp, period = 0.0008, 0.002
-    ki = admittance_ki_closed_form(kp, period, CONTACT_STIFFNESS)
-    assert 1.0 - ki * CONTACT_STIFFNESS * period / (1.0 + kp * CONTACT_STIFFNESS) == \
-        pytest.approx(-1.0)
-    assert 1.0 - hybrid_ki_closed_form(10.0, period) * period / 11.0 == pytest.approx(-1.0)
+def rk4_period(x, v, tau, mass, period):
+    """The continuous plant m x'' = tau - k_SE (x - X_E) over one period, tau held."""
+    h = period / SUBSTEPS
+
+    def acc(x):
+        return (tau - K * (x - X_E)) / mass
+
+    for _ in range(SUBSTEPS):
+        k1x, k1v = v, acc(x)
+        k2x, k2v = v + 0.5 * h * k1v, acc(x + 0.5 * h * k1x)
+        k3x, k3v = v + 0.5 * h * k2v, acc(x + 0.5 * h * k2x)
+        k4x, k4v = v + h * k3v, acc(x + h * k3x)
+        x += h / 6.0 * (k1x + 2.0 * k2x + 2.0 * k3x + k4x)
+        v += h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+    return x, v
+
+
+def equilibrium_force(name, gains, mass):
+    """F at the law's static contact equilibrium (X_D 5 mm behind the wall)."""
+    servo = WN * WN * mass
+    if name == "stiffness":   # servo (X_D - K_F F - x) = F = k (x - X_E)
+        k_f = gains["k_f"]
+        x = (servo * (X_D + k_f * K * X_E) + K * X_E) / (servo * (1.0 + k_f * K) + K)
+        return K * (x - X_E)
+    if name == "impedance":   # e = -F / (M wn_i^2)
+        stiff = gains["mass"] * gains.get("wn", 15.0) ** 2
+        x = (servo * X_D + K * X_E * (1.0 + servo / stiff)) / (servo + K * (1.0 + servo / stiff))
+        return K * (x - X_E)
+    return F_D                # the integrating laws: no error
+
+
+def brute_force(name, gains, mass, period, periods):
+    """x_k - x* of the real law on the point mass, started at equilibrium with the tip moved
+    DISPLACEMENT into the wall; RK4 within each period."""
+    model = PointMass(mass=mass)
+    law = ALGORITHMS[name](JointSpaceInnerLoop(model, WN, ZETA), **gains)
+    force = equilibrium_force(name, gains, mass)
+    x_eq = X_E + force / K
+    reference = Reference(np.array([X_D, 0.0, 0.0]), np.eye(3), force=np.array([F_D, 0.0, 0.0]))
+
+    def measurement(t, x, v):
+        q, qd = np.zeros(6), np.zeros(6)
+        q[0], qd[0] = x, v
+        return Measurement(t, q, qd, np.array([K * (x - X_E), 0.0, 0.0]))
+
+    hold = model.nonlinear_torque(np.zeros(6), np.zeros(6))
+    hold[0] += force
+    law.reset(measurement(0.0, x_eq, 0.0), reference, torque=hold)
+    x, v, out = x_eq + DISPLACEMENT, 0.0, []
+    for k in range(periods):
+        out.append(x - x_eq)
+        tau = law.step(measurement(k * period, x, v), reference, period)[0]
+        x, v = rk4_period(x, v, tau, mass, period)
+    return np.array(out)
+
+
+def predicted(loop, law, periods):
+    a = closed_loop(loop, law)
+    z = np.zeros(a.shape[0])
+    z[0] = DISPLACEMENT
+    out = []
+    for _ in range(periods):
+        out.append(z[0])
+        z = a @ z
+    return np.array(out)
+
+
+def discrete_law(name, gains, period):
+    if name == "stiffness":
+        return stiffness_law(period, gains["k_f"])
+    if name == "admittance":
+        return admittance_law(period, gains.get("kp", 0.0008), gains.get("ki", 0.01),
+                              gains.get("kd", 0.0))
+    if name == "hybrid":
+        return hybrid_law(period, gains.get("kp", 10.0), gains.get("ki", 7.0))
+    return impedance_law(period, gains["mass"], gains.get("wn", 15.0), gains.get("zeta", 0.8))
+
+
+def envelope_rate(d, period):
+    """log growth per second of max |d| between the second and the last quarter of the run."""
+    n = len(d) // 4
+    return math.log(np.abs(d[3 * n:]).max() / np.abs(d[n:2 * n]).max()) / (2 * n * period)
+
+
+def dominant_rate(d, period, max_order=6):
+    """log |z| / T of the sequence's dominant pole, from the data alone: d_k of a linear loop
+    obeys a linear recurrence whose order is the rank of its Hankel matrix; its largest root."""
+    d = np.asarray(d) / np.abs(d).max()
+    for order in range(1, max_order + 1):
+        hankel = np.array([d[k:k + order] for k in range(len(d) - order)])
+        coefficients, *_ = np.linalg.lstsq(hankel, d[order:], rcond=None)
+        if np.abs(hankel @ coefficients - d[order:]).max() < 1e-6:
+            break
+    roots = np.roots(np.concatenate(([1.0], -coefficients[::-1])))
+    return math.log(np.abs(roots).max()) / period
+
+
+CASES = [  # law, gains, the gain the theory predicts
+    ("stiffness", {"k_f": 0.01}, "k_f"),
+    ("admittance", {"kp": 0.0008, "ki": 0.05}, "ki"),
+    ("admittance", {"kp": 0.008, "ki": 0.01, "kd": 1e-6}, "kp"),
+    ("hybrid", {"kp": 5.0, "ki": 300.0}, "ki"),   # (k_p 10: k_i,crit 820, x 1.25 > its range)
+    ("hybrid", {"kp": 10.0, "ki": 7.0}, "kp"),
+    ("impedance", {"mass": 2.0}, "mass"),
+]
+
+
+@pytest.mark.parametrize("name, gains, gain", CASES, ids=[f"{c[0]}.{c[2]}" for c in CASES])
+def test_the_real_law_on_the_sampled_plant_follows_the_discrete_eigen_model(name, gains, gain):
+    mass, period, periods = 3.0, 0.001, 150
+    loop = ContactLoop(period, K, mass, WN, ZETA)
+    sim = brute_force(name, gains, mass, period, periods)
+    model = predicted(loop, discrete_law(name, gains, period), periods)
+    assert np.abs(sim - model).max() < 1e-4 * np.abs(model).max()
+
+
+@pytest.mark.parametrize("name, gains, gain", CASES, ids=[f"{c[0]}.{c[2]}" for c in CASES])
+def test_brute_force_decays_below_the_critical_gain_and_grows_above_at_the_predicted_rate(
+        name, gains, gain):
+    mass, period, periods = 3.0, 0.001, 300
+    loop = ContactLoop(period, K, mass, WN, ZETA)
+    controller = {f"{name}.{key}": value for key, value in gains.items()}
+    critical = predicted_gain(f"{name}.{gain}", controller, loop)
+    assert math.isfinite(critical)
+    increasing = stability.PREDICTED_GAINS[f"{name}.{gain}"][2]
+    for factor, grows in ((0.8, False), (1.25, True)):
+        probe = {**gains, gain: critical * (factor if increasing else 1.0 / factor)}
+        d = brute_force(name, probe, mass, period, periods)
+        expected = growth_rate(loop, discrete_law(name, probe, period))
+        assert (envelope_rate(d, period) > 0.0) == grows, (factor, expected)
+        assert dominant_rate(d, period) == pytest.approx(expected, rel=0.02, abs=0.05)
+
+
+@settings(max_examples=6, deadline=None)
+@given(period=st.sampled_from([0.001, 0.002, 0.003]), mass=st.floats(1.5, 6.0),
+       factor=st.floats(0.5, 1.5))
+def test_stiffness_growth_rate_matches_the_spectral_radius_over_periods_and_masses(
+        period, mass, factor):
+    loop = ContactLoop(period, K, mass, WN, ZETA)
+    critical = predicted_gain("stiffness.k_f", {}, loop)
+    law = stiffness_law(period, critical * factor)
+    model = predicted(loop, law, 200)
+    sim = brute_force("stiffness", {"k_f": critical * factor}, mass, period, 200)
+    assert np.abs(sim - model).max() < 1e-4 * np.abs(model).max()
+    assert (spectral_radius(closed_loop(loop, law)) < 1.0) == (factor < 1.0)
+
+
+def test_the_stiffness_limit_is_the_measured_exact_value_for_any_tip_mass():
+    # K_F,crit 0.01266 / 0.00623 / 0.00408 at 1 / 2 / 3 ms (the servo is mass-scaled; the
+    # wall's own k_SE / m is small against wn^2 K_F k_SE): 2-6x below the old closed form
+    for period, expected in ((0.001, 0.01266), (0.002, 0.00623), (0.003, 0.00408)):
+        for mass in (2.0, 3.5, 5.0):
+            value = predicted_gain("stiffness.k_f", {}, ContactLoop(period, K, mass))
+            assert value == pytest.approx(expected, rel=0.003)
+            assert stiffness_approximation(WN, period, K) > 2.0 * value
+    assert math.isnan(stiffness_approximation(50.0, 0.03, K))  # wn T > 1
+
+
+def test_the_arm_loop_of_a_point_mass_is_the_one_dimensional_loop():
+    # J = I and M = diag(m): the 12-state arm model reduces to the 1-D one along the normal
+    mass, period = 3.0, 0.002
+    arm = ArmContactLoop(PointMass(mass=mass), (X_E,) + (0.0,) * 5, (1.0, 0.0, 0.0), period, K)
+    one = ContactLoop(period, K, mass)
+    for gain in stability.PREDICTED_GAINS:
+        assert predicted_gain(gain, {}, arm) == pytest.approx(predicted_gain(gain, {}, one),
+                                                              rel=1e-6)
+
+
+def test_the_integrator_limits_depend_on_the_servo_lag_not_on_the_sample_time_alone():
+    # the old ideal-servo closed form 2 (1 + k_p k_SE) / (k_SE T) gave 2 at 1 ms; with the
+    # servo's lag the loop goes unstable an order of magnitude lower, nearly as T -> 0
+    at_1ms = predicted_gain("admittance.ki", {}, ContactLoop(0.001, K, 3.0))
+    fine = predicted_gain("admittance.ki", {}, ContactLoop(1e-5, K, 3.0))
+    assert at_1ms < 0.2 and fine == pytest.approx(at_1ms, rel=0.15)
+
+
+def test_critical_value_scans_from_the_stable_end_both_ways():
+    assert critical_value(lambda g: g / 0.0123, 1e-4, 1.0) == pytest.approx(0.0123, rel=1e-8)
+    assert critical_value(lambda m: 5.0 / m, 0.05, 20.0, increasing=False) == \
+        pytest.approx(5.0, rel=1e-8)
+    assert math.isnan(critical_value(lambda g: 0.5, 1e-4, 1.0))       # never unstable
+    assert math.isnan(critical_value(lambda g: 2.0, 1e-4, 1.0))       # unstable everywhere
+    assert critical_value(lambda g: g / 0.0123, 1e-4, 1.0, guess=0.011) == \
+        pytest.approx(0.0123, rel=1e-8)
+    with pytest.raises(ValueError, match="low < high"):
+        critical_value(lambda g: g, 1.0, 0.5)
+
+
+def test_bad_loop_constants_and_unknown_gains_are_refused():
+    with pytest.raises(ValueError, match="period"):
+        ContactLoop(0.0, K)
+    with pytest.raises(ValueError, match="zeta"):
+        ContactLoop(0.001, K, zeta=-1.0)
+    with pytest.raises(ValueError, match="no prediction"):
+        predicted_gain("explicit_force.kp", {}, ContactLoop(0.001, K))
+    assert stability.critical_gain("explicit_force.kp", {}, 0.001, K) == (pytest.approx(
+        float("nan"), nan_ok=True), "")
 
 
 def test_bisection_brackets_the_boundary_in_log_space_both_ways():

@@ -278,7 +278,8 @@ groups:
 
 # Critical gains, bisected in-process on the line task at each control period (2.5 s runs, the arm
 # starting at rest on the wall, pressing it with start_force); the report sets them beside the
-# closed forms of puma_force_control/stability.py. A bisection stays within the gain's range.
+# predictions of puma_force_control/stability.py (the exact sampled-data eigenvalues of the arm's
+# contact loop, linearised at that start). A bisection stays within the gain's range.
 stability:
   periods: [0.001, 0.002, 0.003]
   duration: 2.5
@@ -287,5 +288,4 @@ stability:
     - {law: admittance, scenario: scenarios/line.yaml, gain: admittance.kp, low: 0.0008, high: 0.1, start_force: 15.0}
     - {law: admittance, scenario: scenarios/line.yaml, gain: admittance.ki, low: 0.01, high: 10.0, start_force: 15.0}
     - {law: hybrid, scenario: scenarios/line.yaml, gain: hybrid.ki, low: 7.0, high: 1000.0, start_force: 15.0}
-    - {law: impedance, scenario: scenarios/line.yaml, gain: impedance.mass, low: 0.05, high: 20.0, increasing: false,
-       no_closed_form: "none (the target impedance in series with the servo and the wall is a 4th-order sampled loop, and its bounce a contact loss)"}
+    - {law: impedance, scenario: scenarios/line.yaml, gain: impedance.mass, low: 0.05, high: 20.0, increasing: false}

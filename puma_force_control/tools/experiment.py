@@ -18,7 +18,8 @@ name their own ``scenario`` and ``algorithm``), or once per law of ``algorithms`
 ``thesis`` for every registered law of the thesis' comparison), optional ``variants``
 (named overrides a group applies to all its runs, e.g. our setup next to the thesis'), a
 ``setup`` list (the settings the report labels thesis / added here) and ``stability`` (the gains
-whose critical value is measured by bisection, in-process, next to the closed form). Runs with
+whose critical value is measured by bisection, in-process, next to the exact sampled-data
+prediction of ``stability``). Runs with
 identical parameters are run once and shared between groups.
 """
 import argparse
@@ -366,7 +367,7 @@ def measure_limit(cell, duration=2.5):
         outcome = {"stable": float("nan"), "unstable": float("nan"), "note": str(exc)}
     return {"law": entry.get("law", parameter.split(".")[0]), "gain": entry["gain"],
             "period": period, **outcome, "probes": probes,
-            "closed_form": closed_form(entry, period, params),
+            "predicted": predicted(entry, period, params),
             "wall_time": time.monotonic() - start}
 
 
@@ -383,13 +384,30 @@ def on_surface_start(params, force=0.0) -> list:
     return [float(v) for v in q]
 
 
-def closed_form(entry, period, params) -> tuple:
-    """(value, how) of the entry's closed-form critical gain, or (nan, why there is none)."""
+def wall_pose(params, start_force=0.0):
+    """(model, q, normal) of the stability runs' start (``on_surface_start``), the normal along
+    the task's desired force; None where the task has no force direction."""
+    model, _, task = inprocess.task_of(params)
+    force = task.force(0.0)
+    if not float((force ** 2).sum()) > 0.0:
+        return None
+    return model, on_surface_start(params, start_force), force
+
+
+def predicted(entry, period, params, k_se=None, arm=None) -> tuple:
+    """(value, how) of the entry's predicted critical gain (``stability.critical_gain``: the
+    exact sampled-data eigenvalues of the contact loop, the whole arm linearised where the
+    bisection starts), or (nan, why there is none). ``k_se`` defaults to the simulator's
+    k_SE, ``arm`` to ``wall_pose`` of the entry's start force."""
     from puma_force_control import stability
     from puma_force_control.geometry import CONTACT_STIFFNESS
+    if entry["gain"] not in stability.PREDICTED_GAINS:
+        return float("nan"), entry.get("no_prediction", "no prediction")
+    if arm is None:
+        arm = wall_pose(params, float(entry.get("start_force", 0.0)))
     value, how = stability.critical_gain(entry["gain"], params["force_controller"], period,
-                                         CONTACT_STIFFNESS)
-    return (value, how) if how else (float("nan"), entry.get("no_closed_form", "no closed form"))
+                                         CONTACT_STIFFNESS if k_se is None else k_se, arm=arm)
+    return (value, how) if how else (float("nan"), entry.get("no_prediction", "no prediction"))
 
 
 def run_stability(config: dict, jobs: int, robot=None) -> list:

@@ -148,20 +148,47 @@ def stability_section(rows, fig_dir) -> list:
     lines = ["## Stability limits: predicted and measured", "",
              "Each measured limit is a bisection on the gain (in-process runs of the line task in "
              "the thesis setup, 2.5 s each, judged unstable on three contact losses after the "
-             "impact or a sustained force swing: `analysis.instability`); the closed forms are "
-             "`puma_force_control.stability`'s.", "",
+             "impact or a sustained force swing: `analysis.instability`). The predictions are "
+             "`puma_force_control.stability`'s: the exact sampled-data (zero-order hold) "
+             "eigenvalues of the contact loop, the whole arm linearised at the bisection's start "
+             "pose, each law's discrete update as coded; the critical gain is where the spectral "
+             "radius crosses 1. The ratio is measured / predicted, the measured value taken as "
+             "the geometric mean of the bracket; the target is 0.85-1.15 wherever the linear "
+             "model applies (its last column says where it does not, and why).", "",
              f"![stability_limits](figures/{figure.name})", "",
-             "| gain | control period (ms) | closed form | measured: stable at | unstable at | "
-             "probes |", "|---|---|---|---|---|---|"]
+             "| gain | control period (ms) | predicted | measured: stable at | unstable at | "
+             "measured / predicted | where the linear model does not apply | probes |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        value, how = r["closed_form"]
-        closed = f"{_fmt(value)} ({how})" if not math.isnan(value) else how
+        value, how = predicted_of(r)
+        model, _, limits = how.partition("; ")
+        predicted = _fmt(value) if not math.isnan(value) else model
+        ratio = limit_ratio(r)
         probes = ", ".join(f"{_fmt(v)}{_mark(verdict)}" for v, verdict in r["probes"])
-        lines.append(f"| `{r['gain']}` | {r['period'] * 1e3:g} | {closed} | {_fmt(r['stable'])} "
-                     f"| {_fmt(r['unstable'])} | {probes}{' ' + r['note'] if r['note'] else ''} |")
+        lines.append(f"| `{r['gain']}` | {r['period'] * 1e3:g} | {predicted} | "
+                     f"{_fmt(r['stable'])} | {_fmt(r['unstable'])} | "
+                     f"{'-' if math.isnan(ratio) else f'{ratio:.2f}'} | {limits or '-'} | "
+                     f"{probes}{' ' + r['note'] if r['note'] else ''} |")
     return lines + ["", "Probes: x unstable (contact lost repeatedly, or the force swinging), r the "
                     "modified reference out of the arm's reach (the loop ran away, or the gain "
                     "pushes the reference beyond the workspace), - no contact at the end.", ""]
+
+
+def predicted_of(row) -> tuple:
+    """(value, how) of a stability row's prediction (rows of before the exact theory: their
+    closed form)."""
+    value, how = row.get("predicted", row.get("closed_form", (float("nan"), "")))
+    return float(value), str(how)
+
+
+def limit_ratio(row) -> float:
+    """Measured / predicted critical gain, the measured one the geometric mean of the bracket
+    (the bracket's end where only one exists); nan without both."""
+    value = predicted_of(row)[0]
+    ends = [v for v in (row["stable"], row["unstable"]) if not math.isnan(v)]
+    if math.isnan(value) or not ends or value <= 0.0:
+        return float("nan")
+    return math.sqrt(ends[0] * ends[-1]) / value if len(ends) == 2 else ends[0] / value
 
 
 def _mark(verdict):

@@ -17,9 +17,11 @@ the physics diverged and was reset, or the force went non-finite or above 1e4 N)
 (bounded but not stable: repeated contact losses after the impact, a sustained force oscillation,
 or the tip off the wall at the end; ``analysis.instability`` and ``holds_contact``), **stable**,
 **no contact** (never touched) or **failed** (the run raised). Where one axis is a gain with a
-closed-form limit (``stability.critical_gain``: stiffness K_F and admittance k_p, admittance k_i,
-hybrid k_i) the predicted boundary is drawn over the map, as a function of the other axis (the
-period, the contact stiffness k_SE of sensor and environment, wn, k_p all enter it).
+predicted limit (``stability.critical_gain``, the exact sampled-data eigenvalues of the contact
+loop, the whole arm linearised where the law's F_D presses the task's path start: stiffness K_F,
+admittance k_p and k_i, hybrid k_p and k_i, impedance M) the predicted boundary is drawn over the
+map, as a function of the other axis (the period, the contact stiffness k_SE of sensor and
+environment, wn, the law's other gains all enter it).
 
 Output: OUT/map.md (figures, the boundary predicted against measured, the grid of classes and of
 the metric), OUT/map.csv (one row per cell), OUT/figures/map_class.png and map_<metric>.png,
@@ -251,27 +253,41 @@ def metric_value(result, name) -> float:
 
 # -- predicted boundary --------------------------------------------------------------------------
 
-def critical_value(gain: str, flat: dict) -> tuple:
-    """(value, how) of ``gain``'s closed-form critical value in the flat params ``flat``."""
-    law = stability.CLOSED_FORM_GAINS.get(gain, ("",))[0]
+def critical_value(gain: str, flat: dict, arm=None, guess=None) -> tuple:
+    """(value, how) of ``gain``'s predicted critical value in the flat params ``flat`` (``arm``:
+    the linearisation pose, ``experiment.wall_pose``, computed when not given; ``guess``: a
+    neighbour's value, ``stability.critical_value``)."""
+    from puma_force_control.tools.experiment import wall_pose
+    law = stability.PREDICTED_GAINS.get(gain, ("",))[0]
     if flat["force_controller"].get("algorithm") != law:
         return float("nan"), ""
+    if arm is None:
+        arm = wall_pose(flat, _press(flat))
     return stability.critical_gain(gain, flat["force_controller"],
                                    control_period(flat["puma_sim"]),
-                                   contact_stiffness(flat["puma_sim"]))
+                                   contact_stiffness(flat["puma_sim"]), arm=arm, guess=guess)
+
+
+def _press(flat) -> float:
+    """The force the linearisation pose presses the wall with: the task's |F_D|."""
+    _, _, task = inprocess.task_of(flat)
+    return float(np.linalg.norm(task.force(0.0)))
 
 
 def boundaries(raw: dict, axes) -> list:
-    """The predicted boundary for each axis that is a gain with a closed form: dicts of ``gain``
+    """The predicted boundary for each axis that is a gain with a prediction: dicts of ``gain``
     (its axis index), ``how``, and points ``x``, ``y`` in the map's coordinates (``y`` None on a
-    1-D map), the other axis swept densely."""
-    from puma_force_control.tools.experiment import with_overrides
+    1-D map), the other axis swept densely (the arm linearised once, at the base scenario's
+    pose)."""
+    from puma_force_control.tools.experiment import wall_pose, with_overrides
     out = []
     for k, axis in enumerate(axes):
-        if axis.node != "force_controller" or axis.parameter not in stability.CLOSED_FORM_GAINS:
+        if axis.node != "force_controller" or axis.parameter not in stability.PREDICTED_GAINS:
             continue
+        base = inprocess.merged(raw)
+        arm = wall_pose(base, _press(base))
         if len(axes) == 1:
-            value, how = critical_value(axis.parameter, inprocess.merged(raw))
+            value, how = critical_value(axis.parameter, base, arm)
             if how:
                 out.append({"gain": k, "how": how, "x": np.array([value]), "y": None})
             continue
@@ -280,7 +296,8 @@ def boundaries(raw: dict, axes) -> list:
         values, how = [], ""
         for v in along:
             flat = inprocess.merged(with_overrides(raw, {other.node: {other.parameter: float(v)}}))
-            value, how = critical_value(axis.parameter, flat)
+            value, how = critical_value(axis.parameter, flat, arm,
+                                        values[-1] if values else None)
             values.append(value)
         if how:
             values = np.array(values)
@@ -386,13 +403,13 @@ def _axis_label(axis) -> str:
 def _boundary_section(axes, curves, classes) -> list:
     lines = ["## Predicted boundary against measured", ""]
     if not curves:
-        names = ", ".join(f"`{g}`" for g in stability.CLOSED_FORM_GAINS)
-        return lines + [f"No closed form for these axes (there is one for {names}, each on its "
+        names = ", ".join(f"`{g}`" for g in stability.PREDICTED_GAINS)
+        return lines + [f"No prediction for these axes (there is one for {names}, each on its "
                         "own law's scenario; `puma_force_control.stability`).", ""]
     for curve in curves:
         k = curve["gain"]
         gain = axes[k]
-        lines += [f"`{gain.parameter}`, closed form {curve['how']} (`stability.critical_gain`), "
+        lines += [f"`{gain.parameter}`, predicted: {curve['how']} (`stability.critical_gain`), "
                   "drawn as the black line; measured: the last stable cell before the first "
                   "unstable one along it.", ""]
         if len(axes) == 1:
