@@ -46,13 +46,17 @@ Laws (deviation variables about the contact equilibrium; each update as the code
     rho^k = exp(k T log rho): ``growth_rate`` = log(rho) / T (1/s).
 
 Assumptions, and what the model leaves out
-    * One axis: the normal; the tip stays in contact (F > 0: the spring is one-sided, so a
-      response that loses contact, e.g. the impedance law's bounce after an impact, is outside
-      the model, as is the impact itself).
-    * The servo acts on the tip as m (wn^2 dx - 2 zeta wn v): exact for a diagonal joint mass
-      matrix (the inner loop scales K_p, K_v by M's diagonal, eqs. 5.6-5.7); the arm's inertia
-      coupling, the tangential motion, gravity and Coriolis terms (compensated by N) are left
-      out; IK is linearised about the pose.
+    * The tip stays in contact (F > 0: the spring is one-sided, so a response that loses
+      contact, e.g. the impedance law's bounce after an impact, is outside the model, as is the
+      impact itself).
+    * ``ContactLoop`` (one axis): the servo acts on the tip as m (wn^2 dx - 2 zeta wn v), exact
+      for a diagonal joint mass matrix only. The inner loop scales K_p, K_v by M's diagonal (eqs.
+      5.6-5.7), and on the PUMA at the line task's wall pose that makes the servo 3.5x stiffer
+      along u1 than m wn^2 (m = 3.7 kg there). ``ArmContactLoop`` has it: the whole arm
+      linearised at a pose (state dtheta, dtheta'; the full M, K_p = wn^2 diag(M), J, the IK
+      linearised), the same laws closed around it. The report and the maps use the arm loop at
+      the bisections' start pose; the tangential axes and the orientation are in it, the change
+      of N = G + C qd within a period is not.
     * Converged physics: the continuous plant, as the simulator approaches with its physics
       substeps (one semi-implicit Euler step per period moves every boundary, issue 18).
     * The F/T reading is ideal: no noise, no low-pass, and the tool-inertia compensation exact.
@@ -60,10 +64,14 @@ Assumptions, and what the model leaves out
       the force clamp and the anti-windup are nonlinear and left out. Stiffness and impedance:
       the one-sided laws (``two_sided_stiffness`` 0) in contact.
 
-For K_F the limit hardly depends on m (the servo is mass-scaled and wn^2 K_F k_SE >> k_SE / m):
-0.01266 at 1 ms, 0.00623 at 2 ms, 0.00408 at 3 ms for m = 2 to 5 kg, against the thesis' 0.01
-(section 5.1). The old closed form wn T sqrt(1 + K_F k_SE) = 1 (0.080, 0.020, 0.0087 m/N) is
-kept as ``stiffness_approximation`` for comparison only: it is 2-6x too high.
+For K_F the 1-D limit hardly depends on m (the servo is mass-scaled and wn^2 K_F k_SE >>
+k_SE / m): 0.01266 at 1 ms, 0.00623 at 2 ms, 0.00408 at 3 ms for m = 2 to 5 kg; the arm loop at
+the line task's wall pose gives 0.0135 / 0.0068 / 0.0046: the thesis' "unstable over 0.01"
+(section 5.1) at T = 1 ms. The integrators' limits depend on the servo's lag (admittance k_i: the
+arm loop 0.30 / 0.32 / 0.33 m/(N s), nearly independent of T; the 1-D loop 0.08-0.09), and the
+hybrid's on m (its PI force goes through J^T unscaled). The old closed form
+wn T sqrt(1 + K_F k_SE) = 1 (0.080, 0.020, 0.0087 m/N) is kept as ``stiffness_approximation``
+for comparison only: it is 2-6x too high.
 
 ``bisect`` measures a limit: each probe is a full simulation judged stable or not
 (``analysis.instability``), bisected in log space between a stable and an unstable gain.

@@ -11,9 +11,17 @@ from puma_force_control import stability
 from puma_force_control.analysis import RunSeries, compute_metrics
 from puma_force_control.geometry import CONTACT_STIFFNESS
 from puma_force_control.tools import engine as engine_mod
+from puma_force_control.tools import inprocess
 from puma_force_control.tools import stability_map as sm
 from puma_force_control.tools.engine import Engine, run_specs
-from puma_force_control.tools.experiment import RunResult, RunSpec, load_scenario, main, sweep_runs
+from puma_force_control.tools.experiment import (
+    RunResult,
+    RunSpec,
+    load_scenario,
+    main,
+    sweep_runs,
+    wall_pose,
+)
 from puma_force_control.tools.results_log import FILE_NAME, load_series, save_series
 
 KF = "force_controller:stiffness.k_f"
@@ -133,15 +141,22 @@ def test_cell_details_give_the_steady_error_against_the_desired_force():
 
 # -- predicted boundary --------------------------------------------------------------------------
 
-def test_the_stiffness_boundary_follows_the_closed_form_over_the_period():
+def test_the_stiffness_boundary_follows_the_prediction_over_the_period():
     raw = load_scenario("scenarios/line.yaml", "stiffness")
     axes = [sm.parse_grid(f"{KF}=0.001:0.1:4:log"),
             sm.parse_grid("puma_sim:control_period=0.001:0.003:3")]
     (curve,) = sm.boundaries(raw, axes)
     assert curve["gain"] == 0 and len(curve["y"]) == sm.BOUNDARY_POINTS
+    flat = inprocess.merged(raw)
+    arm = wall_pose(flat, sm._press(flat))
     k = int(np.argmin(abs(curve["y"] - 0.002)))
-    assert curve["x"][k] == pytest.approx(
-        stability.stiffness_closed_form(50.0, curve["y"][k], CONTACT_STIFFNESS))
+    expected = stability.critical_gain("stiffness.k_f", flat["force_controller"], curve["y"][k],
+                                       CONTACT_STIFFNESS, arm=arm)[0]
+    assert curve["x"][k] == pytest.approx(expected, rel=1e-6)
+    # the exact limit falls with the period, near 1/T (the old closed form fell as 1/T^2)
+    assert np.all(np.diff(curve["x"]) < 0.0)
+    product = curve["x"] * curve["y"]
+    assert product.max() < 1.2 * product.min()
 
 
 def test_the_boundary_over_the_environment_stiffness_uses_the_series_stiffness():
@@ -150,14 +165,19 @@ def test_the_boundary_over_the_environment_stiffness_uses_the_series_stiffness()
             sm.parse_grid("force_controller:admittance.ki=0.01:10:3:log")]
     (curve,) = sm.boundaries(raw, axes)
     assert curve["gain"] == 1
+    flat = inprocess.merged(raw)
     k_se = stability.series_stiffness(5000.0, curve["x"][0])
-    assert curve["y"][0] == pytest.approx(stability.admittance_ki_closed_form(0.0008, 0.002, k_se))
+    expected = stability.critical_gain("admittance.ki", flat["force_controller"],
+                                       sm.control_period(flat["puma_sim"]), k_se,
+                                       arm=wall_pose(flat, sm._press(flat)))[0]
+    assert curve["y"][0] == pytest.approx(expected, rel=1e-6)
 
 
-def test_no_boundary_without_a_closed_form_or_on_another_law():
+def test_a_boundary_only_on_its_own_law():
     impedance = load_scenario("scenarios/line.yaml", "impedance")
-    assert sm.boundaries(impedance, [sm.parse_grid("force_controller:impedance.mass=1:20:3")]) == []
-    # K_F's closed form is the stiffness law's: not drawn on an admittance scenario
+    (curve,) = sm.boundaries(impedance, [sm.parse_grid("force_controller:impedance.mass=1:20:3")])
+    assert curve["y"] is None and 0.5 < curve["x"][0] < 20.0
+    # K_F's limit is the stiffness law's: not drawn on an admittance scenario
     admittance = load_scenario("scenarios/line.yaml", "admittance")
     assert sm.boundaries(admittance, [sm.parse_grid(f"{KF}=0.001:0.1:3:log")]) == []
 

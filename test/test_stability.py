@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_control_laws import PointMass
 
 from puma_force_control import stability
 from puma_force_control.control import ALGORITHMS, JointSpaceInnerLoop, Measurement, Reference
@@ -30,9 +29,11 @@ from puma_force_control.stability import (
     impedance_law,
     predicted_gain,
     spectral_radius,
-    stiffness_law,
     stiffness_approximation,
+    stiffness_law,
 )
+
+from test_control_laws import PointMass
 
 K = CONTACT_STIFFNESS
 X_E, X_D, F_D = 0.6, 0.605, 15.0
@@ -249,3 +250,28 @@ def test_bisection_brackets_the_boundary_in_log_space_both_ways():
         bisect(lambda g: True, 1.0, 2.0)
     with pytest.raises(ValueError, match="unstable already"):
         bisect(lambda g: False, 1.0, 2.0)
+
+
+def test_the_report_sets_measured_beside_predicted_with_the_ratio_and_the_model_limits(tmp_path):
+    from puma_force_control.tools.report import limit_ratio, stability_section
+    rows = [
+        {"law": "stiffness", "gain": "stiffness.k_f", "period": 0.001, "stable": 0.0125,
+         "unstable": 0.015, "note": "", "probes": [(0.0125, ""), (0.015, "3 contact losses")],
+         "predicted": stability.critical_gain("stiffness.k_f", {}, 0.001, K)},
+        {"law": "impedance", "gain": "impedance.mass", "period": 0.001, "stable": 5.39,
+         "unstable": 4.47, "note": "", "probes": [(5.39, ""), (4.47, "3 contact losses")],
+         "predicted": stability.critical_gain("impedance.mass", {}, 0.001, K)},
+        # a row of before the exact theory: its closed form
+        {"law": "hybrid", "gain": "hybrid.ki", "period": 0.001, "stable": float("nan"),
+         "unstable": float("nan"), "note": "still stable at 1000", "probes": [(7.0, "")],
+         "closed_form": (2.2e4, "2 (1 + k_p) / T")},
+    ]
+    assert limit_ratio(rows[0]) == pytest.approx(math.sqrt(0.0125 * 0.015) / 0.01266, rel=1e-3)
+    assert math.isnan(limit_ratio(rows[2]))
+    lines = stability_section(rows, tmp_path)
+    stiffness, impedance, hybrid = (next(line for line in lines if f"`{g}`" in line)
+                                    for g in ("stiffness.k_f", "impedance.mass", "hybrid.ki"))
+    assert "| 1.08 |" in stiffness and "| - |" in stiffness
+    assert "bounce" in impedance and "0.0127" in stiffness
+    assert "| - |" in hybrid and "still stable at 1000" in hybrid
+    assert (tmp_path / "stability_limits.png").exists()
