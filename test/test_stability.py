@@ -275,3 +275,51 @@ def test_the_report_sets_measured_beside_predicted_with_the_ratio_and_the_model_
     assert "bounce" in impedance and "0.0127" in stiffness
     assert "| - |" in hybrid and "still stable at 1000" in hybrid
     assert (tmp_path / "stability_limits.png").exists()
+
+
+def test_the_arm_loop_predicts_the_nonlinear_arm_where_the_one_axis_loop_does_not():
+    # The PUMA's rigid-body dynamics (the model's forward dynamics, RK4 at T/5) pressed on a
+    # wall along x with the real admittance law: the inner loop scales K_p by diag(M), which the
+    # 12-state arm loop has and the 1-D loop (mass-scaled servo) has not. Its k_i,crit is
+    # twice the 1-D one at this pose: at 0.8 of it (unstable for the 1-D loop) the arm decays,
+    # at 1.25 of it the arm grows.
+    from puma_force_control.robots import load_robot
+    model = load_robot()
+    q_eq = np.array(model.initial_joint_positions, float)
+    p_eq, rotation = model.fk(q_eq)
+    normal = np.array([1.0, 0.0, 0.0])
+    wall = p_eq[0] - F_D / K
+    period, substeps, periods = 0.001, 5, 150
+    arm = ArmContactLoop(model, tuple(q_eq), tuple(normal), period, K)
+    critical = predicted_gain("admittance.ki", {}, arm)
+    one_axis = predicted_gain("admittance.ki", {}, ContactLoop(
+        period, K, stability.tip_mass(model, q_eq, normal)))
+    assert 0.8 * critical > 1.25 * one_axis
+
+    def force(q):
+        return np.array([K * max(0.0, model.fk(q)[0][0] - wall), 0.0, 0.0])
+
+    def accel(q, qd, tau):
+        return model.forward_dynamics(q, qd, tau - model.jacobian(q)[:3].T @ force(q))
+
+    def run(ki):
+        law = ALGORITHMS["admittance"](JointSpaceInnerLoop(model, WN, ZETA), ki=ki)
+        reference = Reference(p_eq + 0.005 * normal, rotation, force=F_D * normal)
+        hold = model.nonlinear_torque(q_eq, np.zeros(6)) + model.jacobian(q_eq)[:3].T @ force(q_eq)
+        law.reset(Measurement(0.0, q_eq, np.zeros(6), force(q_eq)), reference, torque=hold)
+        q = q_eq + np.linalg.solve(model.jacobian(q_eq), np.r_[DISPLACEMENT * normal, 0, 0, 0])
+        qd, h, out = np.zeros(6), period / substeps, []
+        for k in range(periods):
+            out.append(model.fk(q)[0][0] - p_eq[0])
+            tau = law.step(Measurement(k * period, q, qd, force(q)), reference, period)
+            for _ in range(substeps):
+                k1q, k1v = qd, accel(q, qd, tau)
+                k2q, k2v = qd + 0.5 * h * k1v, accel(q + 0.5 * h * k1q, qd + 0.5 * h * k1v, tau)
+                k3q, k3v = qd + 0.5 * h * k2v, accel(q + 0.5 * h * k2q, qd + 0.5 * h * k2v, tau)
+                k4q, k4v = qd + h * k3v, accel(q + h * k3q, qd + h * k3v, tau)
+                q = q + h / 6.0 * (k1q + 2.0 * k2q + 2.0 * k3q + k4q)
+                qd = qd + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
+        return np.array(out)
+
+    assert envelope_rate(run(0.8 * critical), period) < 0.0
+    assert envelope_rate(run(1.25 * critical), period) > 0.0

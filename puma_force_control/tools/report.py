@@ -154,7 +154,7 @@ def stability_section(rows, fig_dir) -> list:
              "pose, each law's discrete update as coded; the critical gain is where the spectral "
              "radius crosses 1. The ratio is measured / predicted, the measured value taken as "
              "the geometric mean of the bracket; the target is 0.85-1.15 wherever the linear "
-             "model applies (its last column says where it does not, and why).", "",
+             "model applies (the column after it says where the model does not apply, and why).", "",
              f"![stability_limits](figures/{figure.name})", "",
              "| gain | control period (ms) | predicted | measured: stable at | unstable at | "
              "measured / predicted | where the linear model does not apply | probes |",
