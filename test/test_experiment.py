@@ -81,3 +81,15 @@ def test_task_timeline_of_the_discontinuous_circle():
     assert start == 0.0 and switch == pytest.approx(3.0) and end == pytest.approx(6.0)
     assert stop == pytest.approx(6.5)
     assert task_timeline(load_scenario("scenarios/line.yaml"))[2] is None
+
+
+def test_every_stability_entry_has_a_prediction_on_the_arm_at_its_start_pose():
+    from puma_force_control.tools.experiment import predicted
+    from puma_force_control.tools.inprocess import load_params
+    campaign = load_campaign("experiments/reproduce.yaml")
+    for entry in campaign.stability["entries"]:
+        params = load_params(entry["scenario"], entry["law"])
+        values = [predicted(entry, period, params) for period in (0.001, 0.003)]
+        assert all(v > 0.0 and "arm" in how for v, how in values), entry["gain"]
+        if entry["gain"] in ("stiffness.k_f", "admittance.kp"):  # the sampling limit: ~1/T
+            assert values[1][0] < 0.5 * values[0][0], (entry["gain"], values)
