@@ -397,10 +397,16 @@ def critical_gain(gain, controller: dict, period, k_se, mass=DEFAULT_TIP_MASS, a
     """(value, how) of ``gain``'s predicted critical value for the flat force_controller
     parameters ``controller`` at control period ``period`` (s) on the contact stiffness ``k_se``
     (N/m): on the 1-D loop of tip mass ``mass`` (kg), or the whole arm linearised at ``arm`` =
-    (model, q, normal); (nan, "") for a gain the theory does not cover. ``how`` names the model
+    (model, q, normal) (a redundant arm: the 1-D loop of its tip mass there); (nan, "") for a gain
+    the theory does not cover. ``how`` names the model
     (and, after a semicolon, what it leaves out). ``guess``: see ``critical_value``."""
     if gain not in PREDICTED_GAINS:
         return float("nan"), ""
+    if arm is not None:
+        model, q, normal = arm
+        jacobian = np.asarray(model.jacobian(np.asarray(q, float)))
+        if jacobian.shape[0] != jacobian.shape[1]:  # a redundant arm: its tip mass on one axis
+            arm, mass = None, tip_mass(model, q, normal)
     loop = contact_loop(controller, period, k_se, mass, arm)
     how = THEORY if arm is None else ARM_THEORY
     how += f"; {MODEL_LIMITS[gain]}" if MODEL_LIMITS[gain] else ""

@@ -397,16 +397,20 @@ def wall_pose(params, start_force=0.0):
 def predicted(entry, period, params, k_se=None, arm=None) -> tuple:
     """(value, how) of the entry's predicted critical gain (``stability.critical_gain``: the
     exact sampled-data eigenvalues of the contact loop, the whole arm linearised where the
-    bisection starts), or (nan, why there is none). ``k_se`` defaults to the simulator's
-    k_SE, ``arm`` to ``wall_pose`` of the entry's start force."""
-    from puma_force_control import stability
-    from puma_force_control.geometry import CONTACT_STIFFNESS
+    bisection starts), or (nan, why there is none). ``k_se`` defaults to the scenario's k_SE
+    (sensor and environment in series), ``arm`` to ``wall_pose`` of the entry's start force."""
+    from puma_force_control import geometry, stability
     if entry["gain"] not in stability.PREDICTED_GAINS:
         return float("nan"), entry.get("no_prediction", "no prediction")
     if arm is None:
         arm = wall_pose(params, float(entry.get("start_force", 0.0)))
+    if k_se is None:
+        sim = params["puma_sim"]
+        k_se = stability.series_stiffness(
+            float(sim.get("sensor_stiffness", geometry.SENSOR_STIFFNESS)),
+            float(sim.get("environment_stiffness", geometry.ENVIRONMENT_STIFFNESS)))
     value, how = stability.critical_gain(entry["gain"], params["force_controller"], period,
-                                         CONTACT_STIFFNESS if k_se is None else k_se, arm=arm)
+                                         k_se, arm=arm)
     return (value, how) if how else (float("nan"), entry.get("no_prediction", "no prediction"))
 
 
