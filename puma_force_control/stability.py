@@ -59,7 +59,10 @@ Assumptions, and what the model leaves out
       of N = G + C qd within a period is not.
     * Converged physics: the continuous plant, as the simulator approaches with its physics
       substeps (one semi-implicit Euler step per period moves every boundary, issue 18).
-    * The F/T reading is ideal: no noise, no low-pass, and the tool-inertia compensation exact.
+    * The F/T reading is ideal: no noise, no low-pass, and the tool-inertia compensation exact
+      (the simulator's sensor and the controller difference the tool's velocity over the same
+      control period; with a sensor differencing over a physics substep instead, the mismatch
+      m_t (a_substep - a_period) feeds back and lowers the K_F limit).
     * Hybrid: in-contact mode only; the mode switch (the PI restarts from zero at first contact),
       the force clamp and the anti-windup are nonlinear and left out. Stiffness and impedance:
       the one-sided laws (``two_sided_stiffness`` 0) in contact.
@@ -84,8 +87,8 @@ from scipy.linalg import expm
 from scipy.optimize import brentq
 
 # The arm's effective mass at the tip along u1 at the line task's wall pose (the thesis PUMA with
-# its 1 kg tool; ``tip_mass`` computes it for a pose). Used where no pose is given.
-DEFAULT_TIP_MASS = 2.0
+# its 1 kg tool: 3.67-3.73 kg; ``tip_mass`` computes it for a pose). Used where no pose is given.
+DEFAULT_TIP_MASS = 3.7
 THEORY = "exact ZOH eigenvalues of the 1-D contact loop"
 ARM_THEORY = "exact ZOH eigenvalues of the arm's contact loop, linearised at the wall pose"
 

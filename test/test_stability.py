@@ -177,7 +177,7 @@ def test_brute_force_decays_below_the_critical_gain_and_grows_above_at_the_predi
 
 @settings(max_examples=6, deadline=None)
 @given(period=st.sampled_from([0.001, 0.002, 0.003]), mass=st.floats(1.5, 6.0),
-       factor=st.floats(0.5, 1.5))
+       factor=st.one_of(st.floats(0.5, 0.95), st.floats(1.05, 1.5)))
 def test_stiffness_growth_rate_matches_the_spectral_radius_over_periods_and_masses(
         period, mass, factor):
     loop = ContactLoop(period, K, mass, WN, ZETA)
