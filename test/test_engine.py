@@ -277,7 +277,7 @@ def test_a_small_map_in_process_end_to_end(local_map):
     assert cell[(0.005, 0.001)] == sm.STABLE          # far inside the closed-form limit
     assert cell[(0.05, 0.003)] != sm.STABLE            # 6x past it (0.0087 at 3 ms)
     text = (local_map / "map.md").read_text()
-    assert "## Predicted boundary against measured" in text and "wn T sqrt(1 + K k_SE) = 1" in text
+    assert "## Predicted boundary against measured" in text and "exact ZOH eigenvalues" in text
     for name in ("map_class.png", "map_steady_error_percent.png"):
         assert (local_map / "figures" / name).stat().st_size > 1000
     assert len((local_map / FILE_NAME).read_text().splitlines()) == 6
