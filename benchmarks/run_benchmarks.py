@@ -280,7 +280,7 @@ def bench_pybullet(steps: int) -> dict:
     from puma_force_control import geometry
     from puma_force_control.robots.puma import PumaModel
     from puma_sim.config import SIM_PARAMETERS
-    from puma_sim.world import contact_force, SimWorld
+    from puma_sim.world import SimWorld, contact_force
 
     substeps = next(spec.default for spec in SIM_PARAMETERS if spec.name == "physics_substeps")
     surfaces = geometry.surfaces_for("planar")
