@@ -45,6 +45,16 @@ def controller_parameters(algorithm="admittance") -> tuple:
         ParameterSpec("ft_lowpass_hz", 0.0, "cut-off of the F/T sensor's own first-order low-pass "
                       "(Hz), e.g. puma_sim's ft_lowpass_hz: the tool compensation filters its model "
                       "term the same way; 0 = the sensor does not filter", 0.0, 1e5),
+        ParameterSpec("tare_at_start", False, "zero the F/T reading automatically before the task: "
+                      "the first tare_samples readings of the run, while at rest (force_sensing."
+                      "ForceTare); ~/zero_ft_sensor tares on request"),
+        ParameterSpec("tare_samples", 50, "readings at rest averaged by a tare (the newest ones; "
+                      "at start, the first ones)", 1, 100000),
+        ParameterSpec("tare_max_force", 10.0, "a tare is refused while the tared |F| exceeds this "
+                      "(N): in contact (above a plausible sensor bias, below the contact forces "
+                      "the laws hold)", 1e-6, 1e4),
+        ParameterSpec("tare_max_speed", 0.01, "a tare is refused while some joint moves faster "
+                      "(rad/s)", 1e-9, 100.0),
         ParameterSpec("ft_max_age", 0.0, "a joint state whose own F/T sample is late may be "
                       "answered with the newest earlier one at most this old (s of sim time); 0 = "
                       "only the sample with the joint state's stamp (deterministic, for lockstep)",
@@ -114,4 +124,6 @@ def make_cycle(config: dict, model, logger=None) -> ControlCycle:
         error_mapping=config["error_mapping"],
         tool_inertia_compensation=config["tool_inertia_compensation"],
         max_contact_force=config["max_contact_force"], stale_timeout=config["stale_timeout"],
-        ft_lowpass_hz=config["ft_lowpass_hz"], logger=logger)
+        ft_lowpass_hz=config["ft_lowpass_hz"], tare_samples=config["tare_samples"],
+        tare_max_force=config["tare_max_force"], tare_max_speed=config["tare_max_speed"],
+        tare_at_start=config["tare_at_start"], logger=logger)

@@ -74,3 +74,105 @@ class ToolCompensation:
         """Forget the previous state (after a gap in the joint states)."""
         self._last = None
         self._filtered = None
+
+
+class ForceTare:
+    """Zeroing (taring) the compensated reading F: a real F/T sensor reads a bias after mounting
+    that drifts with temperature, and a real setup tares it at rest before contact.
+
+    The offset is F's at rest, kept in the sensor frame (a sensor bias turns with the sensor; F =
+    m_t g - R f_s makes it minus the reading's bias) and subtracted from F after the tool
+    compensation: F_tared = F - R offset. ``observe`` takes every
+    compensated, untared reading with the joint speeds; a sample is *at rest* when
+    max |qd| <= ``max_speed`` (rad/s) and |F_tared| <= ``max_force`` (N: above a plausible
+    mounting bias, below a contact the laws hold; the simulator's contact is unknown here).
+
+    * ``tare()`` (the node's ``~/zero_ft_sensor``): the offset becomes the mean of the last
+      ``samples`` readings at rest (the trailing run of them; fewer if the arm came to rest more
+      recently), so the call is answered at once. Refused, with the reason, when there is no
+      reading yet, when the last sample is moving or above ``max_force``, or while a desired
+      force is applied (``pressing``: the law runs with |F_D| > 0).
+    * ``at_start`` (parameter ``tare_at_start``): the first ``samples`` readings of the run, while
+      they are at rest, tare automatically: from the first sample on, the offset is the running
+      mean of those so far (so the law never sees the untared first reading); it is frozen at
+      ``samples`` readings or at the first one moving or above ``max_force``, whichever comes
+      first. Nothing happens if the first reading is not at rest.
+    """
+
+    def __init__(self, samples=50, max_force=10.0, max_speed=0.01, at_start=False):
+        self.configure(samples, max_force, max_speed, at_start)
+        self.offset = np.zeros(3)      # sensor frame (N)
+        self.tares = 0                 # successful tares (service and automatic)
+        self._rest = []                # sensor-frame readings of the current run at rest
+        self._last = None              # (|F_tared|, max|qd|) of the last sample
+        self._auto = bool(at_start)    # the automatic tare is still collecting
+        self._auto_count = 0
+        self.pressing = False
+
+    def configure(self, samples=None, max_force=None, max_speed=None, at_start=None):
+        """Change the rule's numbers (None: keep); ValueError for bad ones."""
+        if samples is not None:
+            if int(samples) != samples or samples < 1:
+                raise ValueError(f"tare samples must be a whole number >= 1, got {samples}")
+            self.samples = int(samples)
+        for name, value in (("max_force", max_force), ("max_speed", max_speed)):
+            if value is not None:
+                if not (math.isfinite(value) and value > 0.0):
+                    raise ValueError(f"tare {name} must be positive, got {value}")
+                setattr(self, name, float(value))
+        if at_start is not None:
+            self.at_start = bool(at_start)
+
+    def __call__(self, rotation, force):
+        """F (world) with the offset removed."""
+        return force - rotation @ self.offset
+
+    def observe(self, rotation, force, qd):
+        """Take one compensated, untared reading F (world) at joint speeds qd; returns F tared."""
+        speed = float(np.max(np.abs(qd))) if len(qd) else 0.0
+        local = rotation.T @ np.asarray(force, float)
+        tared = force - rotation @ self.offset
+        magnitude = math.sqrt(float(tared @ tared))
+        at_rest = speed <= self.max_speed and magnitude <= self.max_force
+        if self._auto:
+            if at_rest and self.at_start:
+                self._auto_count += 1
+                previous = self.offset if self._auto_count > 1 else np.zeros(3)
+                self.offset = previous + (local - previous) / self._auto_count
+                tared = force - rotation @ self.offset
+                magnitude = math.sqrt(float(tared @ tared))
+                if self._auto_count == 1:
+                    self.tares += 1
+            if not at_rest or not self.at_start or self._auto_count >= self.samples:
+                self._auto = False
+        self._last = (magnitude, speed)
+        if at_rest:
+            self._rest.append(local)
+            if len(self._rest) > self.samples:
+                del self._rest[0]
+        else:
+            self._rest.clear()
+        return tared
+
+    def tare(self):
+        """(success, message): set the offset from the readings at rest (see the class)."""
+        if self._last is None:
+            return False, "no F/T reading yet: the controller has had no joint state with its sample"
+        magnitude, speed = self._last
+        if speed > self.max_speed:
+            return False, (f"moving: max |qd| = {speed:.3g} rad/s > tare_max_speed "
+                           f"{self.max_speed:g} rad/s; tare at rest")
+        if magnitude > self.max_force:
+            return False, (f"in contact: |F| = {magnitude:.3g} N > tare_max_force "
+                           f"{self.max_force:g} N; tare out of contact")
+        if self.pressing:
+            return False, "a desired force is applied (the law is pressing): tare before contact"
+        if not self._rest:
+            return False, "no reading at rest yet"
+        # _rest holds untared readings: the mean is the new offset whatever the old one was
+        self.offset = np.mean(self._rest, axis=0)
+        self.tares += 1
+        self._auto = False
+        x, y, z = self.offset
+        return True, (f"tared: offset ({x:.4g}, {y:.4g}, {z:.4g}) N in the sensor frame, the mean "
+                      f"of {len(self._rest)} readings at rest")

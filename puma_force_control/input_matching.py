@@ -37,7 +37,8 @@ FT_KEEP = 1000         # F/T samples kept while no joint state asks for them (th
 @dataclass
 class Decision:
     """What to send for the joint state of ``t_ns``: the law's answer from ``ft`` (a sensor-frame
-    force; for LATE with the reference held at its last sample), the hold, or the previous
+    force; for LATE with the reference held at its last sample; for HOLD the state's own sample
+    if it came, else None), the hold, or the previous
     answer again (``command``). ``message``: what to log (a warning for HOLD and LATE)."""
 
     kind: str
@@ -182,6 +183,8 @@ class InputMatcher:
 
     def _take(self, kind, ft=None, message="") -> Decision:
         t_ns, q, qd = self._pending
+        if kind == HOLD and ft is None:
+            ft = self._ft.get(t_ns)   # a held state's own sample, if any: it feeds the tare
         self._pending = None
         self._superseded = False
         return Decision(kind, t_ns, q, qd, ft, message=message)

@@ -66,6 +66,13 @@ SIM_PARAMETERS = (
                   0.0, 1e5, read_only=True),
     ParameterSpec("ft_noise_seed", 0, "seed of the F/T noise (a seeded run is reproducible)", 0,
                   2 ** 31 - 1, read_only=True),
+    ParameterSpec("ft_bias", [0.0] * 6, "constant offset of the F/T reading (fx, fy, fz in N, "
+                  "tx, ty, tz in N m, sensor frame), as a real sensor's after mounting; the "
+                  "thesis' sensor has none", -1e4, 1e4, sizes=(6,), read_only=True, kind="float_list"),
+    ParameterSpec("ft_drift_rate", [0.0] * 6, "linear drift of that offset (N/s, N m/s per "
+                  "component, sensor frame): offset(t) = ft_bias + ft_drift_rate t", -1e3, 1e3,
+                  sizes=(6,),
+                  read_only=True, kind="float_list"),
     ParameterSpec("torque_limits",
                   FromRobot("torque limits (model file: torque_limits)", lambda m: m.torque_limits),
                   "commands are clamped to +- these (N m, one per joint)", 0.0, 1e6,
@@ -138,7 +145,8 @@ def make_world(config: dict, model) -> SimWorld:
             friction_coefficient=config["friction_coefficient"])
         sensor = SensorParameters(noise_std=config["ft_noise_std"],
                                   lowpass_hz=config["ft_lowpass_hz"],
-                                  seed=config["ft_noise_seed"])
+                                  seed=config["ft_noise_seed"], bias=config["ft_bias"],
+                                  drift_rate=config["ft_drift_rate"])
         return SimWorld(model, rate_hz=config["rate_hz"],
                         control_period=config["control_period"] or None, surfaces=surfaces,
                         contact=contact, sensor=sensor, torque_limits=config["torque_limits"],

@@ -101,15 +101,35 @@ class ContactParameters:
 
 @dataclass(frozen=True)
 class SensorParameters:
-    """Imperfections of the wrist F/T sensor (all off by default)."""
+    """Imperfections of the wrist F/T sensor (all off by default: the thesis' sensor is ideal).
+
+    ``bias``: a constant offset of the reading (fx, fy, fz in N, tx, ty, tz in N m, sensor frame),
+    as a real strain-gauge sensor reads after mounting; ``drift_rate``: its slow change (N/s,
+    N m/s per component), linear in the time passed to ``WristSensor.measure``. Linear, not a
+    first-order thermal approach: over a task of seconds to minutes a thermal drift (time
+    constant of tens of minutes) is its first-order term, one number per component that a test
+    can predict; the reading's offset at time t is ``bias + drift_rate * t``.
+    """
 
     noise_std: float = 0.0   # Gaussian noise per component (N, N m)
     lowpass_hz: float = 0.0  # first-order low-pass cut-off (Hz); 0 = off
     seed: int = 0            # of the noise generator: a seeded run is reproducible
+    bias: tuple = (0.0,) * 6        # N, N m (sensor frame)
+    drift_rate: tuple = (0.0,) * 6  # N/s, N m/s (sensor frame)
 
     def __post_init__(self):
         if not self.noise_std >= 0.0 or not self.lowpass_hz >= 0.0:
             raise ValueError("noise_std and lowpass_hz must be >= 0")
+        for name in ("bias", "drift_rate"):
+            value = tuple(float(v) for v in getattr(self, name))
+            if len(value) != 6 or not all(math.isfinite(v) for v in value):
+                raise ValueError(f"{name} must be 6 finite values (fx, fy, fz in N, tx, ty, tz "
+                                 f"in N m), got {getattr(self, name)}")
+            object.__setattr__(self, name, value)
+
+    def offset(self, time) -> np.ndarray:
+        """The reading's offset (6,) at ``time`` (s): bias + drift_rate * time."""
+        return np.asarray(self.bias) + np.asarray(self.drift_rate) * float(time)
 
 
 @dataclass(frozen=True)
@@ -155,7 +175,8 @@ def contact_force(surfaces, contact: ContactParameters, position, velocity) -> n
 
 
 class WristSensor:
-    """The F/T sensor model: rigid-tool Newton balance, optional noise and low-pass."""
+    """The F/T sensor model: rigid-tool Newton balance, optional bias and drift, noise and
+    low-pass (the offset and the noise enter before the sensor's own filter, as in a real one)."""
 
     def __init__(self, params: SensorParameters, dt, tool_mass, tool_com, gravity):
         self.params = params
@@ -165,16 +186,20 @@ class WristSensor:
         self._rng = np.random.default_rng(params.seed)
         self._alpha = 1.0 - math.exp(-2.0 * math.pi * params.lowpass_hz * dt)
         self._filtered = None
+        self._offset = params.bias != (0.0,) * 6 or params.drift_rate != (0.0,) * 6
 
     def reset(self):
         self._filtered = None
 
-    def measure(self, rotation, tip_offset, com_acceleration, force):
-        """(force, torque) in the sensor frame; ``tip_offset`` d in the sensor frame."""
+    def measure(self, rotation, tip_offset, com_acceleration, force, time=0.0):
+        """(force, torque) in the sensor frame; ``tip_offset`` d in the sensor frame; ``time``
+        (s, sim time) sets the drift."""
         inertial = self.tool_mass * (self.gravity - com_acceleration)
         f_world = inertial - force
         t_world = _cross(rotation @ self.tool_com, inertial) - _cross(rotation @ tip_offset, force)
         reading = np.concatenate((rotation.T @ f_world, rotation.T @ t_world))
+        if self._offset:
+            reading += self.params.offset(time)
         if self.params.noise_std > 0.0:
             reading += self._rng.normal(0.0, self.params.noise_std, 6)
         if self.params.lowpass_hz > 0.0:
@@ -394,7 +419,7 @@ class SimWorld:
     def _snapshot(self, q, qd, tau, kin, com_acceleration) -> SimState:
         force = contact_force(self.surfaces, self.contact, kin.position, kin.velocity)
         ft_force, ft_torque = self.sensor.measure(kin.rotation, self._tip_offset, com_acceleration,
-                                                  force)
+                                                  force, time=self.time)
         return SimState(step=self._step, time=self.time, q=q, qd=qd, tau=tau,
                         tip_position=kin.position, tip_rotation=kin.rotation, contact_force=force,
                         ft_force=ft_force, ft_torque=ft_torque)

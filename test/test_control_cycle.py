@@ -307,3 +307,113 @@ def test_admittance_does_not_wind_up_while_its_target_is_out_of_reach():
     t, force = rows.T
     assert result.ik_failures > 100  # the modified reference was out of reach
     assert np.abs(force[t >= 5.0] - 5.0).max() < 1.0
+
+
+# -- zeroing the F/T reading (force_sensing.ForceTare) -------------------------------------------
+def _rotation(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_tare_takes_the_mean_at_rest_in_the_sensor_frame_and_says_why_it_refuses():
+    from puma_force_control.force_sensing import ForceTare
+
+    tare = ForceTare(samples=4, max_force=10.0, max_speed=0.01)
+    assert tare.tare() == (False, pytest.approx(tare.tare()[1]))
+    assert "no F/T reading yet" in tare.tare()[1]
+    R = _rotation(0.7)
+    bias = np.array([5.0, -1.0, 0.5])                  # sensor frame
+    rng = np.random.default_rng(1)
+    for k in range(10):
+        noise = rng.normal(0.0, 0.01, 3) if k >= 6 else np.full(3, 3.0)  # the old ones drop out
+        tare.observe(R, R @ (bias + noise), np.zeros(6))
+    ok, message = tare.tare()
+    assert ok and "mean of 4 readings at rest" in message
+    assert tare.offset == pytest.approx(bias, abs=0.02)
+    # the offset turns with the sensor: at another orientation the same bias reads zero
+    R2 = _rotation(-1.2)
+    assert tare(R2, R2 @ bias) == pytest.approx(np.zeros(3), abs=0.02)
+    assert tare.observe(R2, R2 @ bias, np.zeros(6)) == pytest.approx(np.zeros(3), abs=0.02)
+
+    tare.observe(R2, R2 @ bias, np.full(6, 0.02))
+    ok, message = tare.tare()
+    assert not ok and message.startswith("moving: max |qd| = 0.02 rad/s > tare_max_speed 0.01")
+    tare.observe(R2, R2 @ bias + np.array([15.0, 0.0, 0.0]), np.zeros(6))
+    ok, message = tare.tare()
+    assert not ok and message.startswith("in contact: |F| = 15 N > tare_max_force 10 N")
+    tare.observe(R2, R2 @ bias, np.zeros(6))
+    tare.pressing = True
+    ok, message = tare.tare()
+    assert not ok and "desired force is applied" in message
+    tare.pressing = False
+    before = tare.offset.copy()
+    assert tare.tare()[0] and tare.offset == pytest.approx(before, abs=0.02)
+    with pytest.raises(ValueError, match="whole number"):
+        ForceTare(samples=0)
+    with pytest.raises(ValueError, match="max_force must be positive"):
+        ForceTare(max_force=-1.0)
+
+
+def test_tare_at_start_uses_the_first_readings_at_rest_and_then_stops():
+    from puma_force_control.force_sensing import ForceTare
+
+    tare = ForceTare(samples=3, at_start=True)
+    R = np.eye(3)
+    first = tare.observe(R, np.array([4.0, 0.0, 0.0]), np.zeros(6))
+    assert first == pytest.approx(np.zeros(3))          # tared from the first sample on
+    tare.observe(R, np.array([6.0, 0.0, 0.0]), np.zeros(6))
+    assert tare.offset == pytest.approx([5.0, 0.0, 0.0])
+    tare.observe(R, np.array([5.0, 0.0, 0.0]), np.zeros(6))
+    tare.observe(R, np.array([9.0, 0.0, 0.0]), np.zeros(6))  # past `samples`: frozen
+    assert tare.offset == pytest.approx([5.0, 0.0, 0.0]) and tare.tares == 1
+    moving = ForceTare(samples=3, at_start=True)
+    moving.observe(R, np.array([4.0, 0.0, 0.0]), np.zeros(6))
+    moving.observe(R, np.array([8.0, 0.0, 0.0]), np.full(6, 1.0))  # moving: frozen at once
+    moving.observe(R, np.array([8.0, 0.0, 0.0]), np.zeros(6))
+    assert moving.offset == pytest.approx([4.0, 0.0, 0.0])
+    late = ForceTare(samples=3, at_start=True)
+    late.observe(R, np.array([4.0, 0.0, 0.0]), np.full(6, 1.0))     # not at rest at the start
+    late.observe(R, np.array([4.0, 0.0, 0.0]), np.zeros(6))
+    assert late.offset == pytest.approx(np.zeros(3)) and late.tares == 0
+
+
+def _steady_contact(model, bias, steps=3000, **kwargs):
+    """Admittance on the model arm, the F/T reading biased by ``bias`` (sensor frame): the mean
+    contact force (N, along u1) over the last 0.5 s, and the cycle."""
+    arm = Arm(model)
+    cycle = new_cycle(model, **kwargs)
+    reference = arm.reference()
+    forces = []
+    for k in range(steps):
+        tau = cycle.step(arm.t, arm.q, arm.qd, arm.reading() + bias, reference)
+        arm.advance(tau)
+        if k >= steps - 500:
+            forces.append(arm.contact()[0])
+    return float(np.mean(forces)), cycle
+
+
+def test_a_biased_sensor_settles_off_untared_and_on_f_d_when_tared_at_start(model):
+    R0 = model.fk(DEFAULT_INITIAL_JOINT_POSITIONS)[1]
+    bias = 5.0 * R0.T @ np.array([1.0, 0.0, 0.0])    # reads as 5 N along u1 more
+    clean, _ = _steady_contact(model, np.zeros(3))
+    untared, _ = _steady_contact(model, bias)
+    tared, cycle = _steady_contact(model, bias, tare_at_start=True)
+    assert clean == pytest.approx(15.0, rel=0.01)
+    # F = m g - R f_s: a +5 N bias along u1 of the reading is F 5 N lower, which the law makes up
+    assert untared == pytest.approx(20.0, abs=0.3)
+    assert tared == pytest.approx(15.0, rel=0.01)
+    # the offset is F's (sensor frame): minus the reading's bias
+    assert cycle.zero.offset == pytest.approx(-bias, abs=1e-3) and cycle.zero.tares == 1
+
+
+def test_a_held_arm_feeds_the_tare(model):
+    arm = Arm(model)
+    cycle = new_cycle(model)
+    bias = np.array([0.0, 0.0, 5.0])
+    assert "no F/T reading yet" in cycle.tare()[1]
+    for _ in range(20):
+        tau = cycle.hold(arm.t, arm.q, arm.qd, ft_force=arm.reading() + bias)
+        arm.advance(tau)
+    ok, message = cycle.tare()
+    assert ok, message
+    assert cycle.zero.offset == pytest.approx(-bias, abs=0.05)

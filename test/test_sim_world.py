@@ -1,5 +1,7 @@
 """SimWorld (real PyBullet, in-process): contact stiffness, the corner seam, the F/T sensor, free
 dynamics against the Pinocchio model, torque limits, divergence handling and reproducibility."""
+import math
+
 import numpy as np
 import pybullet as p
 import pytest
@@ -205,6 +207,30 @@ def test_ft_noise_is_seeded_and_the_lowpass_smooths_it(model):
     assert np.std(noisy - clean) == pytest.approx(0.5, rel=0.1)
     filtered = readings(SensorParameters(noise_std=0.5, lowpass_hz=20.0, seed=3))
     assert np.std((filtered - clean)[100:]) < 0.2
+
+
+def test_ft_bias_and_drift_offset_the_reading_by_bias_plus_rate_times_sim_time(model):
+    bias = (5.0, -1.0, 0.5, 0.1, 0.0, -0.2)
+    rate = (0.2, 0.0, 0.0, 0.0, 0.01, 0.0)
+
+    def readings(sensor, steps=300):
+        with SimWorld(sensor=sensor) as world:
+            out = []
+            for _ in range(steps):
+                state = world.step(model.gravity_torque(world.state.q))
+                out.append((state.time, *state.ft_force, *state.ft_torque))
+            return np.array(out)
+
+    clean = readings(SensorParameters())
+    biased = readings(SensorParameters(bias=bias, drift_rate=rate))
+    times = clean[:, 0]
+    expected = np.asarray(bias) + np.outer(times, rate)
+    assert times[-1] > 0.25
+    assert biased[:, 1:] - clean[:, 1:] == pytest.approx(expected, abs=1e-9)
+    with pytest.raises(ValueError, match="bias must be 6 finite values"):
+        SensorParameters(bias=(1.0, 2.0))
+    with pytest.raises(ValueError, match="drift_rate must be 6 finite values"):
+        SensorParameters(drift_rate=(math.nan,) * 6)
 
 
 def test_same_inputs_give_bit_identical_trajectories(model):

@@ -12,7 +12,10 @@ What the force_controller node runs for every joint state it answers, without th
 
 Each step: ``inner.observe(q, qd)`` -> tool centre-of-mass acceleration -> F
 (``force_sensing.ToolCompensation``; weight only if ``tool_inertia_compensation`` is false) ->
-``Measurement`` -> the law. Before the law:
+tare (``force_sensing.ForceTare``: the zero offset, sensor frame, subtracted after the
+compensation; ``tare()`` sets it from the last readings at rest, ``tare_at_start`` from the run's
+first ones) -> ``Measurement`` -> the law. ``hold`` takes the F/T reading too (optional), so a
+held arm at rest can be tared. Before the law:
 
 * restart / switch: the first step, a step after ``restart()`` or a detected discontinuity resets
   the law (``torque=None``: fresh state); a switch, or a restart with ``bumpless=True``, resets the
@@ -47,7 +50,7 @@ from dataclasses import replace
 import numpy as np
 
 from puma_force_control.control.base import JointSpaceInnerLoop, Measurement, wrap_angles
-from puma_force_control.force_sensing import ToolCompensation
+from puma_force_control.force_sensing import ForceTare, ToolCompensation
 from puma_force_control.reporting import Reporter
 
 BACKOFF_DISTANCE = 0.005
@@ -72,7 +75,8 @@ class ControlCycle:
     def __init__(self, model, algorithm="admittance", gains=None, *, law_gains=None, wn=50.0,
                  zeta=0.8, error_mapping="ik", tool_inertia_compensation=True,
                  max_contact_force=100.0, stale_timeout=math.inf, tip_offset=None,
-                 ft_lowpass_hz=0.0, logger=None):
+                 ft_lowpass_hz=0.0, tare_samples=50, tare_max_force=10.0, tare_max_speed=0.01,
+                 tare_at_start=False, logger=None):
         from puma_force_control.control import ALGORITHMS  # the package imports this module
         if algorithm not in ALGORITHMS:
             raise ValueError(f"unknown algorithm {algorithm!r}: one of {', '.join(ALGORITHMS)}")
@@ -88,6 +92,7 @@ class ControlCycle:
         if tip_offset is None:
             tip_offset = model.tip_offset
         self.sensing = ToolCompensation(model, tip_offset, ft_lowpass_hz)
+        self.zero = ForceTare(tare_samples, tare_max_force, tare_max_speed, tare_at_start)
         self.tool_inertia_compensation = bool(tool_inertia_compensation)
         self.max_contact_force = max_contact_force
         self.stale_timeout = float(stale_timeout)
@@ -160,6 +165,8 @@ class ControlCycle:
         acceleration = self.sensing.com_acceleration(t, state.rotation, state.jacobian @ qd)
         force = self.sensing(state.rotation, ft_force,
                              acceleration if self.tool_inertia_compensation else None, dt)
+        force = self.zero.observe(state.rotation, force, qd)
+        self.zero.pressing = bool(np.any(reference.force))
         self.force = force
         measurement = Measurement(t, q, qd, force)
         if restart or self._requested is not self.law:
@@ -179,13 +186,19 @@ class ControlCycle:
         self.last_torque = torque
         return torque
 
-    def hold(self, t, q, qd, q_hold=None) -> np.ndarray:
+    def hold(self, t, q, qd, q_hold=None, ft_force=None) -> np.ndarray:
         """Gravity compensation and PD to ``q_hold`` (default: where the hold began) for the state
         at t; the next step restarts the law bumplessly from this command (afresh if the states
-        were discontinuous)."""
+        were discontinuous). ``ft_force`` (the F/T reading, if there is one) feeds the tare and
+        ``force`` (weight compensated only: a held arm is at rest or nearly)."""
         q = np.asarray(q, float)
         qd = np.asarray(qd, float)
         self._check_continuity(t, q, qd)
+        if ft_force is not None:
+            rotation = self.inner.observe(q, qd).rotation
+            dt = t - self._last[0] if self._last is not None and t > self._last[0] else 0.0
+            self.force = self.zero.observe(rotation, self.sensing(rotation, ft_force, None, dt), qd)
+            self.zero.pressing = False
         if self._restart == "fresh":
             self._hold_q = None
         if q_hold is not None:
@@ -198,6 +211,11 @@ class ControlCycle:
         self._last = (t, q, qd)
         self.last_torque = torque
         return torque
+
+    def tare(self):
+        """(success, message): zero the compensated reading now (ForceTare.tare: from the last
+        readings at rest; refused, with the reason, while in contact, moving or pressing)."""
+        return self.zero.tare()
 
     # -- internals -------------------------------------------------------------------------------
     def _finite(self, t, q, qd, torque):

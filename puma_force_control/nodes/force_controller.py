@@ -10,6 +10,11 @@ a lockstep run never depend on message timing.
 The robot is the parameter ``robot`` (a model file, robots/): its joint names (the joint states
 are matched by name), its kinematics and dynamics, its gains.
 
+Service ``~/zero_ft_sensor`` (std_srvs/Trigger): tares the compensated F/T reading from the last
+readings at rest (also while the node holds the arm, lacking a reference); refused, the reason in
+the message, while in contact, moving or pressing (force_sensing.ForceTare has the rule;
+``tare_at_start`` tares from the run's first readings instead).
+
 On start-up the node announces its topics on the latched ~/ready
 (ros_common.announce_ready); a lockstep puma_sim names it in ``lockstep_wait_for``.
 
@@ -46,6 +51,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, String
+from std_srvs.srv import Trigger
 from trajectory_msgs.msg import MultiDOFJointTrajectory
 
 from puma_force_control.control import ALGORITHMS
@@ -128,6 +134,7 @@ class ForceController(Node):
         self._poller = SubscriptionPoller(self, [sub for sub, _ in self._inputs])
         self._lock = threading.Lock()  # a control cycle or a parameter change, never both
         LiveParameters(self, specs[1:], self._validate, self._apply, lock=self._lock)
+        self.create_service(Trigger, "~/zero_ft_sensor", self._on_zero_ft_sensor)
         self._publish_algorithm()
         self._ready_pub = announce_ready(self)
         self.get_logger().info(f"force_controller ready: robot {self.model.name}, algorithm "
@@ -157,8 +164,19 @@ class ForceController(Node):
             cycle.sensing.lowpass_hz = values["ft_lowpass_hz"]
         cycle.tool_inertia_compensation = values.get("tool_inertia_compensation",
                                                      cycle.tool_inertia_compensation)
+        cycle.zero.configure(values.get("tare_samples"), values.get("tare_max_force"),
+                             values.get("tare_max_speed"), values.get("tare_at_start"))
         if "algorithm" in values:
             cycle.switch(values["algorithm"])
+
+    def _on_zero_ft_sensor(self, request, response):
+        """~/zero_ft_sensor: tare the compensated F/T reading (ControlCycle.tare: refused, with the
+        reason in the message, while in contact, moving or pressing)."""
+        with self._lock:
+            response.success, response.message = self.cycle.tare()
+        log = self.get_logger()
+        (log.info if response.success else log.warning)(f"zero_ft_sensor: {response.message}")
+        return response
 
     # -- the input loop --------------------------------------------------------------------------
     def run(self):
@@ -292,7 +310,7 @@ class ForceController(Node):
         t = t_ns * 1e-9
         reference = None
         if decision.kind == HOLD:
-            torque = self.cycle.hold(t, q, qd)
+            torque = self.cycle.hold(t, q, qd, ft_force=decision.ft)
         else:
             reference = (self.buffer.sample_held(t, self._selection) if decision.kind == LATE
                          else self.buffer.sample(t, self._selection))
