@@ -635,3 +635,86 @@ def test_a_huge_desired_force_is_clamped_and_the_back_off_holds_through_the_node
     controller = chain.procs[-1]
     controller_output = stop_process(controller)[1]
     assert "desired force 1e+06 N exceeds max_contact_force 100.0 N" in controller_output
+
+
+def _biased_admittance_run(ros_env, ros_domain, bias, tare):
+    """Sim (lockstep, ``ft_bias`` = ``bias``, the arm 2 cm off the wall at the task pose) and the
+    admittance controller. Phase 1, no reference: the controller holds the arm at rest; with
+    ``tare`` the test calls ~/zero_ft_sensor then. Phase 2: the test publishes a hold at the wall
+    and F_D = 15 N. Returns the mean contact force (N, u1) over the last 0.5 s of 3.5 s of phase
+    2, the tare's answer (None without ``tare``) and the answer of a second call in contact."""
+    from std_srvs.srv import Trigger
+
+    model = PumaModel()
+    rotation = _start_pose()[1]
+    target = np.array([WALL_X, 0.0, 0.0])
+    q_start = model.ik(target - [0.02, 0.0, 0.0], rotation, DEFAULT_INITIAL_JOINT_POSITIONS)
+    probe = ChainProbe(ros_domain)
+    trajectory = probe.node.create_publisher(MultiDOFJointTrajectory, "/reference/trajectory",
+                                             REFERENCE_QOS)
+    wrench = probe.node.create_publisher(WrenchStamped, "/reference/wrench", REFERENCE_QOS)
+    zero = probe.node.create_client(Trigger, "/force_controller/zero_ft_sensor")
+
+    def call_zero():
+        future = zero.call_async(Trigger.Request())
+        assert probe.wait_for(future.done, 30.0), "no answer from ~/zero_ft_sensor"
+        return future.result()
+
+    procs, answers = [], []
+    try:
+        procs.append(start_process(node_command(
+            "puma_sim", "-p", "mode:=lockstep", "-p", "control_period:=0.002",
+            "-p", "duration:=600.0", "-p", 'lockstep_wait_for:=["force_controller", "chain_probe"]',
+            "-p", "ft_bias:=[" + ",".join(map(str, bias)) + "]",
+            "-p", "initial_joint_positions:=[" + ",".join(map(str, q_start)) + "]"),
+            ros_env, "puma_sim"))
+        # a short input_wait_timeout: without a reference the controller holds at once after it
+        procs.append(start_process(node_command(
+            "admittance_controller", "--params-file",
+            str(REPO / "config" / "controller_admittance.yaml"), "-p", "input_wait_timeout:=1.0"),
+            ros_env, "force_controller"))
+        assert zero.wait_for_service(timeout_sec=60.0), "no ~/zero_ft_sensor service"
+        assert probe.wait_for(lambda: probe.now > 0.5, 120.0), "the held arm's run did not start"
+        if tare:
+            # the held arm settles within a few steps; an answer "moving" would say so
+            assert probe.wait_for(lambda: call_zero().success, 60.0, period=0.5), \
+                call_zero().message
+            answers.append(call_zero())
+        assert probe.wait_for(lambda: trajectory.get_subscription_count()
+                              and wrench.get_subscription_count(), 20.0)
+        t_start = probe.now
+        # stamp 0: "from now on" (reference_buffer), whatever sim time has come to
+        trajectory.publish(hold_trajectory(target, rotation))
+        wrench.publish(make_wrench_stamped(0.0, "world", (DESIRED_FORCE, 0.0, 0.0)))
+        assert probe.wait_for(lambda: probe.now > t_start + 3.5 + 0.1, 300.0), \
+            f"sim time {probe.now:.2f} s, not past {t_start + 3.6:.2f} s"
+        answers.append(call_zero())
+    finally:
+        outputs = [stop_process(p)[1] for p in procs]
+        probe.close()
+        for proc, out in zip(procs, outputs):
+            print(f"---- {proc.name}\n{out[-3000:]}")
+    steady = probe.window(probe.now - 0.5)
+    assert steady.size > 100, outputs
+    return float(steady.mean()), answers
+
+
+@full_chain
+def test_a_biased_sensor_through_the_nodes_settles_5_n_off_until_tared_at_rest(ros_env,
+                                                                               ros_domain):
+    """With a 5 N bias along the sensor axis that is u1 at the task pose the untared admittance
+    law settles 5 N off F_D; ~/zero_ft_sensor at rest, called from here, brings it within 1 %."""
+    rotation = _start_pose()[1]
+    bias = [*(5.0 * rotation.T @ np.array([1.0, 0.0, 0.0])), 0.0, 0.0, 0.0]
+    untared, answers = _biased_admittance_run(ros_env, ros_domain, bias, tare=False)
+    print(f"untared steady force {untared:.3f} N")
+    # F = m g - R f_s: the bias reads as F 5 N lower, which the law makes up by pressing harder
+    assert abs(untared - DESIRED_FORCE - 5.0) < 0.5
+    tared, answers = _biased_admittance_run(ros_env, ros_domain, bias, tare=True)
+    print(f"tared steady force {tared:.3f} N; answers {answers}")
+    assert answers[0].success and "tared: offset" in answers[0].message
+    assert abs(tared - DESIRED_FORCE) < 0.01 * DESIRED_FORCE
+    in_contact = answers[1]
+    assert not in_contact.success
+    assert in_contact.message.startswith("in contact: |F| = 15") or \
+        "desired force is applied" in in_contact.message

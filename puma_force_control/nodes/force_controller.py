@@ -174,8 +174,11 @@ class ForceController(Node):
         reason in the message, while in contact, moving or pressing)."""
         with self._lock:
             response.success, response.message = self.cycle.tare()
-        log = self.get_logger()
-        (log.info if response.success else log.warning)(f"zero_ft_sensor: {response.message}")
+        # rclpy refuses one call site logging at two severities: two calls
+        if response.success:
+            self.get_logger().info(f"zero_ft_sensor: {response.message}")
+        else:
+            self.get_logger().warning(f"zero_ft_sensor refused: {response.message}")
         return response
 
     # -- the input loop --------------------------------------------------------------------------
