@@ -34,3 +34,15 @@ def test_overrides_reach_the_nodes_parts(line_admittance):
     assert np.diff(soft.series.t) == pytest.approx(0.001)
     assert soft.series.desired_force[-1, 0] == 5.0
     assert soft.series.force[-1, 0] == pytest.approx(5.0, abs=0.5)
+
+
+def test_a_biased_sensor_settles_5_n_off_untared_and_on_f_d_tared_at_start():
+    """scenarios/line_ft_bias.yaml (5 N bias along the sensor axis that is u1 at the task pose),
+    in-process: the untared admittance law presses 5 N more; tare_at_start brings it to F_D."""
+    params = load_params("scenarios/line_ft_bias.yaml")
+    assert params["puma_sim"]["ft_bias"] == [0.0, 0.0, 5.0, 0.0, 0.0, 0.0]
+    untared = run_scenario(params).series
+    tared = run_scenario(params, {"force_controller": {"tare_at_start": True}}).series
+    hold = untared.t > untared.t[-1] - 0.5
+    assert untared.force[hold, 0].mean() == pytest.approx(20.0, abs=0.3)
+    assert tared.force[hold, 0].mean() == pytest.approx(15.0, rel=0.01)
