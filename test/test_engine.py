@@ -310,8 +310,7 @@ def local_runs(tmp_path_factory):
 def local_ray(local_map, local_runs):
     """A local Ray for this module (its local-pool runs first: no fork after Ray is up)."""
     import ray
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-             object_store_memory=engine_mod.RAY_OBJECT_STORE_BYTES)
+    engine_mod.init_local_ray(2)   # retried once if Ray's start-up times out on a busy machine
     yield ray
     ray.shutdown()
 
@@ -330,3 +329,24 @@ def test_a_small_map_on_a_local_ray_equals_the_local_map(local_map, local_ray, t
     assert main([*MAP_ARGS, "--engine", "ray", "-o", str(tmp_path)]) == 0
     assert _read_map(tmp_path) == _read_map(local_map)
     assert "engine ray" in (tmp_path / "map.md").read_text()
+
+
+def test_a_timed_out_ray_start_up_is_retried_once_and_said(monkeypatch, capsys):
+    import ray
+    calls = []
+
+    def init(**kwargs):
+        calls.append(kwargs)
+        if len(calls) == 1:
+            raise Exception("The current node timed out during startup. This could happen ...")
+        return "started"
+
+    monkeypatch.setattr(ray, "init", init)
+    monkeypatch.setattr(ray, "shutdown", lambda: calls.append("shutdown"))
+    assert engine_mod.init_local_ray(2) == "started"
+    assert calls[1] == "shutdown" and calls[2]["num_cpus"] == 2
+    assert "Ray's start-up timed out (a busy machine?)" in capsys.readouterr().err
+    calls.clear()
+    monkeypatch.setattr(ray, "init", lambda **kw: (_ for _ in ()).throw(Exception("other")))
+    with pytest.raises(Exception, match="other"):
+        engine_mod.init_local_ray(2)

@@ -106,9 +106,28 @@ def ray_init(engine: Engine) -> bool:
     if engine.address:
         ray.init(address=engine.address, log_to_driver=False)
     else:
-        ray.init(num_cpus=engine.jobs, include_dashboard=False, log_to_driver=False,
-                 object_store_memory=RAY_OBJECT_STORE_BYTES)
+        init_local_ray(engine.jobs)
     return True
+
+
+RAY_STARTUP_TRIES = 2
+
+
+def init_local_ray(cpus: int):
+    """ray.init of a local Ray with ``cpus`` CPUs. Ray waits a fixed 30 s for its own raylet to
+    register ("The current node timed out during startup"), which a loaded machine can miss:
+    then it is shut down and started once more, saying so on stderr."""
+    import ray
+    for attempt in range(1, RAY_STARTUP_TRIES + 1):
+        try:
+            return ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False,
+                            object_store_memory=RAY_OBJECT_STORE_BYTES)
+        except Exception as exc:   # Ray raises a bare Exception for this
+            if "timed out during startup" not in str(exc) or attempt == RAY_STARTUP_TRIES:
+                raise
+            print(f"Ray's start-up timed out (a busy machine?): {exc}; starting it once more",
+                  file=sys.stderr, flush=True)
+            ray.shutdown()
 
 
 def ray_jobs(default: int) -> int:
