@@ -54,7 +54,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import pybullet as p
+from puma_sim.quiet_pybullet import pybullet as p
 
 from puma_force_control import geometry
 from puma_force_control.rotations import matrix_to_quaternion
