@@ -281,6 +281,8 @@ def test_short_line_task_end_to_end(tmp_path, ros_env):
     code, output = stop_process(proc)
     assert code == 0, output
     assert "[trajectory]" in output and "task done" in output
+    # every run ends with its result, without --record too (from a bag in its temporary folder)
+    assert re.search(r"result: steady force [-0-9.e]+ N .*contact losses.*peak", output), output
     assert_nothing_left(output)
 
 

@@ -39,9 +39,10 @@ terminal's Ctrl-C reaches only the launcher, which then stops them all) and the 
 whole group, so grandchildren stop too; only a process that starts a session of its own, or a
 SIGKILL of the launcher itself, escapes this.
 
-With ``--record``, a run whose task is done ends with one line of its result from the bag
-(steady force, force RMSE, contact losses: analysis.compute_metrics over run_data.load_run), or
-why it could not be computed; ``--no-result`` leaves it out.
+A run whose task is done ends with one line of its result (steady force, force RMSE, contact
+losses, peak: analysis.compute_metrics over run_data.load_run), or why it could not be computed:
+from ``--record``'s bag, else from a bag of the run in its temporary directory, gone with it
+(``result_bag``); ``--no-result`` leaves it out (and records nothing without ``--record``).
 
 Exit status: 0 when the task is done (also when a node exits 0 and done comes within DONE_GRACE
 s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on
@@ -340,7 +341,8 @@ def parse_args(argv=None):
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds between SIGINT, SIGTERM and SIGKILL (default 5)")
     parser.add_argument("--no-result", action="store_true",
-                        help="with --record: no result line from the bag at the end")
+                        help="no result line at the end (without --record: no recording "
+                        "for it either)")
     return parser.parse_args(argv)
 
 
@@ -352,24 +354,25 @@ def main(argv=None) -> int:
             scenario = scenario.resolve()
             print(f"{LOG_PREFIX} scenario {scenario} (from {origin})", flush=True)
             viewed = args.view or args.view_port is not None
+            bag = result_bag(args, directory)
             params_file = compose_file(scenario, Path(directory), args.algorithm, args.robot,
-                                       recorded=args.record is not None, viewed=viewed)
+                                       recorded=bag is not None, viewed=viewed)
             port = (DEFAULT_VIEW_PORT if args.view_port is None else args.view_port) \
                 if viewed else None
             if args.record:   # what ran, beside the bag (puma_view --bag reads the surfaces)
                 record = Path(args.record)
                 record.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(params_file, record.parent / f"{record.name}.run.yaml")
-            commands = scenario_commands(params_file, args.record, port, args.compose)
+            commands = scenario_commands(params_file, bag, port, args.compose)
         except (OSError, ValueError, yaml.YAMLError) as exc:
             _error(str(exc))
             return EXIT_DIED
         code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
-        if args.record:
-            recover_bag(Path(args.record))
-        if code == 0 and args.record and not args.no_result:
+        if bag is not None:
+            recover_bag(bag)
+        if code == 0 and bag is not None and not args.no_result:
             try:
-                print(f"{LOG_PREFIX} {result_line(args.record, params_file)}", flush=True)
+                print(f"{LOG_PREFIX} {result_line(bag, params_file)}", flush=True)
             except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
                 pass
         return code
@@ -406,6 +409,14 @@ def recover_bag(bag: Path):
         return
     print(f"{LOG_PREFIX} the recorder did not close {bag}: rebuilt from its "
           f"{sum(counts.values())} readable messages (puma_ros bag reindex)", flush=True)
+
+
+def result_bag(args, directory):
+    """The bag a run's result line comes from: ``--record``'s, else (unless ``--no-result``) one
+    in the run's temporary ``directory``, so every run ends with its result."""
+    if args.record:
+        return Path(args.record)
+    return None if args.no_result else Path(directory) / "result_bag"
 
 
 def result_line(bag, params_file) -> str:
