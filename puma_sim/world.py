@@ -54,10 +54,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from puma_sim.quiet_pybullet import pybullet as p
 
 from puma_force_control import geometry
 from puma_force_control.rotations import matrix_to_quaternion
+from puma_sim.quiet_pybullet import pybullet as p
 
 # PyBullet's link poses come in single precision; the URDF and the model's kinematics must agree
 # to within that (a mismatch means a stale URDF).

@@ -350,3 +350,67 @@ def test_a_timed_out_ray_start_up_is_retried_once_and_said(monkeypatch, capsys):
     monkeypatch.setattr(ray, "init", lambda **kw: (_ for _ in ()).throw(Exception("other")))
     with pytest.raises(Exception, match="other"):
         engine_mod.init_local_ray(2)
+
+
+def _children(pid):
+    """The pids whose parent is ``pid`` (from /proc)."""
+    import os
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat", encoding="utf-8") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_signalled_campaign_stops_its_workers_and_keeps_what_finished(tmp_path, sig):
+    """SIGTERM or SIGINT to the main pid of puma_experiment (in-process runs on a process pool):
+    the workers stop with it, within a few seconds, and the finished runs stay in
+    results.jsonl for --resume. On main SIGTERM left the workers running."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "campaign"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "puma_force_control.tools.experiment", "scenarios/line.yaml",
+         "--algorithm", "admittance", "--sweep",
+         "trajectory:duration=" + ",".join(f"{1.0 + 0.1 * k:.1f}" for k in range(12)),
+         "--backend", "inprocess", "--jobs", "2", "-o", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    log = out / FILE_NAME
+    try:
+        deadline = time.monotonic() + 300.0   # a loaded machine
+        while time.monotonic() < deadline and proc.poll() is None and not (
+                log.is_file() and log.read_text().strip() and _children(proc.pid)):
+            time.sleep(0.2)
+        workers = _children(proc.pid)
+        assert proc.poll() is None and workers, "the campaign did not get going"
+        os.kill(proc.pid, getattr(signal, sig))
+        stopped = time.monotonic()
+        proc.wait(60.0)
+        output = proc.stdout.read()
+        took = time.monotonic() - stopped
+        gone = lambda: not [w for w in workers if os.path.exists(f"/proc/{w}")  # noqa: E731
+                            and open(f"/proc/{w}/stat").read().split()[2] != "Z"]
+        end = time.monotonic() + 30.0
+        while not gone() and time.monotonic() < end:
+            time.sleep(0.2)
+        assert gone(), f"workers {workers} still running after {sig}"
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    print(f"{sig}: stopped in {took:.1f} s")
+    assert proc.returncode != 0
+    assert "interrupted:" in output and "--resume" in output, output
+    kept = log.read_text().splitlines()
+    assert 1 <= len(kept) < 12

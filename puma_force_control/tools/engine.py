@@ -19,9 +19,12 @@ Two engines, the same results (lockstep and in-process runs are deterministic):
 progress over all runs with an ETA: a tqdm bar on a terminal, one plain line per run otherwise
 (CI logs, files). With ``resume`` the runs the file already holds are not run again.
 """
+import signal
 import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 from puma_force_control.tools.results_log import ResultsLog, run_key
@@ -88,13 +91,59 @@ def run_local(specs, engine: Engine, backend, from_bags=False):
         done, _ = wait(futures, return_when=FIRST_COMPLETED)
         return [(f, f.result()) for f in done]
 
+    finished = False
     try:
         yield from _bounded(lambda spec, domain: executor.submit(run_one, spec, backend, domain,
                                                                  from_bags),
                             wait_any, specs, range(engine.domain_base,
                                                    engine.domain_base + engine.jobs))
+        finished = True
     finally:
+        if not finished:   # interrupted (Ctrl-C, SIGTERM) or abandoned: no run may go on
+            stop_workers(executor)
         executor.shutdown(wait=True, cancel_futures=True)
+
+
+STOP_GRACE = 5.0   # s: an interrupted campaign's workers get this long before SIGKILL
+
+
+def stop_workers(executor):
+    """Stop the runs in flight of an interrupted campaign: the queued ones cancelled, a process
+    pool's workers (in-process runs) terminated, a thread pool's node runs' launchers sent SIGINT
+    (they stop their nodes); whatever is left after STOP_GRACE is killed. What finished is in
+    results.jsonl already (--resume)."""
+    from puma_force_control.tools.experiment import stop_launchers
+    executor.shutdown(wait=False, cancel_futures=True)
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    for proc in processes:
+        if proc.is_alive():
+            proc.terminate()
+    stop_launchers()
+    deadline = time.monotonic() + STOP_GRACE
+    for proc in processes:
+        proc.join(max(0.0, deadline - time.monotonic()))
+        if proc.is_alive():
+            proc.kill()
+    stop_launchers(kill=time.monotonic() >= deadline)
+
+
+@contextmanager
+def sigterm_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt in the main thread, as Ctrl-C does, so a terminated
+    campaign stops its workers and keeps what finished (its default would kill this process
+    alone and leave the pool's workers running). Elsewhere than the main thread: nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def ray_init(engine: Engine) -> bool:
@@ -227,18 +276,24 @@ def run_specs(specs, out_dir, engine: Engine, backend="nodes", from_bags=False, 
     started = time.monotonic()
     progress = Progress(len(todo), len(specs) - len(todo))
     try:
-        for result in (RUNNERS[engine.kind](todo, engine, backend, from_bags) if todo else ()):
-            note = ""
-            if annotate is not None:
-                result.details = {**(getattr(result, "details", None) or {}),
-                                  **annotate(result)}
-                note = result.details.get("class", "")
-            if log:
-                log.append(result, backend)
-            if not keep_series:
-                result.series = None
-            results[result.spec.key] = result
-            progress.update(result, note)
+        with sigterm_as_interrupt():
+            runs = RUNNERS[engine.kind](todo, engine, backend, from_bags) if todo else iter(())
+            try:
+                for result in runs:
+                    note = ""
+                    if annotate is not None:
+                        result.details = {**(getattr(result, "details", None) or {}),
+                                          **annotate(result)}
+                        note = result.details.get("class", "")
+                    if log:
+                        log.append(result, backend)
+                    if not keep_series:
+                        result.series = None
+                    results[result.spec.key] = result
+                    progress.update(result, note)
+            finally:
+                if hasattr(runs, "close"):
+                    runs.close()   # an interrupted runner stops its workers (run_local)
     except KeyboardInterrupt:
         if log:
             print(f"\ninterrupted: {len(results)} of {len(specs)} run(s) in {log.path}; the same "

@@ -25,8 +25,10 @@ import argparse
 import copy
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -211,6 +213,22 @@ def _labels(spec: RunSpec) -> dict:
     return {"run": spec.label, "parameters": inprocess.merged(spec.params)}
 
 
+_LAUNCHERS = set()            # the puma_launch processes of node runs in flight
+_LAUNCHERS_LOCK = threading.Lock()
+
+
+def stop_launchers(kill=False):
+    """SIGINT (``kill``: SIGKILL) to every node run's puma_launch in flight: an interrupted
+    campaign's (engine.stop_workers); each launcher stops its own nodes."""
+    with _LAUNCHERS_LOCK:
+        launchers = [p for p in _LAUNCHERS if p.poll() is None]
+    for proc in launchers:
+        try:
+            proc.send_signal(signal.SIGKILL if kill else signal.SIGINT)
+        except ProcessLookupError:
+            pass
+
+
 def execute(spec: RunSpec, domain_id: int, compose=False) -> RunResult:
     """One run through the real nodes: params file -> puma_launch --record -> metrics
     (``compose``: the three loop nodes as one puma_container process)."""
@@ -231,11 +249,16 @@ def execute(spec: RunSpec, domain_id: int, compose=False) -> RunResult:
             _launcher() + [str(params_file), "--record", str(bag), "--timeout", str(RUN_TIMEOUT),
                            "--no-result"] + (["--compose"] if compose else []),
             env=env, stdout=log, stderr=subprocess.STDOUT)
+        with _LAUNCHERS_LOCK:
+            _LAUNCHERS.add(proc)
         try:
             code = proc.wait(RUN_TIMEOUT + LAUNCH_GRACE)
         except subprocess.TimeoutExpired:   # stuck after its own --timeout (seen: in its
             proc.kill()                     # node's destroy after "task done")
             code = proc.wait()
+        finally:
+            with _LAUNCHERS_LOCK:
+                _LAUNCHERS.discard(proc)
     result = RunResult(spec, code, time.monotonic() - start)
     if code != 0:
         result.error = f"puma_launch exited {code} (see {spec.directory / 'launch.log'})"
@@ -399,8 +422,13 @@ def run_stability(config: dict, jobs: int, robot=None) -> list:
         return []
     started = time.monotonic()
     duration = float(config.get("duration", 2.5))
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        rows = list(pool.map(measure_limit, cells, [duration] * len(cells)))
+    from puma_force_control.tools.engine import sigterm_as_interrupt, stop_workers
+    with sigterm_as_interrupt(), ProcessPoolExecutor(max_workers=jobs) as pool:
+        try:
+            rows = list(pool.map(measure_limit, cells, [duration] * len(cells)))
+        except BaseException:   # Ctrl-C, SIGTERM: the bisections in flight stop too
+            stop_workers(pool)
+            raise
     print(f"stability: {len(cells)} bisections ({sum(len(r['probes']) for r in rows)} runs) in "
           f"{time.monotonic() - started:.1f} s", flush=True)
     return rows
