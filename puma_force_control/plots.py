@@ -80,8 +80,13 @@ def plot_forces(runs, path, title, axes_to_plot=(0,)):
         if np.any(desired != 0.0):
             ax.plot(reference.t, desired, "k--", linewidth=0.8, label="desired")
             band = SETTLING_BAND * np.abs(desired)
-            ax.fill_between(reference.t, desired - band, desired + band, color="0.6", alpha=0.3,
-                            linewidth=0, label=f"settling band (+-{SETTLING_BAND:.0%})")
+            # +-2 % of 15 N is 0.6 N tall on a 0-30 N axis: a fill alone is invisible there, so
+            # its edges are drawn too, in a colour of their own
+            ax.fill_between(reference.t, desired - band, desired + band, color="tab:green",
+                            alpha=0.25, linewidth=0,
+                            label=f"settling band (+-{SETTLING_BAND:.0%} of F_D)")
+            for edge in (desired - band, desired + band):
+                ax.plot(reference.t, edge, color="tab:green", linewidth=0.6, linestyle=":")
         ax.set_ylabel(f"force along {AXIS_LABELS[k]} (N)")
         ax.grid(True, alpha=0.3)
     axes[0, 0].set_title(title)

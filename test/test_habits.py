@@ -121,6 +121,9 @@ def test_metrics_against_f_d_are_na_without_a_set_point():
         assert [_metric(row, k) for k in ("force_rmse", "overshoot_percent", "settling_time",
                                           "steady_state_mean")] == ["n/a", "n/a", "n/a", "12"]
     assert _metric(tracked.as_dict(), "force_rmse") == "3"
+    # the steady std at the tables' force resolution (1e-3 N): float noise reads 0
+    assert _metric({"steady_state_std": 4.44e-16}, "steady_state_std") == "0"
+    assert _metric({"steady_state_std": 0.01234}, "steady_state_std") == "0.012"
 
 
 @pytest.fixture

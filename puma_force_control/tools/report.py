@@ -31,12 +31,28 @@ def _fmt(value, digits=3):
     return str(value)
 
 
+FORCE_RESOLUTION = 1e-3  # N: forces in the tables are rounded to it (a real wrist F/T resolves
+#                          ~1e-2 N; a std of 4e-16 N is the float noise of a constant reading)
+NA_NOTE = ("n/a: the law has no force set-point (stiffness, impedance, first-order impedance: "
+           "their compliance equilibrium is F = 0, analysis.NO_FORCE_SET_POINT), so the metrics "
+           "against F_D (force RMSE, overshoot, settling, steady error) do not apply.")
+
+
 def _metric(metrics: dict, key):
     """A metric of RunMetrics.as_dict() for a table: n/a for the ones against F_D of a law
-    without a force set-point (analysis.NO_FORCE_SET_POINT)."""
+    without a force set-point (analysis.NO_FORCE_SET_POINT); the steady std rounded to
+    FORCE_RESOLUTION."""
     if key in SET_POINT_METRICS and not metrics.get("force_set_point", True):
         return "n/a"
-    return _fmt(metrics[key])
+    value = metrics[key]
+    if key == "steady_state_std" and isinstance(value, float) and math.isfinite(value):
+        value = round(value / FORCE_RESOLUTION) * FORCE_RESOLUTION
+        return "0" if value == 0.0 else _fmt(value)
+    return _fmt(value)
+
+
+def _count(n, noun):
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
 
 
 def _slug(text):
@@ -137,6 +153,9 @@ def group_section(group, fig_dir, rows) -> list:
                      + " |")
         rows.append({"group": group.name, "run": r.spec.label,
                      "wall_time_s": round(r.wall_time, 2), **m})
+    if any(r.metrics is not None and not r.metrics.as_dict().get("force_set_point", True)
+           for r in group.results):
+        lines += ["", NA_NOTE]
     return lines + [""]
 
 
@@ -214,12 +233,14 @@ def write_report(campaign, out_dir: Path, title: str, command: str, stability_ro
            if backend == "nodes" else "the nodes' core objects in one process (tools.inprocess, "
            "the nodes' trajectories exactly in lockstep), without bags")
     lines = [f"# {title}", "",
-             f"Made by `{command}` on {time.strftime('%Y-%m-%d %H:%M %Z')}: {n_runs} runs through "
-             f"{how}."]
+             f"Made by `{command}` on {time.strftime('%Y-%m-%d %H:%M %Z')}: "
+             f"{_count(n_runs, 'run')} through {how}."]
     if "total" in timing:
+        rest = "stability bisections and figures" if stability_rows else "figures"
+        jobs = timing.get("jobs", 1)
+        parallel = "one job" if jobs == 1 else f"{jobs} parallel jobs"
         lines[-1] += (f" Wall time on this machine: {timing['total']:.0f} s in all "
-                      f"({timing.get('runs', 0):.0f} s of runs, {timing.get('jobs', 1)} parallel "
-                      f"jobs; the rest stability bisections and figures).")
+                      f"({timing.get('runs', 0):.0f} s of runs, {parallel}; the rest {rest}).")
     lines += [""]
     lines += setup_section(campaign)
     lines += claims_section(claims)
