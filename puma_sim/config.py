@@ -28,7 +28,9 @@ SIM_PARAMETERS = (
     ParameterSpec("rate_hz", 1000.0, "step rate (Hz): the grid of the states' stamps; the "
                   "control period is a whole number of steps", 10.0, 10000.0,
                   read_only=True),
-    ParameterSpec("physics_substeps", 1, "PyBullet integration steps per step of 1/rate_hz (the "
+    # 16: the convergence study's choice (docs/convergence.md): the smallest N whose stability
+    # boundaries move < 5 % and steady forces < 1 % at 2N
+    ParameterSpec("physics_substeps", 16, "PyBullet integration steps per step of 1/rate_hz (the "
                   "physics substep is 1 / (rate_hz physics_substeps)); the default is the "
                   "convergence study's choice (docs/convergence.md)", 1, 1000, read_only=True),
     ParameterSpec("clock_rate_hz", 100.0, "/clock publishing rate (Hz); rate_hz must be a whole "

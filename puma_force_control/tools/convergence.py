@@ -69,8 +69,11 @@ def choose(boundaries: dict, forces: dict, substeps) -> tuple:
     the tolerances at 2N; None if no studied N qualifies."""
     reasons = {}
     for n, n2 in zip(substeps, substeps[1:]):
-        worst_b = max((_move(b[n], b[n2]) for b in boundaries.values()), default=0.0)
-        worst_f = max((_move(f[n], f[n2]) for f in forces.values()), default=0.0)
+        # a boundary the bisection could not bracket (nan) is listed, not counted as a move
+        worst_b = max((m for b in boundaries.values() if math.isfinite(m := _move(b[n], b[n2]))),
+                      default=0.0)
+        worst_f = max((m for f in forces.values() if math.isfinite(m := _move(f[n], f[n2]))),
+                      default=0.0)
         ok = worst_b < BOUNDARY_TOLERANCE and worst_f < FORCE_TOLERANCE
         reasons[n] = (worst_b, worst_f, ok)
     for n in substeps[:-1]:
@@ -84,7 +87,7 @@ def _pct(x) -> str:
 
 
 def write_report(out: Path, period, substeps, rows, force_rows, choice, reasons, wall_time,
-                 iterations):
+                 iterations, load="not recorded"):
     boundaries, brackets = {}, {}
     for row in rows:
         key = (row["law"], row["gain"])
@@ -97,7 +100,8 @@ def write_report(out: Path, period, substeps, rows, force_rows, choice, reasons,
         "# Physics convergence study", "",
         f"Control period T = {period * 1e3:g} ms (the thesis setup), the line task, in-process "
         f"(`python -m puma_force_control.tools.convergence`), {len(rows) and len(rows[0]['probes'])} "
-        f"probes a bisection ({iterations} iterations in log space), {wall_time / 60:.1f} min.",
+        f"probes a bisection ({iterations} iterations in log space), {wall_time / 60:.1f} min "
+        f"(load average {load}).",
         "N is `puma_sim`'s `physics_substeps`, PyBullet steps per 1 ms step: the physics step is "
         "T / N. Rule (issue 18): the default is the smallest N whose stability boundaries move "
         f"less than {BOUNDARY_TOLERANCE:.0%} and whose steady forces move less than "
@@ -106,9 +110,11 @@ def write_report(out: Path, period, substeps, rows, force_rows, choice, reasons,
         "first unstable)", "",
         "| law | gain | " + " | ".join(f"N = {n}" for n in substeps) + " |",
         "|---|---|" + "---|" * len(substeps)]
+    notes = {(row["law"], row["gain"], row["substeps"]): row.get("note", "") for row in rows}
     for (law, gain), by_n in boundaries.items():
         cells = [f"{by_n[n]:.4g} ({brackets[(law, gain)][n][0]:.3g}, "
-                 f"{brackets[(law, gain)][n][1]:.3g})" for n in substeps]
+                 f"{brackets[(law, gain)][n][1]:.3g})" if math.isfinite(by_n[n]) else
+                 f"no bracket: {notes[(law, gain, n)] or 'n/a'}" for n in substeps]
         lines.append(f"| {law} | {gain} | " + " | ".join(cells) + " |")
     lines += ["", "Move from N to 2N:", "",
               "| law | gain | " + " | ".join(f"{a} -> {b}" for a, b in zip(substeps, substeps[1:]))
@@ -136,7 +142,21 @@ def write_report(out: Path, period, substeps, rows, force_rows, choice, reasons,
     (out / "convergence.md").write_text("\n".join(lines) + "\n")
     (out / "convergence.json").write_text(json.dumps(
         {"period": period, "substeps": list(substeps), "boundaries": rows, "forces": force_rows,
-         "choice": choice}, indent=1, default=float))
+         "choice": choice, "wall_time": wall_time, "iterations": iterations, "load": load},
+        indent=1, default=float))
+
+
+def report(out: Path, period, substeps, rows, force_rows, wall_time, iterations, load):
+    """Choose N from the rows and write convergence.md and .json; returns the choice."""
+    boundaries, forces = {}, {}
+    for row in rows:
+        boundaries.setdefault((row["law"], row["gain"]), {})[row["substeps"]] = _boundary(row)
+    for row in force_rows:
+        forces.setdefault(row["law"], {})[row["substeps"]] = row["steady_force"]
+    choice, reasons = choose(boundaries, forces, substeps)
+    write_report(out, period, substeps, rows, force_rows, choice, reasons, wall_time, iterations,
+                 load)
+    return choice
 
 
 def main(argv=None):
@@ -148,10 +168,20 @@ def main(argv=None):
     parser.add_argument("--iterations", type=int, default=8, help="bisection iterations")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     parser.add_argument("--laws", default=",".join(LAWS))
+    parser.add_argument("--rewrite", action="store_true",
+                        help="rewrite convergence.md from the output's convergence.json (no runs)")
     args = parser.parse_args(argv)
     substeps = tuple(int(v) for v in args.substeps.split(","))
     campaign = yaml.safe_load(paths.config_file("experiments/reproduce.yaml").read_text())
+    if args.rewrite:
+        data = json.loads((Path(args.output) / "convergence.json").read_text())
+        choice = report(Path(args.output), data["period"], tuple(data["substeps"]),
+                        data["boundaries"], data["forces"], data.get("wall_time", math.nan),
+                        data.get("iterations", args.iterations), data.get("load", "not recorded"))
+        print(f"choice: physics_substeps {choice}; {Path(args.output) / 'convergence.md'}")
+        return 0
     started = time.monotonic()
+    load_start = ", ".join(f"{v:.1f}" for v in os.getloadavg())
     tasks = boundary_tasks(campaign["stability"], args.period, substeps, args.iterations)
     force_tasks = [(law, n, args.period) for n in substeps for law in args.laws.split(",")]
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
@@ -173,14 +203,9 @@ def main(argv=None):
     rows.sort(key=lambda r: (r["gain"], r["substeps"]))
     force_rows.sort(key=lambda r: (LAWS.index(r["law"]) if r["law"] in LAWS else 99,
                                    r["substeps"]))
-    boundaries, forces = {}, {}
-    for row in rows:
-        boundaries.setdefault((row["law"], row["gain"]), {})[row["substeps"]] = _boundary(row)
-    for row in force_rows:
-        forces.setdefault(row["law"], {})[row["substeps"]] = row["steady_force"]
-    choice, reasons = choose(boundaries, forces, substeps)
-    write_report(Path(args.output), args.period, substeps, rows, force_rows, choice, reasons,
-                 time.monotonic() - started, args.iterations)
+    load = ", ".join(f"{v:.1f}" for v in os.getloadavg())
+    choice = report(Path(args.output), args.period, substeps, rows, force_rows,
+                    time.monotonic() - started, args.iterations, f"{load_start} -> {load}")
     print(f"choice: physics_substeps {choice}; {Path(args.output) / 'convergence.md'}")
     return 0
 
