@@ -1,4 +1,4 @@
-"""Fault injection: every attack of issue 12 in turn, against the real nodes, in bounded time.
+"""Fault injection: every attack of issues 12 and 19 in turn, against the real nodes, in bounded time.
 
     python benchmarks/fault_injection.py [--launches 10] [--hog-runs 3] [--only NAME ...]
                                          [--domain 65] [--work DIR]
@@ -557,6 +557,237 @@ def clear_errors(runner, _options):
                    all(ok for _, ok in checks))
 
 
+# -- issue 19, round two (MED 6-10, HIGH 2-4) -----------------------------------------------------
+
+def _launch(runner, path, name, *extra, timeout=120):
+    launch = runner.start([BIN / "puma_launch", path, "--timeout", str(timeout - 30), *extra],
+                          name)
+    try:
+        launch.wait(timeout)
+    except subprocess.TimeoutExpired:
+        pass
+    return runner.stop(launch)
+
+
+def _inject_when_running(runner, publish, after_states=300):
+    """A probe on the domain that calls ``publish(node)`` once the run has published
+    ``after_states`` joint states; returns the probe (close it)."""
+    probe = Listener(runner.domain, {"/joint_states": JointState}, "fault_injector")
+    sent = threading.Event()
+
+    def watch():
+        if probe.wait_for(lambda: len(probe.messages["/joint_states"]) >= after_states, 120.0):
+            publish(probe.node)
+            sent.set()
+
+    threading.Thread(target=watch, daemon=True).start()
+    probe.sent = sent
+    return probe
+
+
+def far_stamps(runner, _options):
+    """One joint state stamped with the wall clock (1.79e9 s), then one desired wrench stamped
+    in the past (5 N at t = 1 ms), each into a lockstep line run (issue 19 MED 6, 7)."""
+    path = scenario_file(runner, "far_stamps", SHORT_LINE)
+    observed, held = [], True
+    for what in ("joint state", "wrench"):
+        def publish(node, what=what):
+            if what == "joint state":
+                pub = node.create_publisher(JointState, "/joint_states", CONTROL_QOS)
+                msg = JointState(name=JOINT_NAMES, position=list(
+                    map(float, DEFAULT_INITIAL_JOINT_POSITIONS)), velocity=[0.0] * 6)
+                msg.header.stamp = seconds_to_stamp(1.79e9)
+            else:
+                pub = node.create_publisher(WrenchStamped, "/reference/wrench", REFERENCE_QOS)
+                msg = make_wrench_stamped(0.001, "world", (5.0, 0.0, 0.0))
+            deadline = time.monotonic() + 5.0
+            while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+                time.sleep(0.01)
+            pub.publish(msg)
+        probe = _inject_when_running(runner, publish)
+        code, out = _launch(runner, path, f"launch_far_{what.replace(' ', '_')}")
+        sent = probe.sent.is_set()
+        probe.close()
+        topic = "/joint_states" if what == "joint state" else "/reference/wrench"
+        named = f"{topic} stamped" in out
+        dry = out.count("ran dry") + out.count("no command answers")
+        held &= code == 0 and sent and named and dry == 0
+        observed.append(f"{what}: sent {sent}, exit {code}, refused and named {named}, "
+                        f"stalls/holds {dry}")
+    return Outcome("refused with a warning naming the topic and the stamp; the run goes on "
+                   "(no hold, no stall), exit 0", "; ".join(observed), held)
+
+
+def nan_flood_lockstep(runner, _options):
+    """NaN commands at ~2 kHz from a second publisher during a lockstep run (MED 8)."""
+    probe = Listener(runner.domain, {}, "fault_flooder")
+    pub = probe.node.create_publisher(Float64MultiArray, "/effort_controller/commands",
+                                      CONTROL_QOS)
+    stop = threading.Event()
+
+    def flood():
+        while not stop.is_set():
+            pub.publish(Float64MultiArray(data=[math.nan] * 6))
+            time.sleep(0.0005)
+
+    thread = threading.Thread(target=flood, daemon=True)
+    thread.start()
+    try:
+        code, out = _launch(runner, scenario_file(runner, "nan_flood", SHORT_LINE), "launch_nan")
+    finally:
+        stop.set()
+        thread.join()
+        probe.close()
+    stats = dict(re.findall(r"(\w+) ([-\d.]+)", (re.findall(r"statistics: (.*)", out)
+                                                  or [""])[-1]))
+    held = stats.get("held_command_steps")
+    return Outcome("held_command_steps 0 (only the controller's valid commands answer), "
+                   "rejected commands counted, exit 0",
+                   f"exit {code}, held_command_steps {held}, rejected_commands "
+                   f"{stats.get('rejected_commands')}", code == 0 and held == "0"
+                   and int(stats.get("rejected_commands", 0)) > 0)
+
+
+def huge_scenario(runner, _options):
+    """A 12 MB scenario (800 000 names in lockstep_wait_for) to puma_launch, and a params file
+    with them to puma_sim (MED 9)."""
+    sections = load_scenario("scenarios/line.yaml", None)
+    sections["puma_sim"]["ros__parameters"]["lockstep_wait_for"] = [
+        f"node_with_a_long_name_{k:07d}" for k in range(800_000)]
+    path = runner.work / "huge.yaml"
+    path.write_text(yaml.safe_dump(sections, sort_keys=False, width=1 << 30))
+    size = path.stat().st_size
+    t0 = time.monotonic()
+    launch = subprocess.run([BIN / "puma_launch", path], env=runner.env, capture_output=True,
+                            text=True, timeout=300)
+    launch_time = time.monotonic() - t0
+    params = runner.work / "huge_params.yaml"
+    params.write_text(yaml.safe_dump({"puma_sim": {"ros__parameters": {
+        "mode": "lockstep", "lockstep_wait_for": sections["puma_sim"]["ros__parameters"][
+            "lockstep_wait_for"]}}}, width=1 << 30))
+    t0 = time.monotonic()
+    sim = runner.node("puma_sim", "--params-file", params)
+    try:
+        sim.wait(300)
+    except subprocess.TimeoutExpired:
+        pass
+    code, out = runner.stop(sim)
+    sim_time = time.monotonic() - t0
+    launch_line = (launch.stdout + launch.stderr).strip().splitlines()[-1:]
+    sim_line = next((x for x in out.splitlines() if "limit is" in x), "")
+    ok = (launch.returncode == 1 and "the limit of a scenario file is" in launch.stdout
+          + launch.stderr and code == 2 and "has 800000 values, the limit is 1024" in sim_line)
+    return Outcome("puma_launch refuses (size and limit), puma_sim exits 2 naming the "
+                   "parameter and the limit, both within seconds",
+                   f"{size / 1e6:.1f} MB; launch exit {launch.returncode} in {launch_time:.1f} s"
+                   f": '{launch_line[0][-100:] if launch_line else ''}'; sim exit {code} in "
+                   f"{sim_time:.1f} s: '{sim_line.split(']: ')[-1][:110]}'", ok)
+
+
+def resume_unfit_record(runner, _options):
+    """puma_experiment --resume over a results.jsonl whose records carry an extra field, lack
+    one (MED 10)."""
+    out_dir = runner.work / "resume"
+    argv = [BIN / "puma_experiment", "scenarios/line.yaml", "--algorithm", "admittance",
+            "--sweep", "trajectory:duration=1.8,2.0", "--backend", "inprocess", "-o", out_dir]
+    first = subprocess.run(argv, env=runner.env, capture_output=True, text=True, timeout=600)
+    log = out_dir / "results.jsonl"
+    if first.returncode != 0 or not log.is_file():
+        return Outcome("-", f"the first sweep failed: {first.stderr[-200:]}", False)
+    records = [json.loads(line) for line in log.read_text().splitlines()]
+    records[0]["metrics"]["bogus"] = 1.0
+    del records[1]["details"]
+    log.write_text("".join(json.dumps(r) + "\n" for r in records))
+    again = subprocess.run([*argv, "--resume"], env=runner.env, capture_output=True, text=True,
+                           timeout=600)
+    named = [x for x in again.stderr.splitlines() if "does not fit" in x]
+    return Outcome("both runs again, each named; exit 0",
+                   f"exit {again.returncode}; {len(named)} named: "
+                   f"'{named[0][-90:] if named else ''}'",
+                   again.returncode == 0 and len(named) == 2 and "Traceback" not in again.stderr)
+
+
+def recorder_full_disk(runner, _options):
+    """`puma_ros bag record` under a 200 KiB file-size limit (ulimit -f), a 1 kHz stream
+    (HIGH 3)."""
+    import resource
+    limit = 200 * 1024
+    bag = runner.work / "full_bag"
+    log = runner.work / "full_recorder.log"
+    with open(log, "w") as handle:
+        recorder = subprocess.Popen(
+            [BIN / "puma_ros", "bag", "record", "-o", bag, "--all"], env=runner.env,
+            stdout=handle, stderr=subprocess.STDOUT, start_new_session=True,
+            preexec_fn=lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit)))
+        stream = _stream(runner, 60)
+        try:
+            recorder.wait(90)
+        except subprocess.TimeoutExpired:
+            os.killpg(recorder.pid, signal.SIGKILL)
+            recorder.wait()
+        runner.stop(stream)
+    out = log.read_text()
+    try:
+        stamps = _stamps_ms(bag)
+    except Exception as exc:  # noqa: BLE001
+        stamps, out = [], out + f" (unreadable: {exc})"
+    reason = next((x for x in out.splitlines() if "recording stopped" in x), "")
+    return Outcome("the recorder stops at the error, exits 3 naming it, the bag is readable "
+                   "and holds the stream's first messages contiguous",
+                   f"exit {recorder.returncode}: '{reason[-80:]}'; /joint_states 0 .. "
+                   f"{len(stamps) - 1} ms contiguous {stamps == list(range(len(stamps)))}",
+                   recorder.returncode == 3 and bool(reason) and len(stamps) > 50
+                   and stamps == list(range(len(stamps))))
+
+
+def _result(out):
+    return next((x.split("result: ", 1)[1] for x in out.splitlines()
+                 if "[puma_launch] result:" in x), "")
+
+
+REALTIME = {"puma_sim": {"mode": "realtime", "duration": 3.0, "thread_priority": 50},
+            "force_controller": {"thread_priority": 50, "ft_max_age": 0.005},
+            "trajectory": {"duration": 2.5}}
+
+
+def realtime_recording(runner, _options):
+    """puma_launch --record on a real-time run (thread_priority 50, the README's settings),
+    two cores (HIGH 2)."""
+    path = scenario_file(runner, "realtime_record", REALTIME)
+    code, out = _launch(runner, path, "launch_rt_record", "--record", runner.work / "rt_bag")
+    result = _result(out)
+    share = re.search(r"the bag holds (\d+) of the (\d+) /joint_states", result)
+    kept = f"{share.group(1)} of {share.group(2)}" if share else "?"
+    ok = code == 0 and share is not None and int(share.group(1)) >= 0.99 * int(share.group(2))
+    return Outcome(">= 99 % of the published /joint_states in the bag; exit 0 (3 if less, "
+                   "or no result)", f"exit {code}, {kept} in the bag; "
+                   f"'{result[-120:]}'", ok)
+
+
+def realtime_force_bound(runner, options):
+    """Real time (thread_priority 50) beside two busy processes, recorded: the sim's force
+    bound (max_contact_force 200 N) holds (HIGH 4); ``--hog-runs`` times."""
+    path = scenario_file(runner, "realtime_bound", REALTIME)
+    observed, held = [], True
+    for k in range(options.hog_runs):
+        hogs = [runner.start([sys.executable, "-c", "while True: pass"], f"hog_b{k}_{i}")
+                for i in range(2)]
+        try:
+            code, out = _launch(runner, path, f"launch_rt_bound_{k}", "--record",
+                                runner.work / f"bound_bag_{k}")
+        finally:
+            for hog in hogs:
+                runner.stop(hog, signal.SIGKILL)
+        result = _result(out)
+        peak = re.search(r"peak contact force ([\d.e+]+) N", result)
+        within = "within the sim's max_contact_force" in result
+        held &= within and (code == 0 or "LOST" in result)
+        observed.append(f"exit {code}, peak {peak.group(1) if peak else '?'} N, within "
+                        f"{within}, guard steps {out.count('near max_contact_force')} warnings")
+    return Outcome("peak |F| <= 200 N (the sim's max_contact_force); a run above it exits 3",
+                   "; ".join(observed), held)
+
+
 ATTACKS = {
     "overflowing_command": ("1. a finite command whose sum overflows", overflowing_command),
     "absurd_joint_state": ("2. a finite but absurd joint state (qd = 1e200)", absurd_joint_state),
@@ -570,6 +801,15 @@ ATTACKS = {
     "recorder_kill": ("8. recorder SIGKILL, then bag reindex", recorder_kill),
     "controller_signals": ("9. controller stops by signal", controller_signals),
     "clear_errors": ("10-13. clear errors", clear_errors),
+    "far_stamps": ("19/M6-7. stamps far from the run's clock", far_stamps),
+    "nan_flood_lockstep": ("19/M8. a NaN flood in lockstep", nan_flood_lockstep),
+    "huge_scenario": ("19/M9. a 12 MB scenario", huge_scenario),
+    "resume_unfit_record": ("19/M10. --resume over records that do not fit",
+                            resume_unfit_record),
+    "recorder_full_disk": ("19/H3. the recorder on a full disk (ulimit -f)", recorder_full_disk),
+    "realtime_recording": ("19/H2. recording a real-time run", realtime_recording),
+    "realtime_force_bound": ("19/H4. the force bound in real time under load",
+                             realtime_force_bound),
 }
 
 

@@ -20,6 +20,7 @@ branch of ``decide`` / ``watchdog``:
 
 The data of a lockstep run therefore never depend on message timing.
 """
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable, Optional
@@ -186,3 +187,70 @@ class InputMatcher:
         self._superseded = False
         return Decision(kind, t_ns, q, qd, ft, message=message)
 
+
+
+class StampGuard:
+    """Refuses inputs stamped far from the run's clock, so that one of them never prunes or
+    deletes buffered references (docs/architecture.md, faults table).
+
+    The run's clock is T, the stamp of the last joint state accepted; the window is the
+    controller's ``stale_timeout`` (s; the sim-time gap above which it already treats the run as
+    broken). The rules:
+
+    * a joint state stamped more than the window before or after T is refused (answering it would
+      prune the buffer at its time), unless the one before it was refused too and this one lies
+      within the window of it: two states in a row agree, the clock really jumped (a restarted
+      simulator; in lockstep the simulator's resend of the unanswered state confirms it);
+    * a desired-force sample stamped t > 0 before T is refused: a sample replaces the buffered
+      ones from its stamp on, so one from the past could only delete the future the trajectory
+      sent (its own past has been answered already); one repeating the force held at its stamp
+      (the trajectory node's replay to a new subscriber) is dropped quietly;
+    * a desired-force sample stamped more than the window after both T and the newest buffered
+      sample is refused (the trajectory's samples come at most 10 ms apart).
+
+    Each check returns '' (accept) or the reason, to be logged with the topic and the stamp."""
+
+    def __init__(self, window: float):
+        self.window = window
+        self.clock_ns = None        # T: the last accepted joint state's stamp
+        self._candidate = None      # stamp of the joint state refused last (a possible new clock)
+
+    def _window_ns(self):
+        return math.inf if math.isinf(self.window) else round(self.window * 1e9)
+
+    def joint_state(self, t_ns: int) -> str:
+        window = self._window_ns()
+        if self.clock_ns is None or abs(t_ns - self.clock_ns) <= window:
+            self._accept(t_ns)
+            return ""
+        if self._candidate is not None and abs(t_ns - self._candidate) <= window:
+            self._accept(t_ns)   # confirmed by the state before it
+            return ""
+        self._candidate = t_ns
+        side = "ahead of" if t_ns > self.clock_ns else "behind"
+        return (f"{abs(t_ns - self.clock_ns) * 1e-9:.6g} s {side} the run's clock (last accepted "
+                f"joint state {self.clock_ns * 1e-9:.6f} s; window stale_timeout = {self.window} s)"
+                ": refused, nothing pruned (a second state agreeing with it would confirm a jump)")
+
+    def _accept(self, t_ns):
+        self.clock_ns = t_ns
+        self._candidate = None
+
+    def force(self, t_ns: int, force, buffer: ReferenceBuffer) -> Optional[str]:
+        """'' to accept, None to drop quietly (a replayed sample), else the reason."""
+        if t_ns == 0:
+            return ""
+        if self.clock_ns is not None and t_ns < self.clock_ns:
+            if buffer.force_at(t_ns) is not None and np.array_equal(buffer.force_at(t_ns),
+                                                                     np.asarray(force, float)):
+                return None
+            return (f"{(self.clock_ns - t_ns) * 1e-9:.6g} s before the run's clock (last accepted "
+                    f"joint state {self.clock_ns * 1e-9:.6f} s): refused, it would delete the "
+                    "buffered samples after it")
+        newest = buffer.newest_force_ns()
+        ahead_of = max(v for v in (self.clock_ns, newest, 0) if v is not None)
+        if t_ns - ahead_of > self._window_ns():
+            return (f"{(t_ns - ahead_of) * 1e-9:.6g} s ahead of the run's clock and the newest "
+                    f"sample ({ahead_of * 1e-9:.6f} s; window stale_timeout = {self.window} s): "
+                    "refused")
+        return ""

@@ -14,6 +14,12 @@ import math
 from dataclasses import dataclass
 from typing import Callable, Optional
 
+# Size limits of every list and string parameter (``ParameterSpec.max_length`` overrides): far
+# above what any node takes (a joint list, the peers of lockstep_wait_for, a path: PATH_MAX is
+# 4096 on Linux), low enough that an absurd value is refused at once instead of being worked
+# through (800 000 names in lockstep_wait_for: as many subscriptions).
+MAX_LIST_LENGTH = 1024
+MAX_STRING_LENGTH = 4096
 ROBOT_DESCRIPTION = "the robot's model file in config/ (puma560_thesis | xarm6 | panda, or a path)"
 
 
@@ -46,6 +52,8 @@ class ParameterSpec:
     sizes: tuple = ()                  # allowed list lengths (empty: any); "dof": the robot's
     read_only: bool = False
     kind: str = ""                     # "float_list" / "str_list" where the default is empty
+    max_length: Optional[int] = None   # longest list (values) or string (characters); None:
+    #                                    MAX_LIST_LENGTH / MAX_STRING_LENGTH
 
     @property
     def type(self) -> str:
@@ -107,11 +115,15 @@ class ParameterSpec:
         if kind == "str":
             if not isinstance(value, str):
                 return f"must be a string, got {value!r}"
+            if self.too_long(value):
+                return self.too_long(value)
             if self.choices and value not in self.choices:
                 return f"{value!r} is not one of {', '.join(self.choices)}"
             return None
         if not isinstance(value, list):
-            return f"must be a list, got {value!r}"
+            return f"must be a list, got {value!r:.200}"
+        if self.too_long(value):
+            return self.too_long(value)
         sizes = tuple(dof if s == "dof" else s for s in self.sizes)
         if sizes and None not in sizes and len(value) not in sizes:
             wanted = " or ".join(str(s) for s in sizes)
@@ -120,11 +132,23 @@ class ParameterSpec:
             if kind == "str_list":
                 if not isinstance(v, str):
                     return f"must be a list of strings, got {v!r}"
+                if len(v) > MAX_STRING_LENGTH:
+                    return (f"has a string of {len(v)} characters, the limit is "
+                            f"{MAX_STRING_LENGTH}")
             elif isinstance(v, bool) or not isinstance(v, float) or not math.isfinite(v):
                 return f"must be finite numbers, got {v!r}"
             elif self._bounds(v):
                 return self._bounds(v)
         return None
+
+    def too_long(self, value) -> Optional[str]:
+        """Why a list or string is too long (its size and the limit), or None."""
+        text = isinstance(value, str)
+        limit = self.max_length or (MAX_STRING_LENGTH if text else MAX_LIST_LENGTH)
+        if len(value) <= limit:
+            return None
+        return (f"is {len(value)} characters long, the limit is {limit}" if text else
+                f"has {len(value)} values, the limit is {limit}")
 
     def _bounds(self, v) -> Optional[str]:
         low = -math.inf if self.low is None else self.low

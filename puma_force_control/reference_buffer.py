@@ -224,6 +224,14 @@ class ReferenceBuffer:
         point = self._points[-1] if t_ns > self._times[-1] else self._points[0]
         return Reference(point.position, point.rotation, force=force, selection=selection)
 
+    def force_at(self, t_ns: int):
+        """The desired force held at t_ns (None before any sample)."""
+        return self._force_at(t_ns) if self._forces else None
+
+    def newest_force_ns(self):
+        """The stamp of the newest desired-force sample (None if there is none)."""
+        return self._force_times[-1] if self._force_times else None
+
     def _force_at(self, t_ns):
         times = self._force_times
         j = bisect.bisect_right(times, t_ns) - 1

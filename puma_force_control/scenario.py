@@ -13,10 +13,13 @@
    so the simulator, the controller and the trajectory node cannot run different robots.
 
 Every parameter name is checked against the nodes' specs (a typo is refused with the closest
-name), since a ROS node silently ignores a parameter it does not declare.
+name), since a ROS node silently ignores a parameter it does not declare, and so is the size of
+every list and string (parameters.MAX_LIST_LENGTH, MAX_STRING_LENGTH). A scenario file larger than
+MAX_SCENARIO_BYTES is refused before it is parsed.
 """
 import copy
 import difflib
+import os
 from pathlib import PurePosixPath
 
 import yaml
@@ -30,6 +33,20 @@ OPTIONAL = (RECORDER, VIEW)
 WILDCARD = "/**"  # a ros2 params file's section for every node
 DEFAULT_ALGORITHM = "admittance"
 STANDARD_PARAMETERS = ("use_sim_time",)   # every rclpy node has it; no spec lists it
+# the largest scenario file read (bytes): ~100 times the largest real one; a bigger one is refused
+# before it is parsed (PyYAML takes about a minute for 12 MB)
+MAX_SCENARIO_BYTES = 1 << 20
+
+
+def read_yaml(path):
+    """A scenario (or params) file's YAML content; ValueError for a file above
+    MAX_SCENARIO_BYTES, naming its size and the limit."""
+    size = os.path.getsize(path)
+    if size > MAX_SCENARIO_BYTES:
+        raise ValueError(f"{path}: {size} bytes, the limit of a scenario file is "
+                         f"{MAX_SCENARIO_BYTES} (scenario.MAX_SCENARIO_BYTES)")
+    with open(path, encoding="utf-8") as f:
+        return yaml.safe_load(f) or {}
 
 
 def task_and_law(name):
@@ -76,8 +93,7 @@ def load(name) -> dict:
     """A scenario file's content (a path, or a name under config/ such as
     ``scenarios/line.yaml``)."""
     path = config_file(name)
-    with open(path, encoding="utf-8") as f:
-        return check_sections(yaml.safe_load(f) or {}, path)
+    return check_sections(read_yaml(path), path)
 
 
 def flatten(section, prefix="") -> dict:
@@ -170,9 +186,12 @@ def check_names(raw: dict, source="scenario"):
     for node in (*NODES, VIEW, WILDCARD):
         names = every if node == WILDCARD else \
             {s.name for s in specs[node]} | set(STANDARD_PARAMETERS)
-        for name in _parameters(raw, node):
+        for name, value in _parameters(raw, node).items():
             if name not in names:
                 close = difflib.get_close_matches(name, names, n=1)
                 hint = f" (did you mean {close[0]}?)" if close else ""
                 raise ValueError(f"{source}: {node} has no parameter {name!r}{hint}; "
                                  f"`{node if node != WILDCARD else 'puma_sim'} --help` lists them")
+            for spec in (s for v in specs.values() for s in v if s.name == name):
+                if isinstance(value, (list, str)) and spec.too_long(value):
+                    raise ValueError(f"{source}: {node}'s {name} {spec.too_long(value)}")

@@ -72,6 +72,10 @@ SIM_PARAMETERS = (
                   sizes=("dof",), read_only=True, kind="float_list"),
     ParameterSpec("command_timeout", 0.02, "realtime: sim time without a fresh command before "
                   "the watchdog holds the arm (s)", 1e-4, 1e3, read_only=True),
+    ParameterSpec("max_contact_force", 200.0, "the simulator's bound on |F| (N): from 90 % of "
+                  "it (or with stale commands) it holds the arm and backs off along the surface "
+                  "normal to 80 % (puma_sim/force_guard.py); a run above it is reported; 0 = no "
+                  "bound", 0.0, 1e6, read_only=True),
     ParameterSpec("thread_priority", 0, "SCHED_FIFO priority of the physics loop and the "
                   "process's other threads, the middleware's (1-99, needs CAP_SYS_NICE or an "
                   "rtprio limit); 0 = normal scheduling", 0, 99, read_only=True),

@@ -37,11 +37,18 @@ Modes
               lost.
     realtime  steps paced to the wall clock by the loop's own deadlines (rclpy timers jitter by
               tens of ms at 1 kHz): it waits for commands until each deadline minus BUSY_WAIT,
-              then spins. The last valid command is held. With no fresh command for
-              ``command_timeout`` s of sim time the watchdog holds the arm where the commands
-              stopped (q_w): tau = G(q) + K (q_w - q) - D qd, K = WATCHDOG_WN^2 diag M(q),
-              D = 2 WATCHDOG_ZETA WATCHDOG_WN diag M(q), the controller's inner-loop gains, so a
-              tool pressing a wall stays on it.
+              then spins (with ``thread_priority`` it sleeps to the deadline: a real-time
+              thread that spins starves the others, the recorder's). The last valid command is
+              held. With no fresh command for ``command_timeout`` s of sim time the watchdog
+              holds the arm where the commands stopped (q_w): tau = G(q) + K (q_w - q) - D qd,
+              K = WN^2 diag M(q), D = 2 ZETA WN diag M(q), the controller's inner-loop gains, so
+              a tool pressing a wall stays on it; above 80 % of ``max_contact_force`` it backs
+              off along the surface normal.
+
+Force bound (both modes, puma_sim/force_guard.py): from 90 % of ``max_contact_force`` the sim
+holds the arm and backs off along the surface normal to 80 %, then hands back to the commands;
+the peak |F| and the steps above the bound are in the statistics (a launcher ends such a run
+non-zero).
 
 Threading: the physics loop runs in the main thread and takes the commands itself, from its own
 rcl wait set (the command subscription's callback group is never served by an executor), so no
@@ -49,7 +56,8 @@ executor sits between a command's arrival and the step. An executor in a second 
 the reset service and the parameter services.
 
 Bad input never stops the sim: a command with the wrong length or a NaN/inf is rejected and the
-previous one held; finite torques beyond ``torque_limits`` are clamped, however large; a diverged
+previous one held (in lockstep a rejected command does not answer the step: the sim waits on for
+a valid one); finite torques beyond ``torque_limits`` are clamped, however large; a diverged
 physics state is reset.
 
 Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
@@ -105,13 +113,12 @@ from puma_force_control.ros_common import (
     seconds_to_stamp,
     set_thread_priority,
 )
+from puma_sim import force_guard
 from puma_sim.config import SIM_PARAMETERS, SUMMARY, check_config, make_world
 from puma_sim.world import PhysicsDivergence
 
 CLOCK_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                        reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
-WATCHDOG_WN = 50.0     # rad/s: the watchdog's position hold, the controller's inner loop (eq. 5.7)
-WATCHDOG_ZETA = 0.8
 BUSY_WAIT = 2.0e-4     # s: the realtime loop spins this last part of each period
 MAX_LAG_PERIODS = 20   # realtime: further behind, the schedule restarts (no catch-up burst)
 STATISTICS_PERIOD = 1.0
@@ -139,12 +146,16 @@ class SimNode(Node):
         self.counts = dict.fromkeys(
             ("steps", "fresh_command_steps", "held_command_steps", "watchdog_steps",
              "rejected_commands", "clamped_steps", "missing_answer_reports", "republished_states",
-             "missed_deadlines", "schedule_restarts", "divergences", "resets"), 0)
+             "missed_deadlines", "schedule_restarts", "divergences", "resets",
+             "published_states", "force_guard_steps", "force_bound_exceeded_steps"), 0)
+        self.counts["peak_contact_force"] = 0.0
         self._create_interfaces()
         self._command = np.zeros(self.model.dof)
         self._fresh = False              # a valid command arrived since the last step
         self._last_fresh_time = -math.inf
-        self._holding = None             # the joint angles the watchdog holds, or None
+        # the hold of stale commands and the bound on the contact force (force_guard.py)
+        self.guard = force_guard.ForceGuard(self.model, self.config["max_contact_force"],
+                                            self.world.contact.stiffness)
         self._next_duplicate_check = 0.0
         self._instance = f"{socket.gethostname()}:{os.getpid()}"
         self._started_ns = time.time_ns()
@@ -349,7 +360,10 @@ class SimNode(Node):
                 self.report.warning("lag", f"realtime: {now - deadline:.3f} s behind the wall "
                                     "clock; restarting the schedule")
                 deadline = now
-        while (remaining := deadline - time.perf_counter() - BUSY_WAIT) > 0.0:
+        # at real-time priority a wake-up is prompt, and a spinning thread would starve the
+        # others of its core (the recorder's): it sleeps until the deadline
+        busy_wait = 0.0 if self.config["thread_priority"] > 0 else BUSY_WAIT
+        while (remaining := deadline - time.perf_counter() - busy_wait) > 0.0:
             self._take_commands(remaining)
         # the last part spins, and still takes a command that comes in it
         while time.perf_counter() < deadline:
@@ -358,7 +372,8 @@ class SimNode(Node):
 
     def _take_commands(self, timeout) -> bool:
         """Wait up to ``timeout`` s for commands; take every one waiting. True if one was valid
-        (it becomes the held command) or invalid (rejected: the held command stays).
+        (it becomes the held command); a rejected one (NaN, wrong length: the held command stays)
+        does not count, so in lockstep only a valid command releases a step.
 
         With a ``peer`` (puma_container: the controller in this process and thread), the peer
         serves its inputs first, for that time at most: once it answered, its command is on its
@@ -371,46 +386,65 @@ class SimNode(Node):
             return False
         received = False
         while (msg := self._poller.take(self.command_sub)) is not None:
+            if not self._accept(msg.data):
+                continue
             if self._state_published_at is not None:
                 self._latencies.append(time.perf_counter() - self._state_published_at)
                 self._state_published_at = None
             received = True
-            self._accept(msg.data)
         return received
 
-    def _accept(self, data):
+    def _accept(self, data) -> bool:
+        """True if ``data`` became the held command; False if it was rejected (and said so)."""
         problem = _command_problem(data, self.model.joint_names)
         if problem:
             self.counts["rejected_commands"] += 1
             # throttled per problem, so that a different problem is always named
             self.report.error(f"rejected: {problem}",
                               f"command rejected ({problem}); holding the previous one")
-            return
+            return False
         self._command = np.array(data, float)
         self._fresh = True
+        return True
 
     def _torque(self, state, lockstep):
-        """The torque for the next step: the held command, or the watchdog's hold."""
+        """The torque for the next step: the held command, or the force guard's hold (stale
+        commands: the watchdog; or the contact force near max_contact_force), force_guard.py."""
         if self._fresh:
             self._fresh = False
             self.counts["fresh_command_steps"] += 1
             self._last_fresh_time = state.time
-            if self._holding is not None:
-                self._holding = None
-                self.get_logger().info(f"commands are back at t = {state.time:.3f} s")
         else:
             self.counts["held_command_steps"] += 1
-        if lockstep or state.time - self._last_fresh_time <= self.config["command_timeout"]:
-            return self._command
-        if self._holding is None:
-            self._holding = state.q.copy()
-        self.counts["watchdog_steps"] += 1
-        self.report.warning(
-            "watchdog", f"no command for {self.config['command_timeout'] * 1e3:g} ms of sim time: "
-            "holding the arm where the commands stopped (gravity compensation + joint PD)")
-        m = self.model.mass_matrix_diagonal(state.q)
-        return (self.model.gravity_torque(state.q) + WATCHDOG_WN ** 2 * m * (self._holding - state.q)
-                - 2.0 * WATCHDOG_ZETA * WATCHDOG_WN * m * state.qd)
+        stale = (not lockstep
+                 and state.time - self._last_fresh_time > self.config["command_timeout"])
+        guard = self.guard
+        was_holding = guard.holding is not None
+        exceeded = guard.exceeded_steps
+        tau = guard.torque(state, self._command, stale)
+        self.counts["peak_contact_force"] = round(guard.peak, 3)
+        if guard.exceeded_steps != exceeded:
+            self.counts["force_bound_exceeded_steps"] = guard.exceeded_steps
+            self.report.error("bound", f"contact force {np.linalg.norm(state.contact_force):.1f} N "
+                              f"above max_contact_force {guard.bound:g} N at t = "
+                              f"{state.time:.3f} s")
+        if guard.holding is None:
+            if was_holding:
+                self.get_logger().info(f"commands are back at t = {state.time:.3f} s")
+            return tau
+        if stale:
+            self.counts["watchdog_steps"] += 1
+            self.report.warning(
+                "watchdog", f"no command for {self.config['command_timeout'] * 1e3:g} ms of sim "
+                "time: holding the arm where the commands stopped (gravity compensation + joint "
+                f"PD), backing off above {force_guard.TARGET * guard.bound:g} N")
+        if guard.reason == "force":
+            self.counts["force_guard_steps"] += 1
+            self.report.warning(
+                "guard", f"contact force {np.linalg.norm(state.contact_force):.1f} N near "
+                f"max_contact_force {guard.bound:g} N at t = {state.time:.3f} s: holding and "
+                "backing off along the surface normal")
+        return tau
 
     def _advance(self, tau):
         """One step, or a reset in its place (requested, or because the physics diverged)."""
@@ -436,7 +470,7 @@ class SimNode(Node):
         state = self.world.reset(next_step=True)
         self._command = self.model.gravity_torque(state.q)
         self._last_fresh_time = state.time
-        self._holding = None
+        self.guard.holding = None
         self.counts["resets"] += 1
         if reason:
             self.get_logger().info(f"{reason}: back to the initial pose at t = {state.time:.3f} s")
@@ -475,6 +509,7 @@ class SimNode(Node):
         joints.velocity = state.qd.tolist()
         joints.effort = state.tau.tolist()
         self.joint_pub.publish(joints)
+        self.counts["published_states"] += 1
         self._state_published_at = time.perf_counter()
         if self.contact_pub.get_subscription_count():
             self._contact_msg.header.stamp = stamp

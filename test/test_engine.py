@@ -210,6 +210,37 @@ def test_resume_runs_only_what_results_jsonl_lacks(tmp_path, monkeypatch):
     assert len(ran) == 4 and len((tmp_path / FILE_NAME).read_text().splitlines()) == 4
 
 
+def test_resume_reruns_and_names_records_that_do_not_fit(tmp_path, monkeypatch, capsys):
+    """Issue 19 MED 10: a valid JSON record with a field more (or less) crashed --resume
+    (RunMetrics got an unexpected keyword); such a record is run again and named."""
+    ran = []
+
+    def fake_runner(specs, engine, backend, from_bags=False):
+        for spec in specs:
+            ran.append(spec.label)
+            series = _series(_pressing())
+            yield RunResult(spec, 0, 0.5, series, compute_metrics(series), "")
+
+    monkeypatch.setitem(engine_mod.RUNNERS, "local", fake_runner)
+    raw = load_scenario("scenarios/line.yaml", "admittance")
+    specs = sweep_runs("g", raw, "trajectory", "desired_force", [1.0, 2.0, 3.0, 4.0], "v={:g}")
+    for spec in specs:
+        spec.directory = tmp_path / "runs" / spec.label
+    run_specs(specs, tmp_path, Engine("local", 1), "inprocess")
+    records = [json.loads(line) for line in (tmp_path / FILE_NAME).read_text().splitlines()]
+    records[0]["metrics"]["bogus"] = 1.0          # an extra metric
+    records[1]["bogus"] = "x"                     # an extra field
+    del records[2]["metrics"]["force_rmse"]       # a missing metric
+    (tmp_path / FILE_NAME).write_text("".join(json.dumps(r) + "\n" for r in records))
+    ran.clear()
+    again, _ = run_specs(specs, tmp_path, Engine("local", 1), "inprocess", resume=True)
+    assert ran == ["v=1", "v=2", "v=3"] and again[3].details == {"resumed": True}
+    err = capsys.readouterr().err
+    assert "line 1 (v=1) does not fit (metrics: unknown field(s) bogus)" in err
+    assert "line 2 (v=2) does not fit (unknown field(s) bogus)" in err
+    assert "line 3 (v=3) does not fit (metrics: missing field(s) force_rmse)" in err
+
+
 def _sweep_report(out, extra=()):
     argv = ["scenarios/line.yaml", "--algorithm", "admittance", "--sweep", "trajectory:duration=1.8,2.0,2.2",
             "--backend", "inprocess", "--jobs", "2", "-o", str(out), *extra]

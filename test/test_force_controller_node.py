@@ -211,7 +211,8 @@ def test_missing_ft_sample_times_out_to_a_hold_command(controller, probe):
     js = JointState(name=JOINT_NAMES, position=probe.q.tolist(), velocity=probe.qd.tolist())
     js.header.stamp = seconds_to_stamp(0.5)
     start = time.monotonic()
-    probe.state_pub.publish(js)  # no F/T sample for t = 0.5
+    probe.state_pub.publish(js)  # no F/T sample for t = 0.5; 0.5 s ahead: refused (StampGuard)
+    probe.state_pub.publish(js)  # ... until a second state confirms the jump
     assert probe.wait_for(lambda: len(probe.commands) == 2, 5.0)
     waited = time.monotonic() - start
     assert 0.25 < waited < 3.0
@@ -239,6 +240,7 @@ def test_ft_max_age_answers_with_the_previous_sample_only_if_recent(controller, 
     assert probe.wait_for(lambda: len(probe.commands) == 2, 2.0), "waited for the F/T sample"
     assert np.all(np.isfinite(probe.commands[-1]))
     state_without_ft(0.5)    # 0.5 s old: too old, so the answer waits for the state's own sample
+    state_without_ft(0.5)    # (a jump past stale_timeout: the second state confirms it)
     assert not probe.wait_for(lambda: len(probe.commands) == 3, 1.0)
     probe.ft_pub.publish(make_wrench_stamped(0.5, "ft_sensor", (0.0, 0.0, 0.0)))
     assert probe.wait_for(lambda: len(probe.commands) == 3, 2.0)
@@ -419,6 +421,35 @@ def test_a_repeated_state_gets_the_same_answer_and_late_inputs_never_silence_the
     assert "t=0.009 s again: sent the same answer" in out
     assert "inputs late at t=0.101 s" in out and "the reference held at 0.050 s" in out
     assert "discontinuity" not in out and "Traceback" not in out
+
+
+def test_inputs_stamped_far_from_the_run_clock_are_refused_and_prune_nothing(controller, probe):
+    """Issue 19 MED 6/7: one joint state stamped with the wall clock pruned the whole buffer,
+    one desired wrench stamped in the past deleted the buffered future samples; both are refused
+    and named (StampGuard), the run goes on answering every state from its reference."""
+    proc = controller("-p", "input_wait_timeout:=30.0", "-p", "algorithm:=admittance")
+    probe.wait_connected()
+    p, R = _start_pose()
+    _horizon(probe, 0.05, p, R)
+    for k in range(1, 51):   # desired-force samples every ms up to the horizon's end
+        probe.wrench_pub.publish(make_wrench_stamped(k * DT, "world", (0.0, 0.0, 0.0)))
+    for _ in range(10):
+        probe.step()
+    wall = JointState(name=JOINT_NAMES, position=probe.q.tolist(), velocity=probe.qd.tolist())
+    wall.header.stamp = seconds_to_stamp(1.79e9)
+    probe.ft_pub.publish(make_wrench_stamped(1.79e9, "ft_sensor", (0.0, 0.0, 0.0)))
+    probe.state_pub.publish(wall)
+    probe.wrench_pub.publish(make_wrench_stamped(0.002, "world", (5.0, 0.0, 0.0)))  # the past
+    probe.wrench_pub.publish(make_wrench_stamped(1.79e9, "world", (5.0, 0.0, 0.0)))  # far ahead
+    for _ in range(30):      # t = 10 .. 39 ms: each answered from the buffered reference
+        probe.step(timeout=20.0)
+    assert len(probe.commands) == 40
+    assert np.abs(probe.q - DEFAULT_INITIAL_JOINT_POSITIONS).max() < 1e-3
+    _, out = stop_process(proc)
+    assert "/joint_states stamped 1790000000.000000 s" in out and "ahead of the run's clock" in out
+    assert "/reference/wrench stamped 0.002000 s" in out
+    assert "/reference/wrench stamped 1790000000.000000 s" in out
+    assert "ran dry" not in out and "holding position" not in out and "Traceback" not in out
 
 
 def _chain(controller, probe, ros_env, algorithm, steps, *extra):

@@ -59,9 +59,9 @@ def test_the_recorder_gets_the_scenarios_robot(tmp_path):
 
 
 def test_the_result_line_never_fails_the_launch(tmp_path):
-    line = launch.result_line(tmp_path / "no_bag", config_dir() / "scenarios" /
-                              "line.yaml")
-    assert line.startswith("result: not computed (")
+    line, sound = launch.result_line(tmp_path / "no_bag", config_dir() / "scenarios" /
+                                     "line.yaml")
+    assert line.startswith("result: not computed (") and not sound   # the launch exits 3
 
 
 @needs_real_nodes
@@ -76,6 +76,8 @@ def test_a_recorded_run_ends_with_its_result(tmp_path, ros_env):
     result = next(line for line in output.splitlines() if "[puma_launch] result:" in line)
     assert "steady force " in result and " contact losses" in result, result
     assert "force RMSE " in result and "not computed" not in result, result
+    assert "published until" in result and "(100.00 %)" in result, result
+    assert "within the sim's max_contact_force" in result, result
     assert "/tf: " in output and "/robot_description: 1" in output
 
 

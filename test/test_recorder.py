@@ -5,7 +5,9 @@ k * 1 ms and counts what it published; the bag must hold exactly that, in order,
 with rosbags and with the mcap ROS 2 reader.
 """
 import os
+import resource
 import signal
+import subprocess
 import time
 
 import yaml
@@ -13,7 +15,7 @@ from builtin_interfaces.msg import Time
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.duration import Duration
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import Reader, Writer
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
@@ -215,3 +217,63 @@ def test_bag_recorder_api_logs_sim_time(ros_domain, tmp_path):
     assert types == {"/chatter": "std_msgs/msg/String"}
     assert [(stamp, m.data) for stamp, m in messages["/chatter"]] == [
         (42_500_000_000, f"hello {i}") for i in range(5)]
+
+
+def test_a_write_error_stops_the_recorder_which_closes_a_readable_bag(ros_env, tmp_path):
+    """Issue 19 HIGH 3: under a file-size limit (ulimit -f; a full disk alike) the writer thread
+    died with EFBIG, the recorder went on and nothing could be read. Now it stops at the error,
+    closes what reached the disk into a readable bag, exits 3 naming the reason; the messages
+    kept are the stream's first ones, none lost in between."""
+    env, bag = tool_env(ros_env), tmp_path / "bag"
+    limit = 200 * 1024
+
+    def small_files():
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+
+    recorder = subprocess.Popen(
+        [*PUMA_ROS, "bag", "record", "-o", str(bag), *TYPES], env=env, stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT, text=True, start_new_session=True, preexec_fn=small_files)
+    publisher = start_process(
+        tool_command("publish", "--rate", "1000", "--wait-subscribers"), env, "publisher")
+    try:
+        output, _ = recorder.communicate(timeout=120)   # it stops by itself
+    finally:
+        if recorder.poll() is None:
+            os.killpg(recorder.pid, signal.SIGKILL)
+        os.killpg(publisher.pid, signal.SIGKILL)   # it would wait for the dead reader's acks
+        stop_process(publisher)
+    assert recorder.returncode == 3, output
+    assert "File too large (EFBIG); recording stopped" in output
+    assert "closed readable with" in output and "Traceback" not in output
+    messages, _ = read_rosbags(bag)
+    kept = {topic: len(messages.get(topic, [])) for topic in STATE_TOPICS}
+    assert kept["/joint_states"] > 50, kept
+    for topic in STATE_TOPICS:
+        assert_contiguous_stream(messages[topic], kept[topic])
+    assert (bag / f"{bag.name}.mcap").stat().st_size <= limit
+    summary = run_cli(["bag", "info", str(bag)], env)
+    assert summary.returncode == 0 and f"Count: {kept['/joint_states']}" in summary.stdout
+
+
+def test_reindex_keeps_every_complete_message_of_a_file_cut_short(ros_env, tmp_path):
+    """A file cut anywhere (a full disk mid-chunk): reindex keeps every complete message before
+    the cut, also inside the chunk cut short (before: 'no channel could be read')."""
+    env = tool_env(ros_env)
+    # a bag of one uncompressed chunk (as the recorder writes them): 2000 numbered messages
+    typestore = get_typestore(Stores.ROS2_KILTED)
+    cut_bag = tmp_path / "cut"
+    with Writer(cut_bag, version=9) as writer:
+        connection = writer.add_connection("/chatter", "std_msgs/msg/String", typestore=typestore)
+        for k in range(2000):
+            writer.write(connection, k, typestore.serialize_cdr(
+                typestore.types["std_msgs/msg/String"](data=f"m{k:05d}"), "std_msgs/msg/String"))
+    storage = cut_bag / "cut.mcap"
+    data = storage.read_bytes()
+    storage.write_bytes(data[:len(data) // 2])   # mid-chunk (the chunk holds all 2000)
+    (cut_bag / "metadata.yaml").unlink()
+    fixed = run_cli(["bag", "reindex", str(cut_bag)], env)
+    assert fixed.returncode == 0, fixed.stderr
+    messages, _ = read_rosbags(cut_bag)
+    texts = [m.data for _, m in messages["/chatter"]]
+    assert 500 < len(texts) < 2000
+    assert texts == [f"m{k:05d}" for k in range(len(texts))]

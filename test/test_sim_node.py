@@ -265,6 +265,12 @@ def test_lockstep_bad_commands_and_a_missing_answer(ros_env, controller):
         seen[t] += 1
         if t == silent_at and seen[t] == 1:
             return None  # no answer: after lockstep_timeout the sim publishes this state again
+        if t in bad:
+            # a bad command does not answer the step (issue 19 MED 8): the valid one after it
+            probe.wait_for(lambda: probe.command_pub.get_subscription_count() > 0, 5.0, 0.001)
+            probe.send(bad[t])
+            if t in (0.010, 0.011):
+                return G0
         return bad.get(t, G0)
 
     probe = controller(law)
@@ -287,6 +293,37 @@ def test_lockstep_bad_commands_and_a_missing_answer(ros_env, controller):
     assert probe.wait_for(lambda: probe.statistics.get("rejected_commands") == "2", 5.0)
     assert probe.statistics["clamped_steps"] == "2"
     assert probe.statistics["republished_states"] == "1"
+    assert probe.statistics["held_command_steps"] == "0"
+
+
+def test_lockstep_a_nan_flood_never_answers_a_step(ros_env, controller):
+    """Issue 19 MED 8: rejected commands published between the controller's answers (a NaN
+    flood from another publisher) are not the step's answer: every step is released by the valid
+    one, none is held."""
+    probe = controller(gravity_law)
+    flood = controller()
+    stop = threading.Event()
+
+    def spam():
+        while not stop.is_set():
+            flood.send([math.nan] * 6)
+            time.sleep(0.0005)
+
+    thread = threading.Thread(target=spam, daemon=True)
+    thread.start()
+    try:
+        sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.3", "lockstep_timeout:=5.0")
+        code, output = finish(sim, timeout=120.0)
+    finally:
+        stop.set()
+        thread.join()
+    assert code == 0, output
+    assert probe.wait_for(lambda: probe.statistics.get("steps") == "300", 10.0), probe.statistics
+    assert int(probe.statistics["rejected_commands"]) > 0
+    assert probe.statistics["held_command_steps"] == "0"
+    assert probe.statistics["fresh_command_steps"] == "300"
+    efforts = [np.array(m.effort) for m in probe.joint_states()[1:]]
+    assert all(np.all(np.isfinite(e)) for e in efforts)
 
 
 def test_a_state_published_before_its_reader_matched_is_published_again(ros_env, ros_domain):

@@ -58,7 +58,7 @@ from puma_force_control.controller_config import (
     parse_axes,
     robot_defaults,
 )
-from puma_force_control.input_matching import HOLD, LATE, REPEAT, InputMatcher
+from puma_force_control.input_matching import HOLD, LATE, REPEAT, InputMatcher, StampGuard
 from puma_force_control.reference_buffer import ReferenceBuffer, Waypoint
 from puma_force_control.ros_common import (
     CONTROL_QOS,
@@ -95,6 +95,7 @@ class ForceController(Node):
         self.buffer = ReferenceBuffer()
         self.matcher = InputMatcher(self.buffer, values["input_wait_timeout"],
                                     values["ft_max_age"])
+        self.stamps = StampGuard(values["stale_timeout"])  # inputs far from the run's clock
         self._joint_names = None
         self._joint_index = None
         self._published_algorithm = None
@@ -153,6 +154,7 @@ class ForceController(Node):
         self.matcher.wait_timeout = values.get("input_wait_timeout", self.matcher.wait_timeout)
         self.matcher.ft_max_age = values.get("ft_max_age", self.matcher.ft_max_age)
         cycle.stale_timeout = values.get("stale_timeout", cycle.stale_timeout)
+        self.stamps.window = cycle.stale_timeout
         if "ft_lowpass_hz" in values:
             cycle.sensing.lowpass_hz = values["ft_lowpass_hz"]
         cycle.tool_inertia_compensation = values.get("tool_inertia_compensation",
@@ -203,6 +205,15 @@ class ForceController(Node):
             self._reported[key] = now
             self.get_logger().error(f"{what} dropped: {problem}{detail}")
 
+    def _refuse_stamp(self, topic, t_ns, reason):
+        """A message stamped far from the run's clock (StampGuard): a warning naming the topic
+        and the stamp, at most once per WARN_PERIOD per topic and side (ahead, behind)."""
+        now = time.monotonic()
+        key = (topic, "stamp", "ahead" in reason)
+        if now - self._reported.get(key, -math.inf) >= WARN_PERIOD:
+            self._reported[key] = now
+            self.get_logger().warning(f"{topic} stamped {t_ns * 1e-9:.6f} s: {reason}")
+
     def _on_joint_state(self, msg: JointState):
         if msg.name != self._joint_names:
             names = list(msg.name)
@@ -225,6 +236,10 @@ class ForceController(Node):
             self._drop("joint state", "non-finite position or velocity")
             return
         t_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        reason = self.stamps.joint_state(t_ns)
+        if reason:
+            self._refuse_stamp("/joint_states", t_ns, reason)
+            return
         self._carry_out(self.matcher.add_joint_state(t_ns, q, qd))
 
     def _on_ft(self, msg: WrenchStamped):
@@ -269,7 +284,14 @@ class ForceController(Node):
             self._drop("desired wrench", "non-finite force")
             return
         stamp = msg.header.stamp
-        self.buffer.add_force(stamp.sec * 1_000_000_000 + stamp.nanosec, (f.x, f.y, f.z))
+        t_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        reason = self.stamps.force(t_ns, (f.x, f.y, f.z), self.buffer)
+        if reason is None:   # a replay of the force held there already
+            return
+        if reason:
+            self._refuse_stamp("/reference/wrench", t_ns, reason)
+            return
+        self.buffer.add_force(t_ns, (f.x, f.y, f.z))
         self.matcher.reference_arrived()
 
     # -- the control cycle -----------------------------------------------------------------------

@@ -195,6 +195,9 @@ def run_specs(specs, out_dir, engine: Engine, backend="nodes", from_bags=False, 
         from puma_force_control.tools.experiment import RunResult as make_result
     log = None if from_bags else ResultsLog(out_dir, save_series=save_series)
     records = log.start(resume) if log else {}
+    for number, label, problem in (log.unfit if log else ()):
+        print(f"resume: {log.path} line {number}{f' ({label})' if label else ''} does not fit "
+              f"({problem}): that run runs again", file=sys.stderr, flush=True)
     results, todo = {}, []
     for spec in specs:
         record = records.get(run_key(spec))

@@ -41,16 +41,23 @@ SIGKILL of the launcher itself, escapes this.
 
 With ``--record``, a run whose task is done ends with one line of its result from the bag
 (steady force, force RMSE, contact losses: analysis.compute_metrics over run_data.load_run), or
-why it could not be computed; ``--no-result`` leaves it out.
+why it could not be computed; ``--no-result`` leaves it out. The line also compares the bag with
+the simulator's exit statistics (recorded on /puma_sim/statistics): how many of the published
+/joint_states the bag holds, and the peak contact force against the sim's max_contact_force.
+With a real-time scenario (a thread_priority) the recorder runs SCHED_FIFO at the same priority
+(``--thread-priority``), so that the run's loops do not starve it.
 
 Exit status: 0 when the task is done (also when a node exits 0 and done comes within DONE_GRACE
 s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on
-timeout, 128 + signal number when interrupted.
+timeout, 128 + signal number when interrupted, EXIT_RESULT (3) when the task is done but its
+recorded result is unsound: not computed, the bag lost more than MAX_LOST of the published
+/joint_states, or the contact force passed the sim's max_contact_force.
 """
 import argparse
 import os
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -68,17 +75,22 @@ from puma_force_control.scenario import (
     NODES,
     RECORDER,
     VIEW,
+    WILDCARD,
     check_sections,
     compose,
+    read_yaml,
     task_and_law,
 )
 
 CONTAINER = "puma_container"   # the three nodes in one process (--compose)
 DONE_TOPIC = "/trajectory/done"
+SIM_STATISTICS = "/puma_sim/statistics"
 DEFAULT_VIEW_PORT = 8080
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
 EXIT_DIED, EXIT_TIMEOUT = 1, 124
+EXIT_RESULT = 3    # the task is done, but its recorded result is unsound (see the docstring)
+MAX_LOST = 0.01    # of the published /joint_states a bag may miss before the run fails
 POLL_PERIOD = 0.05  # s
 
 
@@ -111,8 +123,7 @@ def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None,
     """The run's params file (scenario.compose) written into ``directory``; ``recorded``
     (``viewed``): a lockstep sim also waits for the recorder (the view), so that the bag (the
     view) holds every step from t = 0."""
-    with open(scenario, encoding="utf-8") as f:
-        raw = yaml.safe_load(f) or {}
+    raw = read_yaml(scenario)
     composed = compose(raw, algorithm, robot, source=scenario)
     sim = composed["puma_sim"]["ros__parameters"]
     if sim.get("mode") == "lockstep":
@@ -131,13 +142,15 @@ def scenario_commands(params_file: Path, record_dir=None, view_port=None, compos
     """The processes of a composed params file, recorder (and view) first so they see every topic
     appear; ``view_port``: with puma_view serving on that port; ``compose``: the three nodes as
     one puma_container process."""
-    with open(params_file, encoding="utf-8") as f:
-        check_sections(yaml.safe_load(f) or {}, params_file)
+    sections = check_sections(read_yaml(params_file), params_file)
     commands = []
     if record_dir is not None:
         # ready once it records every topic of the three nodes from their first message
         recorder = [find_executable("puma_ros"), "bag", "record", "-o", str(record_dir), "--all",
                     "--node-name", RECORDER] + [a for n in NODES for a in ("--ready-for", n)]
+        priority = run_priority(sections)
+        if priority > 0:   # a real-time run: its loops at this priority would starve the recorder
+            recorder += ["--thread-priority", str(priority)]
         # the run's file: the recorder reads its own section and /** (the robot, for the bag's
         # /robot_description and /tf)
         commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file]),
@@ -151,6 +164,14 @@ def scenario_commands(params_file: Path, record_dir=None, view_port=None, compos
     for name in NODES:
         commands.append(NodeCommand(name, [find_executable(name)] + _params_args([params_file])))
     return commands
+
+
+def run_priority(sections) -> int:
+    """The highest thread_priority of a composed run's nodes (0: none runs real-time)."""
+    common = (sections.get(WILDCARD) or {}).get("ros__parameters") or {}
+    values = [((sections.get(node) or {}).get("ros__parameters") or {}).get(
+        "thread_priority", common.get("thread_priority", 0)) for node in NODES]
+    return max([int(v) for v in values if isinstance(v, int)] + [0])
 
 
 def _params_args(files) -> list:
@@ -369,7 +390,11 @@ def main(argv=None) -> int:
             recover_bag(Path(args.record))
         if code == 0 and args.record and not args.no_result:
             try:
-                print(f"{LOG_PREFIX} {result_line(args.record, params_file)}", flush=True)
+                line, sound = result_line(args.record, params_file)
+                print(f"{LOG_PREFIX} {line}", flush=True)
+                if not sound:
+                    _error(f"the run's result is unsound: {line}")
+                    code = EXIT_RESULT
             except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
                 pass
         return code
@@ -408,12 +433,57 @@ def recover_bag(bag: Path):
           f"{sum(counts.values())} readable messages (puma_ros bag reindex)", flush=True)
 
 
-def result_line(bag, params_file) -> str:
-    """'result: ...' of a recorded run (``run_summary``), or why there is none: never raises."""
+def result_line(bag, params_file) -> tuple:
+    """('result: ...' of a recorded run (``run_summary``) and the bag's check against the sim's
+    statistics (``bag_check``), whether both are sound), or why there is none: never raises."""
     try:
-        return "result: " + run_summary(bag, params_file)
+        summary = run_summary(bag, params_file)
     except Exception as exc:  # noqa: BLE001 - the run is done; its summary must not fail it
-        return f"result: not computed ({exc.__class__.__name__}: {exc})"
+        return f"result: not computed ({exc.__class__.__name__}: {exc})", False
+    try:
+        check, sound = bag_check(bag)
+    except Exception as exc:  # noqa: BLE001
+        return f"result: {summary}; bag not checked ({exc.__class__.__name__}: {exc})", False
+    return f"result: {summary}; {check}", sound
+
+
+def bag_check(bag) -> tuple:
+    """(text, sound): the /joint_states in the bag against those the sim says it published (its
+    last /puma_sim/statistics in the bag: published_states up to its sim_time, republished ones
+    not counted twice), and the peak contact force against the sim's bound."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_KILTED)
+    statistics, stamps = None, set()
+    with Reader(bag) as reader:
+        wanted = [c for c in reader.connections if c.topic in (SIM_STATISTICS, "/joint_states")]
+        for connection, _, data in reader.messages(connections=wanted):
+            if connection.topic == "/joint_states":
+                # the header stamp leads the CDR payload (after its 4-byte encapsulation)
+                stamps.add(struct.unpack_from("<iI", data, 4))
+            else:
+                msg = typestore.deserialize_cdr(data, connection.msgtype)
+                statistics = {kv.key: kv.value for kv in msg.values}
+    if not statistics or "published_states" not in statistics:
+        return f"the bag holds no {SIM_STATISTICS} with published_states: what it lost is " \
+            "unknown", False
+    end_ns = round(float(statistics["sim_time"]) * 1e9)
+    published = int(statistics["published_states"]) - int(statistics.get("republished_states", 0))
+    kept = min(sum(sec * 1_000_000_000 + nsec <= end_ns for sec, nsec in stamps), published)
+    share = kept / published if published else 0.0
+    parts = [f"the bag holds {kept} of the {published} /joint_states published until "
+             f"t = {end_ns * 1e-9:.3f} s ({100.0 * share:.2f} %)"]
+    sound = share >= 1.0 - MAX_LOST
+    if not sound:
+        parts[0] += f": LOST {published - kept}, more than {100 * MAX_LOST:g} %"
+    exceeded = int(statistics.get("force_bound_exceeded_steps", 0))
+    peak = statistics.get("peak_contact_force")
+    if peak is not None:
+        parts.append(f"peak contact force {float(peak):.4g} N" + (
+            f": ABOVE the sim's max_contact_force for {exceeded} steps" if exceeded else
+            " within the sim's max_contact_force"))
+    return ", ".join(parts), sound and not exceeded
 
 
 def run_summary(bag, params_file) -> str:

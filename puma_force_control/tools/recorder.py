@@ -13,7 +13,15 @@ without a message, at most DRAIN_LIMIT: a steady stream never pauses), writes th
 deque and closes the bag (MCAP summary + metadata.yaml), so a stopped bag is complete, and a stop
 takes well under a second whatever the traffic. The writer closes an MCAP chunk (and flushes the
 file) every CHUNK_PERIOD, so a SIGKILL loses at most that much besides the summary and
-metadata.yaml; `reindex()` (`puma_ros bag reindex`) rewrites those from the readable messages.
+metadata.yaml; `reindex()` (`puma_ros bag reindex`) rewrites those from the readable messages:
+every complete record, also those of a chunk cut short (an uncompressed one, as the recorder
+writes them).
+
+A write error (a full disk, a file-size limit: SIGXFSZ is ignored so that the write raises EFBIG
+instead of killing the process) stops the recording at once: the error is kept in ``failure``
+(and ``failed`` is set), the take loop stops, and ``stop()`` closes what reached the disk into a
+readable bag with reindex() (zstd-compressed chunks if the plain copy does not fit either), saying
+how many messages were lost; `puma_ros bag record` then exits 3 with the reason.
 
 The arm in 3D: when the recorder records /joint_states (named, or with all_topics) and its
 ``robot`` (constructor argument, or the node parameter ``robot``: a model of robots/, default
@@ -37,10 +45,13 @@ it in lockstep_wait_for then holds state 0 until the bag can get everything from
         ...                      # recording in background threads
     print(recorder.counts)       # messages written per topic
 """
+import errno
 import math
 import os
 import re
 import shutil
+import signal
+import struct
 import tempfile
 import threading
 import time
@@ -49,9 +60,7 @@ from datetime import datetime
 from pathlib import Path
 
 import rclpy
-from mcap.exceptions import McapError
-from mcap.records import Channel, Message, Schema
-from mcap.stream_reader import StreamReader
+from lz4.frame import decompress as lz4_decompress
 from rclpy.context import Context
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import SingleThreadedExecutor
@@ -66,7 +75,7 @@ from rosbags.interfaces import (
     QosReliability,
     QosTime,
 )
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, Reader, StoragePlugin, Writer
 from rosbags.rosbag2.metadata import parse_qos
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from rosbags.typesys.base import TypesysError
@@ -80,6 +89,7 @@ from puma_force_control.ros_common import (
     announce_ready,
     polled_callback,
     ready_topics,
+    set_thread_priority,
 )
 from puma_force_control.tools import robot_topics
 from puma_force_control.tools.introspection import import_message_type, matching_qos, offered_qos
@@ -102,7 +112,7 @@ class BagRecorder:
 
     def __init__(self, output, topics=(), *, all_topics=False, use_sim_time=False,
                  domain_id=None, node_name=None, ready_for=(), robot=DEFAULT_ROBOT,
-                 ros_args=None, log=print):
+                 ros_args=None, thread_priority=0, log=print):
         if not topics and not all_topics:
             raise ValueError("give topics to record or all_topics=True")
         self.output = Path(output)
@@ -118,6 +128,7 @@ class BagRecorder:
         self._log = log
         self._robot = robot or ""  # the node parameter's default
         self._ros_args = list(ros_args) if ros_args else None
+        self._thread_priority = int(thread_priority)  # SCHED_FIFO of a real-time run's nodes
         self._robot_topics = None  # robot_topics.RobotTopics while they are written
         self._own = {}  # topic -> connection of the topics this recorder writes itself
         self._tf_failed = False
@@ -129,6 +140,9 @@ class BagRecorder:
         self._stopping = threading.Event()
         self._drained = threading.Event()  # the spin thread took its last message
         self._threads = []
+        self.failure = None              # why writing stopped (a write error), or None
+        self.failed = threading.Event()  # set with failure
+        self._written = 0                # messages of the graph handed to the Writer
 
     def __enter__(self):
         return self.start()
@@ -137,6 +151,10 @@ class BagRecorder:
         self.stop()
 
     def start(self):
+        try:  # a file-size limit: the write raises EFBIG instead of the signal killing us
+            signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        except ValueError:
+            pass  # not the main thread: the caller's business
         self._context = Context()
         rclpy.init(args=self._ros_args, context=self._context, domain_id=self._domain_id,
                    signal_handler_options=SignalHandlerOptions.NO)
@@ -154,6 +172,11 @@ class BagRecorder:
             rclpy.shutdown(context=self._context)
             raise
         self._log(f"Recording to {self.output}")
+        if self._thread_priority > 0:
+            # a real-time run's loops (SCHED_FIFO) starve a normal-priority reader on a loaded
+            # machine: this process (its middleware threads too; the take and writer threads
+            # inherit it) runs at their priority
+            set_thread_priority(self._thread_priority, _Logger(self._log), whole_process=True)
         self._now = self._sim_now if self._use_sim_time else time.time_ns
         if self._robot_topics is not None:
             self._write_robot_topics()
@@ -198,13 +221,53 @@ class BagRecorder:
         self._stopping.set()
         for thread in self._threads:
             thread.join()
-        self._writer.close()
-        set_ros_distro(self.output)
+        if self.failure is None:
+            try:
+                self._writer.close()
+                set_ros_distro(self.output)
+            except OSError as exc:
+                self._failed(exc)
+                self._recover()
+        else:
+            self._recover()
         self._executor.shutdown()
         self._node.destroy_node()
         rclpy.shutdown(context=self._context)
         self._threads = []
         return self.counts
+
+    def _failed(self, exc: OSError):
+        """A write error: keep it, say it, stop taking messages."""
+        if self.failure is None:
+            name = errno.errorcode.get(exc.errno, "")
+            self.failure = (f"writing {self.output} failed: {exc.strerror or exc}"
+                            + (f" ({name})" if name else "") + "; recording stopped")
+            self._log(self.failure)
+            self.failed.set()
+        self._stopping.set()
+
+    def _recover(self):
+        """After a write error: the file closed as it is, then rewritten from what reached the
+        disk (reindex), the losses said."""
+        storage = getattr(self._writer, "storage", None)
+        bio = getattr(storage, "bio", None)
+        if bio is not None:
+            try:
+                bio.close()   # flushes what it can; the file descriptor is closed either way
+            except OSError:
+                pass
+        lost = self._received - self._written + len(self._pending)
+        try:
+            counts = reindex(self.output, log=self._log)
+        except (OSError, ValueError) as exc:
+            self._log(f"{self.output} could not be closed into a readable bag ({exc}); "
+                      "`puma_ros bag reindex` it once there is room")
+            return
+        kept = sum(counts.get(topic, 0) for topic in self.counts if topic not in self._own)
+        self.counts = {topic: counts.get(topic, 0) for topic in self.counts}
+        self._log(f"{self.output} closed readable with {kept} of the {self._received} messages "
+                  f"received ({self._received - kept} lost: {lost} never written, the rest in "
+                  "the unfinished chunk)")
 
     def _sim_now(self) -> int:
         return self._node.get_clock().now().nanoseconds
@@ -244,14 +307,17 @@ class BagRecorder:
         return True
 
     def _write(self):
-        next_chunk = time.monotonic() + CHUNK_PERIOD
-        while not self._drained.wait(WRITE_PERIOD):
+        try:
+            next_chunk = time.monotonic() + CHUNK_PERIOD
+            while not self._drained.wait(WRITE_PERIOD):
+                self._write_pending()
+                if time.monotonic() >= next_chunk:
+                    next_chunk += CHUNK_PERIOD
+                    with self._lock:
+                        _flush_chunk(self._writer)
             self._write_pending()
-            if time.monotonic() >= next_chunk:
-                next_chunk += CHUNK_PERIOD
-                with self._lock:
-                    _flush_chunk(self._writer)
-        self._write_pending()
+        except OSError as exc:   # a full disk, a file-size limit: stop, stop() recovers
+            self._failed(exc)
 
     def _write_pending(self):
         pending, write, counts = self._pending, self._writer.write, self.counts
@@ -262,6 +328,7 @@ class BagRecorder:
             for k, (connection, stamp, data) in enumerate(batch):
                 write(connection, stamp, data)
                 counts[connection.topic] += 1
+                self._written += 1
                 if tf.get(k) is not None:
                     write(tf_connection, stamp, tf[k])
                     counts[robot_topics.TF_TOPIC] += 1
@@ -340,6 +407,13 @@ class BagRecorder:
         self._log(f"Subscribed to {topic} [{type_name}]")
 
 
+class _Logger:
+    """The logger interface set_thread_priority needs, onto the recorder's log function."""
+
+    def __init__(self, log):
+        self.info = self.warning = log
+
+
 def _flush_chunk(writer):
     """Put the writer's pending MCAP chunk on disk (rosbags keeps up to 1 MiB of messages in
     memory otherwise), so that a killed recorder leaves them readable for reindex()."""
@@ -351,33 +425,50 @@ def _flush_chunk(writer):
 
 
 def reindex(path, log=print) -> dict:
-    """Rewrite a bag whose recorder was killed (no MCAP summary, no metadata.yaml) from the
-    messages that can be read: every complete chunk. Returns the messages per topic. The bag is
-    rewritten in place (the same layout as a stopped recording); ValueError if nothing can be
-    read."""
+    """Rewrite a bag whose recorder was killed or hit a write error (no MCAP summary, no
+    metadata.yaml, perhaps a file cut short) from the messages that can be read: every complete
+    record, also inside a chunk cut short (read_mcap_records). Returns the messages per topic.
+    The bag is rewritten in place (the same layout as a stopped recording; with zstd-compressed
+    chunks if the plain copy does not fit: a full disk, a file-size limit); ValueError if nothing
+    can be read."""
     path = Path(path)
     source = path / f"{path.name}.mcap" if path.is_dir() else path
     if not source.is_file():
         raise FileNotFoundError(f"no MCAP storage file {source}")
-    schemas, channels, messages = {}, {}, []
-    with open(source, "rb") as stream:
-        try:
-            for record in StreamReader(stream).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    messages.append(record)
-        except (McapError, EOFError, ValueError) as exc:
-            log(f"{source.name}: read up to a damaged or missing end ({exc.__class__.__name__})")
+    schemas, channels, messages, damage = read_mcap_records(source)
+    if damage:
+        log(f"{source.name}: read up to a damaged or missing end ({damage})")
     if not channels:
         raise ValueError(f"{source}: no channel could be read (killed before its first chunk?)")
     bag = source.parent
     scratch = Path(tempfile.mkdtemp(prefix=".reindex-", dir=bag.parent))
-    target = scratch / bag.name  # the same name: the same storage file name in metadata.yaml
+    try:
+        try:
+            counts = _rewrite(scratch / bag.name, schemas, channels, messages, compress=False)
+        except OSError as exc:
+            if exc.errno not in (errno.EFBIG, errno.ENOSPC, errno.EDQUOT):
+                raise
+            log(f"{bag.name}: the plain copy does not fit ({exc.strerror}): compressing its "
+                "chunks (zstd)")
+            shutil.rmtree(scratch / bag.name, ignore_errors=True)
+            counts = _rewrite(scratch / bag.name, schemas, channels, messages, compress=True)
+        # the same name: the same storage file name in metadata.yaml
+        for old in bag.iterdir():
+            if old.name == "metadata.yaml" or old.suffix == ".mcap":
+                old.unlink()
+        for new in (scratch / bag.name).iterdir():
+            shutil.move(str(new), str(bag / new.name))
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+    return counts
+
+
+def _rewrite(target, schemas, channels, messages, compress) -> dict:
+    """A new bag at ``target`` from parsed MCAP records; the messages per topic."""
     typestore = get_typestore(Stores.ROS2_KILTED)
     writer = Writer(target, version=9, storage_plugin=StoragePlugin.MCAP)
+    if compress:
+        writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
     writer.open()
     counts = {}
     try:
@@ -392,13 +483,109 @@ def reindex(path, log=print) -> dict:
     finally:
         writer.close()
     set_ros_distro(target)
-    for old in bag.iterdir():
-        if old.name == "metadata.yaml" or old.suffix == ".mcap":
-            old.unlink()
-    for new in target.iterdir():
-        shutil.move(str(new), str(bag / new.name))
-    shutil.rmtree(scratch)
     return counts
+
+
+class _Schema(tuple):
+    id, name, encoding, data = (property(lambda r, i=i: r[i]) for i in range(4))
+
+
+class _Channel(tuple):
+    id, schema_id, topic, message_encoding, metadata = (property(lambda r, i=i: r[i])
+                                                        for i in range(5))
+
+
+class _Message(tuple):
+    channel_id, log_time, data = (property(lambda r, i=i: r[i]) for i in range(3))
+
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"
+
+
+def read_mcap_records(source):
+    """(schemas {id}, channels {id}, messages [in file order], damage: '' or what ended the
+    reading) of an MCAP file, keeping every complete record: the top level's, those of every
+    complete chunk, and those of a chunk cut short where it is uncompressed (the writer's
+    default). A record cut short, and what follows a damaged one, are left out."""
+    data = Path(source).read_bytes()
+    schemas, channels, messages = {}, {}, []
+    if not data.startswith(MCAP_MAGIC):
+        return schemas, channels, messages, "not an MCAP file"
+    damage = _parse_records(data, len(MCAP_MAGIC), len(data), schemas, channels, messages,
+                            top=True)
+    return schemas, channels, messages, damage
+
+
+def _parse_records(data, at, end, schemas, channels, messages, top) -> str:
+    u16, u32, u64 = (struct.Struct(f"<{c}").unpack_from for c in "HIQ")
+
+    def string(pos):
+        n = u32(data, pos)[0]
+        return data[pos + 4:pos + 4 + n].decode("utf-8"), pos + 4 + n
+
+    while at < end:
+        if at + 9 > end:
+            return "a record cut short"
+        opcode, length = data[at], u64(data, at + 1)[0]
+        body, at_next = at + 9, at + 9 + length
+        try:
+            if at_next > end:
+                if top and opcode == 0x06:   # a chunk cut short: its complete records
+                    _chunk(data, body, end, schemas, channels, messages, truncated=True)
+                return f"a record (opcode 0x{opcode:02x}) cut short"
+            if opcode == 0x03:
+                sid = u16(data, body)[0]
+                name, pos = string(body + 2)
+                encoding, pos = string(pos)
+                n = u32(data, pos)[0]
+                schemas[sid] = _Schema((sid, name, encoding, data[pos + 4:pos + 4 + n]))
+            elif opcode == 0x04:
+                cid, sid = u16(data, body)[0], u16(data, body + 2)[0]
+                topic, pos = string(body + 4)
+                encoding, pos = string(pos)
+                size, pos = u32(data, pos)[0], pos + 4
+                metadata, stop = {}, pos + size
+                while pos < stop:
+                    key, pos = string(pos)
+                    metadata[key], pos = string(pos)
+                channels[cid] = _Channel((cid, sid, topic, encoding, metadata))
+            elif opcode == 0x05:
+                messages.append(_Message((u16(data, body)[0], u64(data, body + 6)[0],
+                                          data[body + 22:at_next])))
+            elif opcode == 0x06 and top:
+                _chunk(data, body, at_next, schemas, channels, messages, truncated=False)
+            elif opcode == 0x02 and top:   # the footer... the data section ended with its end
+                return ""
+        except (struct.error, UnicodeDecodeError, ValueError, RuntimeError) as exc:
+            return f"a damaged record (opcode 0x{opcode:02x}: {exc})"
+        at = at_next
+    return ""
+
+
+def _chunk(data, body, end, schemas, channels, messages, truncated):
+    u64 = struct.Struct("<Q").unpack_from
+    n = struct.unpack_from("<I", data, body + 28)[0]
+    compression = data[body + 32:body + 32 + n].decode("utf-8")
+    start = body + 32 + n + 8
+    size = u64(data, body + 32 + n)[0]
+    if compression == "":
+        _parse_records(data, start, min(start + size, end), schemas, channels, messages,
+                       top=False)
+        return
+    if truncated:
+        return   # compressed and cut short: nothing of it can be read
+    raw = data[start:start + size]
+    if compression == "zstd":
+        try:
+            from compression import zstd  # Python 3.14
+        except ImportError:
+            from backports import zstd  # rosbags' dependency before it
+        inner = zstd.decompress(raw)
+    elif compression == "lz4":
+        inner = lz4_decompress(raw)
+    else:
+        raise ValueError(f"unknown chunk compression {compression!r}")
+    _parse_records(inner, 0, len(inner), schemas, channels, messages, top=False)
 
 
 def _reindexed_connection(writer, typestore, channel, schema):

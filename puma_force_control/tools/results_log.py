@@ -11,9 +11,12 @@ RunSpec.key is the run's merged parameters (identical parameters, identical run)
 stands for every spec with those parameters. The series a report is drawn from are saved beside
 the run (``series.npz``: the RunSeries' arrays, its timeline and its extras; the labels are the
 spec's own), so a resumed campaign rebuilds the report without running a finished run again. A
-line cut short by a kill is ignored, as is a run recorded with an error: ``--resume`` runs both
-again.
+line cut short by a kill, a record that does not fit (a field more or less than the ones above,
+metrics that are no RunMetrics, a value of the wrong type) and a run recorded with an error are
+not restored: ``--resume`` runs them again, and names the lines that did not fit
+(``ResultsLog.unfit``).
 """
+import dataclasses
 import hashlib
 import json
 import math
@@ -26,6 +29,8 @@ from puma_force_control.analysis import RunMetrics, RunSeries
 FILE_NAME = "results.jsonl"
 SERIES_NAME = "series.npz"
 ARRAYS = ("t", "tip", "force", "reference", "desired_force")
+RECORD_FIELDS = ("key", "group", "label", "backend", "exit_code", "error", "wall_time", "metrics",
+                 "details", "series")
 
 
 def run_key(spec) -> str:
@@ -56,6 +61,34 @@ def load_series(path: Path, labels=None) -> RunSeries:
                          labels=labels or {}, extra=extra)
 
 
+def record_problem(record) -> str:
+    """'' if a results.jsonl record can be restored, else why not (the first problem)."""
+    if not isinstance(record, dict):
+        return "not a JSON record (a line cut short?)"
+    extra = sorted(set(record) - set(RECORD_FIELDS))
+    missing = [name for name in RECORD_FIELDS if name not in record]
+    if extra or missing:
+        return ", ".join(([f"unknown field(s) {', '.join(extra)}"] if extra else [])
+                         + ([f"missing field(s) {', '.join(missing)}"] if missing else []))
+    for name, types in (("key", str), ("group", str), ("label", str), ("backend", str),
+                        ("exit_code", int), ("error", str), ("wall_time", (int, float)),
+                        ("metrics", (dict, type(None))), ("details", dict),
+                        ("series", (str, type(None)))):
+        if not isinstance(record[name], types) or isinstance(record[name], bool):
+            return f"{name} is {type(record[name]).__name__}"
+    metrics = record["metrics"]
+    if metrics is not None:
+        fields = {f.name for f in dataclasses.fields(RunMetrics)}
+        required = {f.name for f in dataclasses.fields(RunMetrics)
+                    if f.default is dataclasses.MISSING}
+        extra, missing = sorted(set(metrics) - fields), sorted(required - set(metrics))
+        if extra or missing:
+            return "metrics: " + ", ".join(
+                ([f"unknown field(s) {', '.join(extra)}"] if extra else [])
+                + ([f"missing field(s) {', '.join(missing)}"] if missing else []))
+    return ""
+
+
 class ResultsLog:
     """OUT/results.jsonl: ``append`` each result as it finishes, ``load`` the finished ones."""
 
@@ -63,6 +96,7 @@ class ResultsLog:
         self.out_dir = Path(out_dir)
         self.path = self.out_dir / FILE_NAME
         self.save_series = save_series
+        self.unfit = []
 
     def start(self, resume: bool) -> dict:
         """The records to keep ({key: record}); a fresh start empties the file."""
@@ -76,14 +110,22 @@ class ResultsLog:
         """{key: record} of the runs that finished without an error (the last line of a key
         wins; a truncated or unreadable line is skipped)."""
         records = {}
+        self.unfit = []   # (line number, what it says of its run, why it was not restored)
         if not self.path.is_file():
             return records
-        for line in self.path.read_text(encoding="utf-8").splitlines():
+        for number, line in enumerate(self.path.read_text(encoding="utf-8").splitlines(), 1):
             try:
                 record = json.loads(line)
-                key = record["key"]
-            except (ValueError, KeyError, TypeError):
+            except ValueError:
+                record = None
+            problem = record_problem(record)
+            if problem:
+                label = record.get("label") if isinstance(record, dict) else None
+                self.unfit.append((number, label if isinstance(label, str) else "", problem))
+                if isinstance(record, dict) and isinstance(record.get("key"), str):
+                    records.pop(record["key"], None)   # it replaced an older record of its run
                 continue
+            key = record["key"]
             if record.get("error"):
                 records.pop(key, None)
             else:

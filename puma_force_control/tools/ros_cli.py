@@ -59,6 +59,9 @@ class CliError(Exception):
     """A failure reported to the user as one line on stderr, exit code 1."""
 
 
+RECORD_FAILED = 3   # bag record: a write error stopped the recording (the bag holds what it could)
+
+
 class Session:
     """The command's node on its own context, spun on demand from the calling thread."""
 
@@ -292,17 +295,21 @@ def bag_record(args):
                            use_sim_time=args.use_sim_time,
                            node_name=args.node_name or f"puma_ros_{os.getpid()}",
                            ready_for=args.ready_for, ros_args=args.ros_args,
+                           thread_priority=args.thread_priority,
                            log=lambda line: print(line, flush=True))
     try:
         recorder.start()
     except (WriterError, FileNotFoundError, ValueError) as err:  # the bag exists, a bad robot
         raise CliError(str(err)) from None
-    while not stop.wait(0.2):
+    while not stop.wait(0.2) and not recorder.failed.is_set():
         pass
     counts = recorder.stop()
     print(f"Recorded {sum(counts.values())} messages to {recorder.output}")
     for topic, count in sorted(counts.items()):
         print(f"  {topic}: {count}")
+    if recorder.failure:   # a write error (a full disk): not a recording of the whole run
+        print(f"puma_ros bag record: {recorder.failure}", file=sys.stderr, flush=True)
+        return RECORD_FAILED
 
 
 def bag_play(args):
@@ -419,6 +426,9 @@ def add_bag_commands(group):
     record.add_argument("--ready-for", action="append", default=[], metavar="NODE",
                         help="announce ~/ready once every topic of NODE is recorded (a lockstep "
                              "puma_sim can wait for it); repeatable")
+    record.add_argument("--thread-priority", type=int, default=0, metavar="N",
+                        help="run the recorder SCHED_FIFO at N (1-99), as a real-time run's "
+                             "nodes (their thread_priority), so that they do not starve it")
     record.set_defaults(func=bag_record, ros_args=None)
     play = with_timeout(commands.add_parser(
         "play", help="republish a bag at its recorded timing"))
@@ -456,12 +466,14 @@ def main(argv=None) -> int:
     if ros_args is not None:
         args.ros_args = ros_args
     try:
-        args.func(args)
+        code = args.func(args)
     except CliError as err:
         print(f"puma_ros: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         pass
+    else:
+        return code or 0
     return 0
 
 

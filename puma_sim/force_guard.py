@@ -1,0 +1,77 @@
+"""The simulator's own bound on the contact force (ROS-free): hold and back off along the surface
+normal when commands go stale or the force nears the bound.
+
+A real arm's safety layer does not trust a controller that fell behind. ``ForceGuard`` takes over
+from the commands when
+
+* the commands are stale (no fresh one for ``command_timeout`` s of sim time, the node's
+  watchdog), or
+* |F| reaches ``ENGAGE`` x ``bound`` (F: SimState.contact_force, the tool on the environment),
+
+and commands the joint hold of the watchdog, tau = G(q) + K (q_w - q) - D qd (K, D the
+controller's inner-loop gains, eq. 5.7), with the held angles q_w moved back along the surface
+normal (-F/|F|) by the penetration in excess of ``TARGET`` x ``bound``, from where the arm is:
+q_w = q + J_v^+ dx, dx = (|F| - TARGET bound) / k_c (k_c the contact's series stiffness, J_v the
+tool tip's linear Jacobian at q), at most ``MAX_STEP`` m, recomputed each step (no build-up).
+Below the target it only holds (a tool pressing a wall stays on it, as the watchdog always did).
+It hands back to the commands once
+they are fresh and |F| is at most ``TARGET`` x ``bound``.
+
+``peak`` is the largest |F| seen, ``exceeded`` whether it passed the bound (the node reports it,
+the launcher ends such a run non-zero).
+"""
+import numpy as np
+
+ENGAGE = 0.9      # of the bound: the guard takes over (so that the force stays below the bound)
+TARGET = 0.8      # of the bound: where the back-off brings the force, and where it hands back
+MAX_STEP = 0.002  # m per step: the held tip moves back at most this much (2 m/s at 1 kHz)
+WN = 50.0         # rad/s: the hold's joint PD, the controller's inner loop (eq. 5.7)
+ZETA = 0.8
+
+
+class ForceGuard:
+    def __init__(self, model, bound: float, contact_stiffness: float):
+        self.model = model
+        self.bound = float(bound)          # N; 0 or less: no bound (only the stale hold)
+        self.stiffness = float(contact_stiffness)
+        self.holding = None                # q_w while the guard holds, else None
+        self.reason = ""                   # "stale" or "force" while holding
+        self.peak = 0.0
+        self.exceeded_steps = 0            # steps with |F| above the bound
+        self.engagements = 0
+
+    @property
+    def exceeded(self) -> bool:
+        return self.exceeded_steps > 0
+
+    def torque(self, state, command, stale: bool):
+        """The torque for the next step from ``state`` (SimState): ``command`` (the held command)
+        when the guard does not hold, else its hold with back-off."""
+        force = np.asarray(state.contact_force, float)
+        magnitude = float(np.linalg.norm(force))
+        self.peak = max(self.peak, magnitude)
+        if self.bound > 0.0 and magnitude > self.bound:
+            self.exceeded_steps += 1
+        over = self.bound > 0.0 and magnitude >= ENGAGE * self.bound
+        if self.holding is None:
+            if not (stale or over):
+                return command
+            self.holding = np.array(state.q, float)
+            self.engagements += 1
+        elif not stale and (self.bound <= 0.0 or magnitude <= TARGET * self.bound):
+            self.holding, self.reason = None, ""
+            return command
+        self.reason = "force" if over else ("stale" if stale else self.reason)
+        q, qd = np.asarray(state.q, float), np.asarray(state.qd, float)
+        if self.bound > 0.0 and magnitude > TARGET * self.bound:
+            self._back_off(q, force, magnitude)
+        m = self.model.mass_matrix_diagonal(q)
+        return (self.model.gravity_torque(q) + WN ** 2 * m * (self.holding - q)
+                - 2.0 * ZETA * WN * m * qd)
+
+    def _back_off(self, q, force, magnitude):
+        """q_w: where the tip is, moved back along the normal by the excess penetration."""
+        excess = (magnitude - TARGET * self.bound) / self.stiffness
+        step = min(excess, MAX_STEP) * (-force / magnitude)
+        J = np.asarray(self.model.jacobian(q))[:3]
+        self.holding = q + np.linalg.pinv(J) @ step
