@@ -81,9 +81,10 @@ SIM_PARAMETERS = (
                   "rtprio limit); 0 = normal scheduling", 0, 99, read_only=True),
     ParameterSpec("lockstep_timeout", 1.0, "lockstep: wall time without an answer before "
                   "reporting it (s)", 1e-3, 1e3, read_only=True),
-    ParameterSpec("lockstep_wait_for", [], "lockstep: publish state 0 only once these nodes are "
-                  "ready (their latched ~/ready names their subscriptions; those on this node's "
-                  "topics must be matched), e.g. force_controller, trajectory, recorder",
+    ParameterSpec("lockstep_wait_for", [], "publish state 0 only once these nodes are ready "
+                  "(their latched ~/ready names their subscriptions; those on this node's topics "
+                  "must be matched), e.g. force_controller, trajectory, recorder; in realtime too "
+                  "(its clock starts then)",
                   read_only=True, kind="str_list"),
 )
 

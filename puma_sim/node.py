@@ -28,7 +28,8 @@ Modes
               Deterministic: no timing reaches the data. State 0 goes out only once a /joint_states
               subscriber and a command publisher are matched and every node named in
               ``lockstep_wait_for`` is ready: it has announced its subscriptions on its latched
-              ~/ready (ros_common.announce_ready) and those on this node's topics are matched.
+              ~/ready (ros_common.announce_ready) and those on this node's topics are matched
+              (in realtime too, where it names nodes: the clock starts once they are ready).
               An answer missing for ``lockstep_timeout`` s of wall time is reported (and counted)
               and the state's F/T sample and joint state go out again, the same messages (a
               message published before its reader matched is lost; the controller answers a
@@ -214,7 +215,8 @@ class SimNode(Node):
             f"{self.config['surface']}, k_SE = {self.world.contact.stiffness:.1f} N/m")
         set_thread_priority(self.config["thread_priority"], self.get_logger(),
                             whole_process=True)
-        if lockstep and not self._wait_for_peers():
+        # lockstep; in real time too when peers are named (a recorder must not miss the start)
+        if (lockstep or self.config["lockstep_wait_for"]) and not self._wait_for_peers():
             return 1 if self._older else 0
         self._start_wall = time.perf_counter()
         self._next_statistics = self._start_wall + STATISTICS_PERIOD

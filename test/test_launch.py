@@ -414,3 +414,99 @@ def test_a_task_and_law_name_means_the_tasks_scenario_with_that_law(tmp_path, mo
         launch.find_scenario("scenarios/line_stiffness.yaml", "hybrid")
     with pytest.raises(FileNotFoundError, match="no config file 'scenarios/line_magic.yaml'"):
         launch.find_scenario("scenarios/line_magic.yaml", None)
+
+
+def test_a_huge_scenario_is_refused_quickly_by_the_launcher_and_the_node(tmp_path, ros_env):
+    """Issue 19 MED 9: a 12 MB scenario (800 000 names in lockstep_wait_for) hung silently: the
+    launcher refuses the file by its size, the node the list by its length, each naming the
+    limit."""
+    sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
+    names = [f"n{k:06d}" for k in range(800_000)]
+    sections["puma_sim"]["ros__parameters"]["lockstep_wait_for"] = names
+    huge = tmp_path / "huge.yaml"
+    huge.write_text(yaml.safe_dump(sections))
+    assert huge.stat().st_size > 10_000_000
+    launched = start_process(node_command("puma_launch") + [str(huge)], ros_env)
+    launched.wait(120)
+    code, output = stop_process(launched)
+    assert code == 1 and "the limit of a scenario file is 1048576" in output, output[-500:]
+    params = tmp_path / "params.yaml"
+    params.write_text(yaml.safe_dump({"puma_sim": {"ros__parameters": {
+        "mode": "lockstep", "lockstep_wait_for": names}}}))
+    sim = start_process(node_command("puma_sim", "--params-file", str(params)), ros_env)
+    sim.wait(300)
+    code, output = stop_process(sim)
+    assert code == 2, output[-500:]
+    assert "lockstep_wait_for: has 800000 values, the limit is 1024" in output
+    # the launcher also checks sizes within a file under the size limit
+    sections["puma_sim"]["ros__parameters"]["lockstep_wait_for"] = names[:2000]
+    small = tmp_path / "many.yaml"
+    small.write_text(yaml.safe_dump(sections))
+    with pytest.raises(ValueError, match="lockstep_wait_for has 2000 values, the limit is 1024"):
+        launch.compose_file(small, tmp_path)
+
+
+def realtime_scenario(tmp_path, name="realtime.yaml", **sim):
+    """The short line in real time with the README's settings (thread_priority 50 on sim and
+    controller, ft_max_age 0.005)."""
+    sections = yaml.safe_load(short_line_scenario(tmp_path).read_text())
+    parameters = sections["puma_sim"]["ros__parameters"]
+    parameters.pop("lockstep_wait_for")
+    parameters.update(mode="realtime", thread_priority=50, duration=3.0, **sim)
+    sections["force_controller"]["ros__parameters"].update(
+        thread_priority=50, ft_max_age=0.005, input_wait_timeout=0.5)
+    sections["trajectory"]["ros__parameters"]["duration"] = 2.5
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(sections))
+    return path
+
+
+def _result(output):
+    return next(line for line in output.splitlines() if "[puma_launch] result:" in line)
+
+
+@needs_real_nodes
+def test_a_recorded_realtime_run_keeps_its_joint_states(tmp_path, ros_env):
+    """Issue 19 HIGH 2: with thread_priority 50 the recorder got nothing until the final drain
+    and the run still exited 0. It now runs at the run's priority, and the launcher fails a run
+    whose bag lost more than 1 % of the published /joint_states (or has no result)."""
+    bag = tmp_path / "bag"
+    proc = start_process(node_command("puma_launch") + [
+        str(realtime_scenario(tmp_path)), "--record", str(bag), "--timeout", "90"], ros_env)
+    proc.wait(150)
+    code, output = stop_process(proc)
+    result = _result(output)
+    held = re.search(r"the bag holds (\d+) of the (\d+) /joint_states", result)
+    assert held, result
+    kept, published = int(held.group(1)), int(held.group(2))
+    assert published > 500, result   # 1 s or more at the 2 ms control period (of 3 s)
+    if kept >= 0.99 * published:
+        assert code == 0, output[-2000:]
+    else:   # said loudly, and not a success
+        assert code == launch.EXIT_RESULT and "LOST" in result, output[-2000:]
+    assert "SCHED_FIFO at priority 50" in output   # the recorder's line
+    assert kept >= 0.99 * published, result
+
+
+@needs_real_nodes
+def test_the_sim_bounds_the_contact_force_of_a_realtime_run_under_load(tmp_path, ros_env):
+    """Issue 19 HIGH 4: under two busy processes a real-time run reached 729 N (3163 N with a
+    divergence) and exited 0. The sim holds and backs off from 90 % of its max_contact_force;
+    the recorded peak stays within it (a run above it exits 3)."""
+    import subprocess
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(2)]
+    try:
+        proc = start_process(node_command("puma_launch") + [
+            str(realtime_scenario(tmp_path)), "--record", str(tmp_path / "bag"),
+            "--timeout", "90"], ros_env)
+        proc.wait(150)
+        code, output = stop_process(proc)
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    result = _result(output)
+    peak = float(re.search(r"peak contact force ([\d.e+]+) N", result).group(1))
+    assert "within the sim's max_contact_force" in result, result
+    assert peak <= 200.0
+    assert code == 0 or (code == launch.EXIT_RESULT and "LOST" in result), output[-2000:]

@@ -15,7 +15,7 @@ from builtin_interfaces.msg import Time
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.duration import Duration
-from rosbags.rosbag2 import Reader, Writer
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
@@ -262,7 +262,7 @@ def test_reindex_keeps_every_complete_message_of_a_file_cut_short(ros_env, tmp_p
     # a bag of one uncompressed chunk (as the recorder writes them): 2000 numbered messages
     typestore = get_typestore(Stores.ROS2_KILTED)
     cut_bag = tmp_path / "cut"
-    with Writer(cut_bag, version=9) as writer:
+    with Writer(cut_bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         connection = writer.add_connection("/chatter", "std_msgs/msg/String", typestore=typestore)
         for k in range(2000):
             writer.write(connection, k, typestore.serialize_cdr(

@@ -121,12 +121,14 @@ def find_executable(name: str) -> str:
 def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None,
                  recorded=False, viewed=False) -> Path:
     """The run's params file (scenario.compose) written into ``directory``; ``recorded``
-    (``viewed``): a lockstep sim also waits for the recorder (the view), so that the bag (the
-    view) holds every step from t = 0."""
+    (``viewed``): the sim also waits for the recorder (the view), in lockstep and in real time,
+    so that the bag (the view) holds every step from t = 0."""
     raw = read_yaml(scenario)
     composed = compose(raw, algorithm, robot, source=scenario)
     sim = composed["puma_sim"]["ros__parameters"]
-    if sim.get("mode") == "lockstep":
+    # lockstep: every node; a recorder (a view) in real time too: its clock starts once the
+    # recorder records every topic, so that the bag holds the run from t = 0
+    if sim.get("mode") == "lockstep" or recorded or viewed:
         waits = list(sim.get("lockstep_wait_for") or [])
         for wanted, name in ((recorded, RECORDER), (viewed, VIEW)):
             if wanted and name not in waits:
