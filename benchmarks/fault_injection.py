@@ -653,7 +653,7 @@ def huge_scenario(runner, _options):
     with them to puma_sim (MED 9)."""
     sections = load_scenario("scenarios/line.yaml", None)
     sections["puma_sim"]["ros__parameters"]["lockstep_wait_for"] = [
-        f"node_with_a_long_name_{k:07d}" for k in range(800_000)]
+        f"n{k:06d}" for k in range(800_000)]
     path = runner.work / "huge.yaml"
     path.write_text(yaml.safe_dump(sections, sort_keys=False, width=1 << 30))
     size = path.stat().st_size

@@ -224,6 +224,24 @@ def test_stops_every_process_when_the_task_is_done(tmp_path, ros_env):
     assert_nothing_left(output)
 
 
+def test_a_run_whose_force_passed_the_sims_bound_exits_3(tmp_path, ros_env):
+    """Issue 19 HIGH 4: the sim's exit statistics say the contact force passed its
+    max_contact_force: the launcher ends the run non-zero, recorded or not."""
+    clock_with_statistics = CLOCK.replace("except KeyboardInterrupt:\n    pass", (
+        "except KeyboardInterrupt:\n    print('[INFO] [puma_sim.exit]: statistics: mode lockstep, "
+        "steps 500, force_bound_exceeded_steps 7, peak_contact_force 243.5, resets 0', "
+        "flush=True)"))
+    assert clock_with_statistics != CLOCK
+    proc = start_stand_in_launcher(tmp_path, ros_env, {
+        "puma_sim": clock_with_statistics, "force_controller": SLEEPER,
+        "trajectory": SHORT_TRAJECTORY})
+    proc.wait(30)
+    code, output = stop_process(proc)
+    assert "task done at 0.500 s" in output
+    assert code == launch.EXIT_RESULT, output
+    assert "the contact force passed the sim's max_contact_force for 7 steps (peak 243.5 N)" in output
+
+
 def test_a_dead_node_stops_the_rest_and_is_named(tmp_path, ros_env):
     proc = start_stand_in_launcher(tmp_path, ros_env, {
         "puma_sim": SLEEPER, "force_controller": SLEEPER, "trajectory": SLEEPER})

@@ -21,7 +21,9 @@ the last command), ``<law>.<gain>`` for every law, the inner loop's ``wn`` and `
 back off along F until it is 10 % lower), ``ft_max_age``, ``input_wait_timeout`` and
 ``stale_timeout`` (a sim-time gap between joint states longer than this restarts the law from the
 current state; a sim reset, which moves the clock by one step only, is caught as a discontinuity
-of the joint angles instead). Read-only: ``robot``, ``thread_priority``.
+of the joint angles instead; it is also the window of input_matching.StampGuard: a joint state
+or desired wrench stamped farther from the run's clock is refused, never pruning the reference).
+Read-only: ``robot``, ``thread_priority``.
 
 The control cycle itself (sensing, over-force back-off, restart and bumpless switch) is
 ``control.ControlCycle``; this node adds parameters, stamp matching and deferral, message

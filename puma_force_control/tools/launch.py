@@ -18,8 +18,8 @@ RUN.yaml`` with that one file (with ``--record DIR`` kept as ``DIR.run.yaml`` be
 ``--compose`` the three run as nodes of one ``puma_container`` process instead (tools.container:
 the same topics and parameters). With ``--record DIR`` the recorder ``puma_ros bag record -o DIR
 --all --node-name recorder --ready-for NODE ...`` (the three nodes) runs as a fourth process with
-the run's file (its ``robot`` for the bag's /robot_description and /tf), and a lockstep sim waits
-until it records every topic of the three. With ``--view`` the 3D view in the browser, ``puma_view
+the run's file (its ``robot`` for the bag's /robot_description and /tf), and the sim (lockstep or
+real time) waits until it records every topic of the three. With ``--view`` the 3D view in the browser, ``puma_view
 --ros-args --params-file RUN.yaml -p port:=PORT`` (default 8080), runs beside them (it prints the
 page's URL; the robot comes from ``/**``), and a lockstep sim also waits for it, so that the view
 draws the run from t = 0. Every section is checked before anything starts: a section that names no
@@ -49,12 +49,14 @@ With a real-time scenario (a thread_priority) the recorder runs SCHED_FIFO at th
 
 Exit status: 0 when the task is done (also when a node exits 0 and done comes within DONE_GRACE
 s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on
-timeout, 128 + signal number when interrupted, EXIT_RESULT (3) when the task is done but its
-recorded result is unsound: not computed, the bag lost more than MAX_LOST of the published
-/joint_states, or the contact force passed the sim's max_contact_force.
+timeout, 128 + signal number when interrupted, EXIT_RESULT (3) when the task is done but the
+contact force passed the sim's max_contact_force (its exit statistics say so, recorded or not) or
+the recorded result is unsound: not computed, the bag lost more than MAX_LOST of the published
+/joint_states.
 """
 import argparse
 import os
+import re
 import shutil
 import signal
 import struct
@@ -85,6 +87,7 @@ from puma_force_control.scenario import (
 CONTAINER = "puma_container"   # the three nodes in one process (--compose)
 DONE_TOPIC = "/trajectory/done"
 SIM_STATISTICS = "/puma_sim/statistics"
+STATISTIC = re.compile(r"(\w+) ([-\d.e+]+)(?:,|$)")   # "name value" of puma_sim's statistics line
 DEFAULT_VIEW_PORT = 8080
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
@@ -206,6 +209,7 @@ class Child:
     def __init__(self, command: NodeCommand, env: dict, output: Output):
         self.name, self.grace = command.name, command.grace
         self.killed = False
+        self.statistics = {}   # puma_sim's exit statistics, {name: text}
         self.proc = subprocess.Popen(
             command.argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
@@ -216,6 +220,8 @@ class Child:
     def _forward(self, output: Output):
         for text in self.proc.stdout:
             output.line(f"[{self.name}]", text)
+            if "statistics: " in text:   # puma_sim's exit line: its counts
+                self.statistics = dict(STATISTIC.findall(text.split("statistics: ", 1)[1]))
 
     def exit_code(self):
         return self.proc.poll()
@@ -271,8 +277,10 @@ def stop_all(children, grace: float, output: Output):
         child.finish(grace)
 
 
-def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None) -> int:
-    """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code."""
+def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None,
+        sim_statistics=None) -> int:
+    """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code.
+    ``sim_statistics`` (a dict): filled with puma_sim's exit statistics, if it printed them."""
     output = output or Output()
     env = dict(os.environ if env is None else env)
     env.setdefault("PYTHONUNBUFFERED", "1")   # node logs arrive line by line
@@ -293,6 +301,14 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
         for sig, handler in previous_handlers.items():
             signal.signal(sig, handler)
         listener.close()
+    statistics = next((c.statistics for c in children if c.statistics), {})
+    if sim_statistics is not None:
+        sim_statistics.update(statistics)
+    exceeded = int(statistics.get("force_bound_exceeded_steps", 0))
+    if code == 0 and exceeded:
+        code, reason = EXIT_RESULT, (f"{reason}, but the contact force passed the sim's "
+                                     f"max_contact_force for {exceeded} steps (peak "
+                                     f"{statistics.get('peak_contact_force')} N)")
     if code == 0:
         output.info(reason)
     else:
@@ -387,12 +403,14 @@ def main(argv=None) -> int:
         except (OSError, ValueError, yaml.YAMLError) as exc:
             _error(str(exc))
             return EXIT_DIED
-        code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
+        sim_statistics = {}
+        code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace,
+                   sim_statistics=sim_statistics)
         if args.record:
             recover_bag(Path(args.record))
         if code == 0 and args.record and not args.no_result:
             try:
-                line, sound = result_line(args.record, params_file)
+                line, sound = result_line(args.record, params_file, sim_statistics)
                 print(f"{LOG_PREFIX} {line}", flush=True)
                 if not sound:
                     _error(f"the run's result is unsound: {line}")
@@ -435,7 +453,7 @@ def recover_bag(bag: Path):
           f"{sum(counts.values())} readable messages (puma_ros bag reindex)", flush=True)
 
 
-def result_line(bag, params_file) -> tuple:
+def result_line(bag, params_file, sim_statistics=None) -> tuple:
     """('result: ...' of a recorded run (``run_summary``) and the bag's check against the sim's
     statistics (``bag_check``), whether both are sound), or why there is none: never raises."""
     try:
@@ -443,16 +461,17 @@ def result_line(bag, params_file) -> tuple:
     except Exception as exc:  # noqa: BLE001 - the run is done; its summary must not fail it
         return f"result: not computed ({exc.__class__.__name__}: {exc})", False
     try:
-        check, sound = bag_check(bag)
+        check, sound = bag_check(bag, sim_statistics)
     except Exception as exc:  # noqa: BLE001
         return f"result: {summary}; bag not checked ({exc.__class__.__name__}: {exc})", False
     return f"result: {summary}; {check}", sound
 
 
-def bag_check(bag) -> tuple:
+def bag_check(bag, sim_statistics=None) -> tuple:
     """(text, sound): the /joint_states in the bag against those the sim says it published (its
-    last /puma_sim/statistics in the bag: published_states up to its sim_time, republished ones
-    not counted twice), and the peak contact force against the sim's bound."""
+    exit statistics ``sim_statistics``, else its last /puma_sim/statistics in the bag:
+    published_states up to its sim_time, republished ones not counted twice), and the peak
+    contact force against the sim's bound."""
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
@@ -467,6 +486,8 @@ def bag_check(bag) -> tuple:
             else:
                 msg = typestore.deserialize_cdr(data, connection.msgtype)
                 statistics = {kv.key: kv.value for kv in msg.values}
+    if sim_statistics and "published_states" in sim_statistics:
+        statistics = sim_statistics   # the last word: the bag may miss its final message
     if not statistics or "published_states" not in statistics:
         return f"the bag holds no {SIM_STATISTICS} with published_states: what it lost is " \
             "unknown", False
