@@ -20,6 +20,8 @@ they are fresh and |F| is at most ``TARGET`` x ``bound``.
 ``peak`` is the largest |F| seen, ``exceeded`` whether it passed the bound (the node reports it,
 the launcher ends such a run non-zero).
 """
+import math
+
 import numpy as np
 
 ENGAGE = 0.9      # of the bound: the guard takes over (so that the force stays below the bound)
@@ -47,8 +49,9 @@ class ForceGuard:
     def torque(self, state, command, stale: bool):
         """The torque for the next step from ``state`` (SimState): ``command`` (the held command)
         when the guard does not hold, else its hold with back-off."""
-        force = np.asarray(state.contact_force, float)
-        magnitude = float(np.linalg.norm(force))
+        force = state.contact_force
+        fx, fy, fz = float(force[0]), float(force[1]), float(force[2])
+        magnitude = math.sqrt(fx * fx + fy * fy + fz * fz)   # scalar math: every step
         self.peak = max(self.peak, magnitude)
         if self.bound > 0.0 and magnitude > self.bound:
             self.exceeded_steps += 1
@@ -64,7 +67,7 @@ class ForceGuard:
         self.reason = "force" if over else ("stale" if stale else self.reason)
         q, qd = np.asarray(state.q, float), np.asarray(state.qd, float)
         if self.bound > 0.0 and magnitude > TARGET * self.bound:
-            self._back_off(q, force, magnitude)
+            self._back_off(q, np.array([fx, fy, fz]), magnitude)
         m = self.model.mass_matrix_diagonal(q)
         return (self.model.gravity_torque(q) + WN ** 2 * m * (self.holding - q)
                 - 2.0 * ZETA * WN * m * qd)
