@@ -205,8 +205,9 @@ class StampGuard:
       ones from its stamp on, so one from the past could only delete the future the trajectory
       sent (its own past has been answered already); one repeating the force held at its stamp
       (the trajectory node's replay to a new subscriber) is dropped quietly;
-    * a desired-force sample stamped more than the window after both T and the newest buffered
-      sample is refused (the trajectory's samples come at most 10 ms apart).
+    * a desired-force sample stamped in the future is taken, however far: it replaces only the
+      samples after its own stamp, and the next one stamped before it replaces it (a set-point
+      sequence sends its samples at the changes, seconds apart).
 
     Each check returns '' (accept) or the reason, to be logged with the topic and the stamp."""
 
@@ -247,10 +248,4 @@ class StampGuard:
             return (f"{(self.clock_ns - t_ns) * 1e-9:.6g} s before the run's clock (last accepted "
                     f"joint state {self.clock_ns * 1e-9:.6f} s): refused, it would delete the "
                     "buffered samples after it")
-        newest = buffer.newest_force_ns()
-        ahead_of = max(v for v in (self.clock_ns, newest, 0) if v is not None)
-        if t_ns - ahead_of > self._window_ns():
-            return (f"{(t_ns - ahead_of) * 1e-9:.6g} s ahead of the run's clock and the newest "
-                    f"sample ({ahead_of * 1e-9:.6f} s; window stale_timeout = {self.window} s): "
-                    "refused")
         return ""

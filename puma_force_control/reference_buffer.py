@@ -228,10 +228,6 @@ class ReferenceBuffer:
         """The desired force held at t_ns (None before any sample)."""
         return self._force_at(t_ns) if self._forces else None
 
-    def newest_force_ns(self):
-        """The stamp of the newest desired-force sample (None if there is none)."""
-        return self._force_times[-1] if self._force_times else None
-
     def _force_at(self, t_ns):
         times = self._force_times
         j = bisect.bisect_right(times, t_ns) - 1

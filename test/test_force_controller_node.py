@@ -440,7 +440,8 @@ def test_inputs_stamped_far_from_the_run_clock_are_refused_and_prune_nothing(con
     probe.ft_pub.publish(make_wrench_stamped(1.79e9, "ft_sensor", (0.0, 0.0, 0.0)))
     probe.state_pub.publish(wall)
     probe.wrench_pub.publish(make_wrench_stamped(0.002, "world", (5.0, 0.0, 0.0)))  # the past
-    probe.wrench_pub.publish(make_wrench_stamped(1.79e9, "world", (5.0, 0.0, 0.0)))  # far ahead
+    # far ahead: taken (it replaces nothing before its stamp), harmless
+    probe.wrench_pub.publish(make_wrench_stamped(1.79e9, "world", (5.0, 0.0, 0.0)))
     for _ in range(30):      # t = 10 .. 39 ms: each answered from the buffered reference
         probe.step(timeout=20.0)
     assert len(probe.commands) == 40
@@ -448,7 +449,7 @@ def test_inputs_stamped_far_from_the_run_clock_are_refused_and_prune_nothing(con
     _, out = stop_process(proc)
     assert "/joint_states stamped 1790000000.000000 s" in out and "ahead of the run's clock" in out
     assert "/reference/wrench stamped 0.002000 s" in out
-    assert "/reference/wrench stamped 1790000000.000000 s" in out
+    assert "/reference/wrench stamped 1790000000.000000 s" not in out
     assert "ran dry" not in out and "holding position" not in out and "Traceback" not in out
 
 
