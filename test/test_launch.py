@@ -440,17 +440,19 @@ def test_a_huge_scenario_is_refused_quickly_by_the_launcher_and_the_node(tmp_pat
     limit."""
     sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
     names = [f"n{k:06d}" for k in range(800_000)]
-    sections["puma_sim"]["ros__parameters"]["lockstep_wait_for"] = names
+    listed = "".join(f"      - {name}\n" for name in names)   # YAML by hand: PyYAML takes a minute
+    del sections["puma_sim"]["ros__parameters"]["lockstep_wait_for"]
     huge = tmp_path / "huge.yaml"
-    huge.write_text(yaml.safe_dump(sections))
+    huge.write_text(yaml.safe_dump(sections, sort_keys=False).replace(   # puma_sim first
+        "  ros__parameters:\n", "  ros__parameters:\n    lockstep_wait_for:\n" + listed, 1))
     assert huge.stat().st_size > 10_000_000
     launched = start_process(node_command("puma_launch") + [str(huge)], ros_env)
     launched.wait(120)
     code, output = stop_process(launched)
     assert code == 1 and "the limit of a scenario file is 1048576" in output, output[-500:]
     params = tmp_path / "params.yaml"
-    params.write_text(yaml.safe_dump({"puma_sim": {"ros__parameters": {
-        "mode": "lockstep", "lockstep_wait_for": names}}}))
+    params.write_text("puma_sim:\n  ros__parameters:\n    mode: lockstep\n"
+                      "    lockstep_wait_for:\n" + listed)
     sim = start_process(node_command("puma_sim", "--params-file", str(params)), ros_env)
     sim.wait(300)
     code, output = stop_process(sim)
