@@ -18,8 +18,8 @@ RUN.yaml`` with that one file (with ``--record DIR`` kept as ``DIR.run.yaml`` be
 ``--compose`` the three run as nodes of one ``puma_container`` process instead (tools.container:
 the same topics and parameters). With ``--record DIR`` the recorder ``puma_ros bag record -o DIR
 --all --node-name recorder --ready-for NODE ...`` (the three nodes) runs as a fourth process with
-the run's file (its ``robot`` for the bag's /robot_description and /tf), and a lockstep sim waits
-until it records every topic of the three. With ``--view`` the 3D view in the browser, ``puma_view
+the run's file (its ``robot`` for the bag's /robot_description and /tf), and the sim (lockstep or
+real time) waits until it records every topic of the three. With ``--view`` the 3D view in the browser, ``puma_view
 --ros-args --params-file RUN.yaml -p port:=PORT`` (default 8080), runs beside them (it prints the
 page's URL; the robot comes from ``/**``), and a lockstep sim also waits for it, so that the view
 draws the run from t = 0. Every section is checked before anything starts: a section that names no
@@ -42,16 +42,26 @@ SIGKILL of the launcher itself, escapes this.
 A run whose task is done ends with one line of its result (steady force, force RMSE, contact
 losses, peak: analysis.compute_metrics over run_data.load_run), or why it could not be computed:
 from ``--record``'s bag, else from a bag of the run in its temporary directory, gone with it
-(``result_bag``); ``--no-result`` leaves it out (and records nothing without ``--record``).
+(``result_bag``); ``--no-result`` leaves it out (and records nothing without ``--record``). The
+line also compares the bag with the simulator's exit statistics (recorded on
+/puma_sim/statistics): how many of the published /joint_states the bag holds, and the peak
+contact force against the sim's max_contact_force. With a real-time scenario (a thread_priority)
+the recorder runs SCHED_FIFO at the same priority (``--thread-priority``), so that the run's loops
+do not starve it.
 
 Exit status: 0 when the task is done (also when a node exits 0 and done comes within DONE_GRACE
 s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on
-timeout, 128 + signal number when interrupted.
+timeout, 128 + signal number when interrupted, EXIT_RESULT (3) when the task is done but the
+contact force passed the sim's max_contact_force (its exit statistics say so, recorded or not) or
+the recorded result is unsound: not computed, the bag lost more than MAX_LOST of the published
+/joint_states.
 """
 import argparse
 import os
+import re
 import shutil
 import signal
+import struct
 import subprocess
 import sys
 import tempfile
@@ -69,17 +79,23 @@ from puma_force_control.scenario import (
     NODES,
     RECORDER,
     VIEW,
+    WILDCARD,
     check_sections,
     compose,
+    read_yaml,
     task_and_law,
 )
 
 CONTAINER = "puma_container"   # the three nodes in one process (--compose)
 DONE_TOPIC = "/trajectory/done"
+SIM_STATISTICS = "/puma_sim/statistics"
+STATISTIC = re.compile(r"(\w+) ([-\d.e+]+)(?:,|$)")   # "name value" of puma_sim's statistics line
 DEFAULT_VIEW_PORT = 8080
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
 EXIT_DIED, EXIT_TIMEOUT = 1, 124
+EXIT_RESULT = 3    # the task is done, but its recorded result is unsound (see the docstring)
+MAX_LOST = 0.01    # of the published /joint_states a bag may miss before the run fails
 POLL_PERIOD = 0.05  # s
 
 
@@ -110,13 +126,14 @@ def find_executable(name: str) -> str:
 def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None,
                  recorded=False, viewed=False) -> Path:
     """The run's params file (scenario.compose) written into ``directory``; ``recorded``
-    (``viewed``): a lockstep sim also waits for the recorder (the view), so that the bag (the
-    view) holds every step from t = 0."""
-    with open(scenario, encoding="utf-8") as f:
-        raw = yaml.safe_load(f) or {}
+    (``viewed``): the sim also waits for the recorder (the view), in lockstep and in real time,
+    so that the bag (the view) holds every step from t = 0."""
+    raw = read_yaml(scenario)
     composed = compose(raw, algorithm, robot, source=scenario)
     sim = composed["puma_sim"]["ros__parameters"]
-    if sim.get("mode") == "lockstep":
+    # lockstep: every node; a recorder (a view) in real time too: its clock starts once the
+    # recorder records every topic, so that the bag holds the run from t = 0
+    if sim.get("mode") == "lockstep" or recorded or viewed:
         waits = list(sim.get("lockstep_wait_for") or [])
         for wanted, name in ((recorded, RECORDER), (viewed, VIEW)):
             if wanted and name not in waits:
@@ -132,13 +149,15 @@ def scenario_commands(params_file: Path, record_dir=None, view_port=None, compos
     """The processes of a composed params file, recorder (and view) first so they see every topic
     appear; ``view_port``: with puma_view serving on that port; ``compose``: the three nodes as
     one puma_container process."""
-    with open(params_file, encoding="utf-8") as f:
-        check_sections(yaml.safe_load(f) or {}, params_file)
+    sections = check_sections(read_yaml(params_file), params_file)
     commands = []
     if record_dir is not None:
         # ready once it records every topic of the three nodes from their first message
         recorder = [find_executable("puma_ros"), "bag", "record", "-o", str(record_dir), "--all",
                     "--node-name", RECORDER] + [a for n in NODES for a in ("--ready-for", n)]
+        priority = run_priority(sections)
+        if priority > 0:   # a real-time run: its loops at this priority would starve the recorder
+            recorder += ["--thread-priority", str(priority)]
         # the run's file: the recorder reads its own section and /** (the robot, for the bag's
         # /robot_description and /tf)
         commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file]),
@@ -152,6 +171,14 @@ def scenario_commands(params_file: Path, record_dir=None, view_port=None, compos
     for name in NODES:
         commands.append(NodeCommand(name, [find_executable(name)] + _params_args([params_file])))
     return commands
+
+
+def run_priority(sections) -> int:
+    """The highest thread_priority of a composed run's nodes (0: none runs real-time)."""
+    common = (sections.get(WILDCARD) or {}).get("ros__parameters") or {}
+    values = [((sections.get(node) or {}).get("ros__parameters") or {}).get(
+        "thread_priority", common.get("thread_priority", 0)) for node in NODES]
+    return max([int(v) for v in values if isinstance(v, int)] + [0])
 
 
 def _params_args(files) -> list:
@@ -184,6 +211,7 @@ class Child:
     def __init__(self, command: NodeCommand, env: dict, output: Output):
         self.name, self.grace = command.name, command.grace
         self.killed = False
+        self.statistics = {}   # puma_sim's exit statistics, {name: text}
         self.proc = subprocess.Popen(
             command.argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
@@ -194,6 +222,8 @@ class Child:
     def _forward(self, output: Output):
         for text in self.proc.stdout:
             output.line(f"[{self.name}]", text)
+            if "statistics: " in text:   # puma_sim's exit line: its counts
+                self.statistics = dict(STATISTIC.findall(text.split("statistics: ", 1)[1]))
 
     def exit_code(self):
         return self.proc.poll()
@@ -249,8 +279,10 @@ def stop_all(children, grace: float, output: Output):
         child.finish(grace)
 
 
-def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None) -> int:
-    """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code."""
+def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None,
+        sim_statistics=None) -> int:
+    """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code.
+    ``sim_statistics`` (a dict): filled with puma_sim's exit statistics, if it printed them."""
     output = output or Output()
     env = dict(os.environ if env is None else env)
     env.setdefault("PYTHONUNBUFFERED", "1")   # node logs arrive line by line
@@ -271,6 +303,14 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
         for sig, handler in previous_handlers.items():
             signal.signal(sig, handler)
         listener.close()
+    statistics = next((c.statistics for c in children if c.statistics), {})
+    if sim_statistics is not None:
+        sim_statistics.update(statistics)
+    exceeded = int(statistics.get("force_bound_exceeded_steps", 0))
+    if code == 0 and exceeded:
+        code, reason = EXIT_RESULT, (f"{reason}, but the contact force passed the sim's "
+                                     f"max_contact_force for {exceeded} steps (peak "
+                                     f"{statistics.get('peak_contact_force')} N)")
     if code == 0:
         output.info(reason)
     else:
@@ -367,12 +407,18 @@ def main(argv=None) -> int:
         except (OSError, ValueError, yaml.YAMLError) as exc:
             _error(str(exc))
             return EXIT_DIED
-        code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
+        sim_statistics = {}
+        code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace,
+                   sim_statistics=sim_statistics)
         if bag is not None:
             recover_bag(bag)
         if code == 0 and bag is not None and not args.no_result:
             try:
-                print(f"{LOG_PREFIX} {result_line(bag, params_file)}", flush=True)
+                line, sound = result_line(bag, params_file, sim_statistics)
+                print(f"{LOG_PREFIX} {line}", flush=True)
+                if not sound:
+                    _error(f"the run's result is unsound: {line}")
+                    code = EXIT_RESULT
             except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
                 pass
         return code
@@ -419,12 +465,60 @@ def result_bag(args, directory):
     return None if args.no_result else Path(directory) / "result_bag"
 
 
-def result_line(bag, params_file) -> str:
-    """'result: ...' of a recorded run (``run_summary``), or why there is none: never raises."""
+def result_line(bag, params_file, sim_statistics=None) -> tuple:
+    """('result: ...' of a recorded run (``run_summary``) and the bag's check against the sim's
+    statistics (``bag_check``), whether both are sound), or why there is none: never raises."""
     try:
-        return "result: " + run_summary(bag, params_file)
+        summary = run_summary(bag, params_file)
     except Exception as exc:  # noqa: BLE001 - the run is done; its summary must not fail it
-        return f"result: not computed ({exc.__class__.__name__}: {exc})"
+        return f"result: not computed ({exc.__class__.__name__}: {exc})", False
+    try:
+        check, sound = bag_check(bag, sim_statistics)
+    except Exception as exc:  # noqa: BLE001
+        return f"result: {summary}; bag not checked ({exc.__class__.__name__}: {exc})", False
+    return f"result: {summary}; {check}", sound
+
+
+def bag_check(bag, sim_statistics=None) -> tuple:
+    """(text, sound): the /joint_states in the bag against those the sim says it published (its
+    exit statistics ``sim_statistics``, else its last /puma_sim/statistics in the bag:
+    published_states up to its sim_time, republished ones not counted twice), and the peak
+    contact force against the sim's bound."""
+    from rosbags.rosbag2 import Reader
+    from rosbags.typesys import Stores, get_typestore
+
+    typestore = get_typestore(Stores.ROS2_KILTED)
+    statistics, stamps = None, set()
+    with Reader(bag) as reader:
+        wanted = [c for c in reader.connections if c.topic in (SIM_STATISTICS, "/joint_states")]
+        for connection, _, data in reader.messages(connections=wanted):
+            if connection.topic == "/joint_states":
+                # the header stamp leads the CDR payload (after its 4-byte encapsulation)
+                stamps.add(struct.unpack_from("<iI", data, 4))
+            else:
+                msg = typestore.deserialize_cdr(data, connection.msgtype)
+                statistics = {kv.key: kv.value for kv in msg.values}
+    if sim_statistics and "published_states" in sim_statistics:
+        statistics = sim_statistics   # the last word: the bag may miss its final message
+    if not statistics or "published_states" not in statistics:
+        return f"the bag holds no {SIM_STATISTICS} with published_states: what it lost is " \
+            "unknown", False
+    end_ns = round(float(statistics["sim_time"]) * 1e9)
+    published = int(statistics["published_states"]) - int(statistics.get("republished_states", 0))
+    kept = min(sum(sec * 1_000_000_000 + nsec <= end_ns for sec, nsec in stamps), published)
+    share = kept / published if published else 0.0
+    parts = [f"the bag holds {kept} of the {published} /joint_states published until "
+             f"t = {end_ns * 1e-9:.3f} s ({100.0 * share:.2f} %)"]
+    sound = share >= 1.0 - MAX_LOST
+    if not sound:
+        parts[0] += f": LOST {published - kept}, more than {100 * MAX_LOST:g} %"
+    exceeded = int(statistics.get("force_bound_exceeded_steps", 0))
+    peak = statistics.get("peak_contact_force")
+    if peak is not None:
+        parts.append(f"peak contact force {float(peak):.4g} N" + (
+            f": ABOVE the sim's max_contact_force for {exceeded} steps" if exceeded else
+            " within the sim's max_contact_force"))
+    return ", ".join(parts), sound and not exceeded
 
 
 def run_summary(bag, params_file) -> str:
