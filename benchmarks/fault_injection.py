@@ -557,6 +557,189 @@ def clear_errors(runner, _options):
                    all(ok for _, ok in checks))
 
 
+# -- issue 19: supervision, command ownership, the launcher's and the CLI's errors -----------------
+
+LONG_LINE = {"trajectory": {"approach_time": 0.3, "line_length": 0.1, "speed": 0.01,
+                            "duration": 12.0},
+             "puma_sim": {"duration": 13.0}}
+STALE_DONE = """import rclpy
+from std_msgs.msg import Bool
+from puma_force_control.ros_common import LATCHED_QOS
+rclpy.init()
+node = rclpy.create_node("trajectory")
+node.create_publisher(Bool, "/trajectory/done", LATCHED_QOS).publish(Bool(data=True))
+print("done latched", flush=True)
+rclpy.spin(node)
+"""
+INTRUDER = """import rclpy
+from std_msgs.msg import Float64MultiArray
+from puma_force_control.ros_common import CONTROL_QOS
+rclpy.init()
+node = rclpy.create_node("intruder")
+pub = node.create_publisher(Float64MultiArray, "/effort_controller/commands", CONTROL_QOS)
+print("publishing", flush=True)
+sign = 1.0
+while rclpy.ok():
+    sign = -sign
+    pub.publish(Float64MultiArray(data=[sign * 50.0] * 6))
+"""
+
+
+def _started(output) -> dict:
+    return {name: int(pid) for name, pid in re.findall(r"started (\w+) \(pid (\d+)\)", output)}
+
+
+def _alive(pid) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def _script(runner, name, source):
+    path = runner.work / f"{name}.py"
+    path.write_text(source)
+    return runner.start([sys.executable, path], name)
+
+
+def launcher_kill(runner, _options):
+    """SIGKILL to puma_launch mid-run (--record: the recorder too); then on the same domain a
+    broken run (--robot nosuchrobot) and a run beside a stale trajectory's latched done."""
+    scenario = scenario_file(runner, "long_line", LONG_LINE)
+    launcher = runner.start([BIN / "puma_launch", scenario, "--record", runner.work / "kill_run"],
+                            "launcher_killed")
+    runner.wait_for_output(launcher, "[puma_sim]", 60)
+    pids = _started(runner.output(launcher))
+    runner.stop(launcher, signal.SIGKILL)
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and any(_alive(p) for p in pids.values()):
+        time.sleep(0.2)
+    left = [name for name, pid in pids.items() if _alive(pid)]
+    broken = subprocess.run([BIN / "puma_launch", scenario_file(runner, "short", SHORT_LINE),
+                             "--robot", "nosuchrobot"], env=runner.env, capture_output=True,
+                            text=True, timeout=120)
+    stale = _script(runner, "stale_trajectory", STALE_DONE)
+    runner.wait_for_output(stale, "done latched", 30)
+    beside = subprocess.run([BIN / "puma_launch", scenario_file(runner, "short", SHORT_LINE)],
+                            env=runner.env, capture_output=True, text=True, timeout=120)
+    runner.stop(stale)
+    refused = beside.returncode == 1 and "/trajectory already running" in beside.stderr \
+        and "task done" not in beside.stdout
+    return Outcome("every node of the killed launcher gone; the broken run exits 1 before "
+                   "starting a node; the run beside a stale trajectory refuses, naming it",
+                   f"{len(pids)} nodes ({', '.join(pids)}), alive 60 s after the kill: "
+                   f"{left or 'none'}; --robot nosuchrobot: exit {broken.returncode}, "
+                   f"started a node: {bool(_started(broken.stdout))}; beside the stale done: exit "
+                   f"{beside.returncode}, '{beside.stderr.strip().splitlines()[-1][:110]}'",
+                   len(pids) >= 4 and not left and broken.returncode == 1
+                   and not _started(broken.stdout) and refused)
+
+
+def command_intruder(runner, _options):
+    """A second /effort_controller/commands publisher (valid torques as fast as it can) during
+    a recorded lockstep run, against the same run without it."""
+    scenario = scenario_file(runner, "short_intruded", SHORT_LINE)
+    lines, outputs = [], []
+    for attacked in (False, True):
+        intruder = _script(runner, "intruder", INTRUDER) if attacked else None
+        if intruder is not None:
+            runner.wait_for_output(intruder, "publishing", 30)
+        run = subprocess.run([BIN / "puma_launch", scenario, "--record",
+                              runner.work / f"intruded_{attacked}", "--timeout", "120"],
+                             env=runner.env, capture_output=True, text=True, timeout=200)
+        if intruder is not None:
+            runner.stop(intruder)
+        outputs.append(run.stdout + run.stderr)
+        lines.append((run.returncode, next((x for x in run.stdout.splitlines()
+                                            if "result:" in x), "no result")))
+    warned = re.search(r"command from /intruder refused.*", outputs[1])
+    return Outcome("the run's result equals the clean run's; a warning names the intruder",
+                   f"clean: {lines[0]}; attacked: {lines[1]}; warning: "
+                   f"'{warned.group(0)[:90] if warned else 'none'}'",
+                   lines[0][0] == 0 and lines[0] == lines[1] and bool(warned))
+
+
+def recorder_sigint(runner, _options):
+    """SIGINT to the recorder of a recorded run: it closes the bag and exits 0."""
+    scenario = scenario_file(runner, "long_line_recorded", LONG_LINE)
+    launcher = runner.start([BIN / "puma_launch", scenario, "--record",
+                             runner.work / "sigint_run"], "launcher_recorder_sigint")
+    runner.wait_for_output(launcher, "[puma_sim]", 60)
+    time.sleep(2.0)
+    os.kill(_started(runner.output(launcher))["recorder"], signal.SIGINT)
+    try:
+        launcher.wait(120)
+    except subprocess.TimeoutExpired:
+        pass
+    code, out = runner.stop(launcher)
+    line = next((x for x in out.splitlines() if "recorder stopped" in x or "died" in x), "")
+    return Outcome("not a death: exit 3, 'recorder stopped cleanly'",
+                   f"exit {code}: '{line[:110]}'",
+                   code == 3 and "recorder stopped cleanly" in line and "died" not in out)
+
+
+def launcher_cli_errors(runner, _options):
+    """The launcher's and puma_experiment's bad input: one line each, no traceback."""
+    import socket
+    checks = []
+    short = scenario_file(runner, "short_cli", SHORT_LINE)
+
+    def launch(*args):
+        return subprocess.run([BIN / "puma_launch", short, *args], env=runner.env,
+                              capture_output=True, text=True, timeout=120)
+
+    def experiment(*args):
+        return subprocess.run([BIN / "puma_experiment", short, *args], env=runner.env,
+                              capture_output=True, text=True, timeout=120, cwd=runner.work)
+
+    def one_line(result, text):
+        return result.returncode != 0 and text in result.stderr \
+            and "Traceback" not in result.stderr + result.stdout
+
+    existing = runner.work / "existing_bag"
+    existing.mkdir(exist_ok=True)
+    checks.append(("--record of an existing folder", one_line(launch("--record", existing),
+                                                              "it exists already")))
+    bad = runner.work / "bad_list.yaml"
+    bad.write_text(yaml.safe_dump(with_overrides(load_scenario("scenarios/line.yaml"), {
+        "puma_sim": {"torque_limits": ["a"] * 6}})))
+    result = subprocess.run([BIN / "puma_launch", bad], env=runner.env, capture_output=True,
+                            text=True, timeout=120)
+    checks.append(("a list of strings for torque_limits",
+                   one_line(result, "puma_sim parameter torque_limits")))
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        checks.append((f"--view-port {port} in use", one_line(
+            launch("--view-port", str(port)), f"held by pid {os.getpid()}")))
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = Path(tempfile.gettempdir()) / f"puma_launch_{dead.pid}_fault"
+    stale.mkdir(exist_ok=True)
+    result = launch("--robot", "nosuchrobot")
+    checks.append(("a killed launcher's folder removed at the next start", not stale.exists()
+                   and f"removed {stale}" in result.stdout))
+    checks.append(("empty --sweep", one_line(experiment("--sweep", "trajectory:speed="),
+                                             "no values")))
+    checks.append(("unwritable -o", one_line(experiment("-o", "/proc/forbidden"),
+                                             "cannot write there")))
+    many = ",".join(str(0.01 + 0.0001 * k) for k in range(200))
+    result = experiment("--sweep", f"trajectory:speed={many}", "-o", runner.work / "many")
+    checks.append(("200-run sweep without --yes", one_line(result, "add --yes")
+                   and "200 runs, about" in result.stdout))
+    proc = runner.start([BIN / "puma_experiment", short, "-o", runner.work / "interrupted"],
+                        "experiment_ctrl_c")
+    time.sleep(8.0)
+    code, out = runner.stop(proc, signal.SIGINT, 60.0)
+    checks.append(("Ctrl-C of puma_experiment", code == 130 and "interrupted" in out
+                   and "Traceback" not in out))
+    return Outcome("each refused with one line naming the problem",
+                   "; ".join(f"{name}: {'ok' if ok else 'NO'}" for name, ok in checks),
+                   all(ok for _, ok in checks))
+
+
 ATTACKS = {
     "overflowing_command": ("1. a finite command whose sum overflows", overflowing_command),
     "absurd_joint_state": ("2. a finite but absurd joint state (qd = 1e200)", absurd_joint_state),
@@ -570,6 +753,10 @@ ATTACKS = {
     "recorder_kill": ("8. recorder SIGKILL, then bag reindex", recorder_kill),
     "controller_signals": ("9. controller stops by signal", controller_signals),
     "clear_errors": ("10-13. clear errors", clear_errors),
+    "launcher_kill": ("19.1 launcher SIGKILLed; runs beside a stale one", launcher_kill),
+    "command_intruder": ("19.5 a second command publisher", command_intruder),
+    "recorder_sigint": ("19.11 recorder SIGINT mid-run", recorder_sigint),
+    "launcher_cli_errors": ("19 LOW: the launcher's and CLI's bad input", launcher_cli_errors),
 }
 
 

@@ -159,16 +159,39 @@ class SubscriptionPoller:
 
     def take(self, sub):
         """The next message waiting on ``sub``, or None."""
+        taken = self.take_with_info(sub)
+        return None if taken is None else taken[0]
+
+    def take_with_info(self, sub):
+        """(message, rmw message info) of the next message waiting on ``sub``, or None; the
+        info's ``publisher_gid`` names the publisher (``gid_bytes``)."""
         try:
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            return sub.handle.take_message(sub.msg_type, sub.raw)
         except (RuntimeError, TypeError, AttributeError):
             self._raise_if_shut_down()
             raise
-        return None if taken is None else taken[0]
 
     def _raise_if_shut_down(self):
         if not self._context.ok():
             raise ExternalShutdownException()
+
+
+# Fast DDS gids are 16 bytes; a TopicEndpointInfo may pad its endpoint_gid with zeros
+GID_SIZE = 16
+
+
+def gid_bytes(gid):
+    """A publisher's gid as comparable bytes: from a message info's ``publisher_gid['data']``
+    (bytes) or a TopicEndpointInfo's ``endpoint_gid`` (a list of ints); None stays None."""
+    if gid is None:
+        return None
+    return bytes(gid)[:GID_SIZE]
+
+
+def publisher_names(node, topic) -> dict:
+    """{gid bytes: /namespace/name} of the publishers of ``topic`` on the graph."""
+    return {gid_bytes(i.endpoint_gid): f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+            for i in node.get_publishers_info_by_topic(topic)}
 
 
 # ~/ready (std_msgs/String, latched): a node's topics, {"subscriptions": [...], "publications":

@@ -72,6 +72,12 @@ SIM_PARAMETERS = (
                   sizes=("dof",), read_only=True, kind="float_list"),
     ParameterSpec("command_timeout", 0.02, "realtime: sim time without a fresh command before "
                   "the watchdog holds the arm (s)", 1e-4, 1e3, read_only=True),
+    ParameterSpec("allowed_command_publishers", [], "nodes whose /effort_controller/commands "
+                  "are taken besides the controller's (the one of the lockstep handshake, else the "
+                  "first to send): others are refused and named", read_only=True, kind="str_list"),
+    ParameterSpec("accept_any_command_publisher", False, "take /effort_controller/commands "
+                  "from any publisher on the domain (off: only the controller's and "
+                  "allowed_command_publishers')", read_only=True),
     ParameterSpec("thread_priority", 0, "SCHED_FIFO priority of the physics loop and the "
                   "process's other threads, the middleware's (1-99, needs CAP_SYS_NICE or an "
                   "rtprio limit); 0 = normal scheduling", 0, 99, read_only=True),

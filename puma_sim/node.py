@@ -98,13 +98,16 @@ from puma_force_control.ros_common import (
     declare_robot_parameters,
     fill_pose,
     fill_wrench,
+    gid_bytes,
     main_with_help,
     polled_callback,
+    publisher_names,
     ready_topics,
     run_with_spinner,
     seconds_to_stamp,
     set_thread_priority,
 )
+from puma_sim.command_owner import CommandOwnership
 from puma_sim.config import SIM_PARAMETERS, SUMMARY, check_config, make_world
 from puma_sim.world import PhysicsDivergence
 
@@ -141,6 +144,7 @@ class SimNode(Node):
              "rejected_commands", "clamped_steps", "missing_answer_reports", "republished_states",
              "missed_deadlines", "schedule_restarts", "divergences", "resets"), 0)
         self._create_interfaces()
+        self._ownership = self._command_ownership()
         self._command = np.zeros(self.model.dof)
         self._fresh = False              # a valid command arrived since the last step
         self._last_fresh_time = -math.inf
@@ -205,6 +209,8 @@ class SimNode(Node):
                             whole_process=True)
         if lockstep and not self._wait_for_peers():
             return 1 if self._older else 0
+        if lockstep:
+            self._ownership.handshake(self.config["lockstep_wait_for"])
         self._start_wall = time.perf_counter()
         self._next_statistics = self._start_wall + STATISTICS_PERIOD
         deadline = self._start_wall
@@ -370,13 +376,33 @@ class SimNode(Node):
         if not self._poller.wait(timeout):
             return False
         received = False
-        while (msg := self._poller.take(self.command_sub)) is not None:
+        while (taken := self._poller.take_with_info(self.command_sub)) is not None:
+            msg, info = taken
+            if not self._from_owner(info):
+                continue
             if self._state_published_at is not None:
                 self._latencies.append(time.perf_counter() - self._state_published_at)
                 self._state_published_at = None
             received = True
             self._accept(msg.data)
         return received
+
+    def _command_ownership(self) -> CommandOwnership:
+        """Whose commands this sim takes (puma_sim.command_owner): the controller it handshook
+        with, those of allowed_command_publishers, or anyone with
+        accept_any_command_publisher."""
+        self.counts["foreign_commands"] = 0
+        return CommandOwnership(
+            lambda: publisher_names(self, "/effort_controller/commands"), self.report,
+            self.get_logger(), self.config["allowed_command_publishers"],
+            self.config["accept_any_command_publisher"])
+
+    def _from_owner(self, info) -> bool:
+        """Is this command from a publisher the sim takes commands from? (refused ones named)"""
+        if self._ownership.accepts(gid_bytes((info.get("publisher_gid") or {}).get("data"))):
+            return True
+        self.counts["foreign_commands"] += 1
+        return False
 
     def _accept(self, data):
         problem = _command_problem(data, self.model.joint_names)

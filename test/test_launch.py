@@ -3,6 +3,7 @@ import json
 import os
 import re
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -414,3 +415,125 @@ def test_a_task_and_law_name_means_the_tasks_scenario_with_that_law(tmp_path, mo
         launch.find_scenario("scenarios/line_stiffness.yaml", "hybrid")
     with pytest.raises(FileNotFoundError, match="no config file 'scenarios/line_magic.yaml'"):
         launch.find_scenario("scenarios/line_magic.yaml", None)
+
+
+# --- supervision (issue 19) ---------------------------------------------------------------------
+
+def groups_gone(groups, timeout):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if all(not live_pids_in_group(g) for g in groups):
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_a_sigkilled_launchers_nodes_die_with_it(tmp_path, ros_env):
+    # PARENT's grandchild ignores SIGINT and SIGTERM: only the watchdog's SIGKILL of its group
+    # stops it; the sleepers end on the parent-death SIGINT
+    proc = start_stand_in_launcher(tmp_path, ros_env, {
+        "puma_sim": SLEEPER, "force_controller": PARENT, "trajectory": SLEEPER})
+    assert wait_for_text(proc, r"(?m)^\[force_controller\] grandchild \d+$", 30.0), output_of(proc)
+    assert wait_for_text(proc, r"(?m)^\[trajectory\] ready$"), output_of(proc)
+    groups = list(started_pids(output_of(proc)).values())
+    assert len(groups) == 3
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(10)
+    assert groups_gone(groups, 60.0), {g: live_pids_in_group(g) for g in groups}
+
+
+STALE_DONE = """import time, rclpy
+from std_msgs.msg import Bool
+from puma_force_control.ros_common import LATCHED_QOS
+rclpy.init()
+node = rclpy.create_node("trajectory")
+node.create_publisher(Bool, "/trajectory/done", LATCHED_QOS).publish(Bool(data=True))
+print("done latched", flush=True)
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
+
+
+def test_a_launcher_refuses_a_domain_held_by_another_runs_trajectory(tmp_path, ros_env):
+    script = tmp_path / "stale.py"
+    script.write_text(STALE_DONE)
+    stale = start_process([sys.executable, str(script)], ros_env, name="stale_trajectory")
+    try:
+        assert wait_for_text(stale, "done latched", 30.0), output_of(stale)
+        proc = start_stand_in_launcher(tmp_path, ros_env, {
+            "puma_sim": SLEEPER, "force_controller": SLEEPER, "trajectory": SLEEPER})
+        proc.wait(60)
+        code, output = stop_process(proc)
+    finally:
+        stop_process(stale)
+    assert code == 1, output
+    assert "another run holds ROS domain" in output and "/trajectory already running" in output
+    assert "task done" not in output and not started_pids(output)
+
+
+def test_stale_launcher_folders_are_removed_only_when_their_owner_is_dead(tmp_path):
+    from puma_force_control.tools import supervision
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f"puma_launch_{dead.pid}_abc"
+    alive = tmp_path / f"puma_launch_{os.getppid()}_def"
+    unnamed = tmp_path / "puma_launch_xyz"
+    for folder in (stale, alive, unnamed):
+        folder.mkdir()
+        (folder / "run.yaml").write_text("x")
+    assert supervision.clean_stale_folders(tmp_path) == [stale]
+    assert not stale.exists() and alive.exists() and unnamed.exists()
+
+
+def test_a_recorder_that_stops_cleanly_is_not_a_death(tmp_path, ros_env):
+    proc = start_stand_in_launcher(tmp_path, ros_env, {
+        "recorder": "print('recording', flush=True)\n", "puma_sim": SLEEPER,
+        "force_controller": SLEEPER, "trajectory": SLEEPER})
+    proc.wait(60)
+    code, output = stop_process(proc)
+    assert code == launch.EXIT_INCOMPLETE, output
+    assert "recorder stopped cleanly (exit code 0) before the task was done" in output
+    assert "died" not in output
+    assert_nothing_left(output)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--robot", "nosuchrobot"], "robot: "),
+    (["--record", "{existing}"], "it exists already"),
+])
+def test_the_launcher_checks_before_starting_any_node(tmp_path, ros_env, extra, message):
+    existing = tmp_path / "bag"
+    existing.mkdir()
+    argv = [a.format(existing=existing) for a in extra]
+    proc = start_process(node_command("puma_launch") + [str(short_line_scenario(tmp_path))]
+                         + argv, ros_env)
+    proc.wait(60)
+    code, output = stop_process(proc)
+    assert code == 1 and message in output, output
+    assert not started_pids(output) and "Traceback" not in output
+
+
+def test_a_list_parameter_with_elements_of_the_wrong_type_is_refused_before_start(tmp_path):
+    sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
+    sections["puma_sim"]["ros__parameters"]["torque_limits"] = ["a", "b", "c", "d", "e", "f"]
+    scenario = tmp_path / "bad.yaml"
+    scenario.write_text(yaml.safe_dump(sections))
+    params_file = launch.compose_file(scenario, tmp_path)
+    with pytest.raises(ValueError, match="puma_sim parameter torque_limits"):
+        launch.check_run_file(params_file)
+
+
+def test_a_view_port_in_use_is_refused_naming_its_holder():
+    import socket
+
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        with pytest.raises(OSError, match=rf"--view-port {port}: the port is taken \(held by "
+                           rf"pid {os.getpid()}"):
+            launch.check_port_free(port)
+    launch.check_port_free(port)   # free again

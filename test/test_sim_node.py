@@ -5,6 +5,7 @@ Lockstep runs are deterministic, so most checks are exact: the Probe answers eve
 """
 import collections
 import math
+import sys
 import threading
 import time
 
@@ -428,3 +429,98 @@ def test_integers_for_double_parameters_are_taken_as_doubles(ros_env):
                                     "initial_joint_positions:=[0, -1, 1, 0, 0, 0]"), timeout=20.0)
     assert code == 0 and "bad parameter" not in output, output
     assert "realtime at 500 Hz" in output
+
+
+# A second publisher of valid torques as fast as it can: in lockstep it must change nothing.
+INTRUDER = """import rclpy, sys
+from std_msgs.msg import Float64MultiArray
+from puma_force_control.ros_common import CONTROL_QOS
+rclpy.init()
+node = rclpy.create_node("intruder")
+pub = node.create_publisher(Float64MultiArray, "/effort_controller/commands", CONTROL_QOS)
+print("publishing", flush=True)
+sign = 1.0
+while rclpy.ok():
+    sign = -sign
+    pub.publish(Float64MultiArray(data=[sign * 50.0] * 6))
+"""
+
+
+def _flood_after_handshake(probe, script, env):
+    assert probe.wait_for(lambda: len(probe.joint_states()) > 0, 30.0), "no state 0"
+    intruder = start_process([sys.executable, str(script)], env, name="intruder")
+    assert probe.wait_for(lambda: "publishing" in "".join(intruder.output_lines), 30.0)
+    time.sleep(1.0)   # its flood waits in the sim's queue
+    return intruder
+
+
+def test_commands_from_a_second_publisher_are_refused_and_named(ros_env, controller, tmp_path):
+    gate = threading.Event()   # holds the run at t = 10 ms until the intruder floods
+
+    def law(t, q, qd):  # depends on every answer, as in the bit-identical test
+        if t >= 0.01:
+            gate.wait(60.0)
+        target = DEFAULT_INITIAL_JOINT_POSITIONS + 0.2 * np.sin(10.0 * t)
+        M = MODEL.mass_matrix_diagonal(q)
+        return MODEL.gravity_torque(q) + M * (400.0 * (target - q) - 40.0 * qd)
+
+    script = tmp_path / "intruder.py"
+    script.write_text(INTRUDER)
+    runs, outputs = [], []
+    for attacked in (False, True):
+        probe = controller(law)
+        # lockstep_timeout long: the intruder's load must not make the sim republish a state
+        sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.3", "lockstep_timeout:=30.0")
+        intruder = None
+        gate.clear()
+        if not attacked:
+            gate.set()
+        if attacked:   # after the handshake: the sim took the probe's publisher as the controller
+            intruder = _flood_after_handshake(probe, script, ros_env)
+            gate.set()
+        code, output = finish(sim, timeout=90.0)
+        if intruder is not None:
+            stop_process(intruder)
+        assert code == 0, output
+        runs.append(np.array([list(m.position) + list(m.velocity)
+                              for m in probe.joint_states()]))
+        outputs.append(output)
+        probe.close()
+    assert runs[0].shape == (301, 12)
+    assert np.array_equal(runs[0], runs[1])
+    assert "command from /intruder refused" in outputs[1], outputs[1]
+    assert "takes /effort_controller/commands from /sim_test_controller" in outputs[1]
+    assert "refused" not in outputs[0]
+
+
+class _Lines:
+    def __init__(self):
+        self.lines = []
+
+    def info(self, text):
+        self.lines.append(text)
+
+    warning = info
+
+
+def test_command_ownership_rules():
+    from puma_force_control.reporting import Reporter
+    from puma_sim.command_owner import CommandOwnership
+
+    graph = {b"c1": "/force_controller", b"x": "/intruder", b"ok": "/teleop"}
+    log = _Lines()
+    owner = CommandOwnership(lambda: dict(graph), Reporter(log), log, allowed=["teleop"])
+    owner.handshake(["/force_controller", "/trajectory"])
+    assert owner.accepts(b"c1") and owner.accepts(b"ok")
+    assert not owner.accepts(b"x") and not owner.accepts(b"x")
+    assert owner.refused == {"/intruder": 2}
+    assert any("command from /intruder refused" in line for line in log.lines)
+    # the controller restarts: its name with a new gid, the old one gone
+    del graph[b"c1"]
+    graph[b"c2"] = "/force_controller"
+    assert owner.accepts(b"c2")
+    # without a handshake the controller on the graph is preferred over the first sender
+    fresh = CommandOwnership(lambda: dict(graph), Reporter(log), log)
+    assert not fresh.accepts(b"x") and fresh.accepts(b"c2")
+    assert CommandOwnership(lambda: dict(graph), Reporter(log), log,
+                            accept_any=True).accepts(b"x")

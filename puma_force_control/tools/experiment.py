@@ -50,6 +50,12 @@ RECORDED_START = {"lockstep_wait_for": ["force_controller", "trajectory", "recor
 RUN_TIMEOUT = 180.0        # s of wall time for one run
 LAUNCH_GRACE = 60.0        # s past RUN_TIMEOUT before a launcher that has not exited is killed
 BACKENDS = ("nodes", "inprocess")
+# a sweep of more runs asks for --yes first (it prints the count and the estimated time)
+SWEEP_CONFIRM_RUNS = 50
+# s of wall time per run beyond its sim time, and wall per sim second, of a lockstep run
+# through the real nodes on a 2-core machine (start-up, discovery, the bag's close): the
+# estimate only
+RUN_OVERHEAD, WALL_PER_SIM_SECOND = 12.0, 4.0
 
 
 @dataclass
@@ -433,6 +439,17 @@ def make_engine(args):
     return run_engine
 
 
+def _writable(out_dir: Path):
+    """OSError naming ``-o`` if the output folder cannot be made or written."""
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".puma_experiment_write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise OSError(f"-o {out_dir}: cannot write there ({exc.strerror or exc})") from exc
+
+
 def parse_args(argv=None):
     parser = argparse.ArgumentParser(
         prog="puma_experiment", description="Run scenarios through the real nodes and report.")
@@ -443,6 +460,8 @@ def parse_args(argv=None):
                         "file; default: the scenarios')")
     parser.add_argument("--sweep", action="append", default=[], metavar="NODE:PARAM=V1,V2",
                         help="run the scenario once per value (one sweep)")
+    parser.add_argument("--yes", action="store_true", help="run a sweep of more than "
+                        f"{SWEEP_CONFIRM_RUNS} values without asking")
     parser.add_argument("-o", "--output", help="output folder (default output/<target>)")
     parser.add_argument("--jobs", type=int, default=None,
                         help="runs in parallel, each on its own ROS_DOMAIN_ID (default: one per core)")
@@ -466,6 +485,53 @@ def parse_args(argv=None):
 
 
 def main(argv=None) -> int:
+    """puma_experiment; bad input, an unwritable folder, an unreachable Ray cluster and Ctrl-C
+    end with one line, not a traceback."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("puma_experiment: interrupted (Ctrl-C); the runs done so far are in "
+              "results.jsonl (--resume goes on from there)", file=sys.stderr)
+        return 130
+    except (ValueError, OSError, yaml.YAMLError) as exc:
+        print(f"puma_experiment: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def estimated_time(runs, jobs: int) -> float:
+    """Rough wall time (s) of ``runs`` through the real nodes on ``jobs`` parallel jobs."""
+    total = 0.0
+    for spec in runs:
+        try:
+            sim = _sim_duration(spec.params)
+        except (KeyError, ValueError, TypeError):
+            sim = 0.0
+        total += RUN_OVERHEAD + WALL_PER_SIM_SECOND * sim
+    return total / max(1, jobs)
+
+
+def confirm_sweep(runs, jobs: int, yes: bool, backend="nodes"):
+    """Prints the run count and the estimated time; ValueError above SWEEP_CONFIRM_RUNS without
+    ``yes``."""
+    estimate = estimated_time(runs, jobs) if backend == "nodes" else None
+    print(f"{len(runs)} runs" + (f", about {estimate / 60:.0f} min with {jobs} job(s)"
+                                 if estimate is not None else ""), flush=True)
+    if len(runs) > SWEEP_CONFIRM_RUNS and not yes:
+        raise ValueError(f"the sweep has {len(runs)} runs (more than {SWEEP_CONFIRM_RUNS}): "
+                         "add --yes to run them all")
+
+
+def _connected_engine(args):
+    try:
+        return make_engine(args)
+    except (ConnectionError, RuntimeError, TimeoutError) as exc:
+        where = f" --address {args.address}" if getattr(args, "address", None) else ""
+        raise OSError(f"--engine {args.engine}{where}: cannot connect "
+                      f"({exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
+                      ) from exc
+
+
+def _main(argv=None) -> int:
     from puma_force_control.tools.report import write_report
 
     args = parse_args(argv)
@@ -473,7 +539,9 @@ def main(argv=None) -> int:
         from puma_force_control.tools import stability_map
         return stability_map.main(args, argv)
     args.backend = args.backend or "nodes"
-    run_engine = make_engine(args)
+    out_dir = Path(args.output or Path("output") / Path(args.target).stem)
+    _writable(out_dir)
+    run_engine = _connected_engine(args)
     jobs = run_engine.jobs
     started = time.monotonic()
     if args.target in ("reproduce", "demo"):
@@ -498,12 +566,11 @@ def main(argv=None) -> int:
         if args.sweep:
             node, parameter, values = parse_sweep(args.sweep[0])
             runs = sweep_runs(name, params, node, parameter, values)
+            confirm_sweep(runs, jobs, args.yes, args.backend)
         else:
             runs = [RunSpec(name, name, params)]
         campaign = Campaign([Group(name, name, runs, drawn_path=True)])
         title = f"Experiment {name}"
-    out_dir = Path(args.output or Path("output") / Path(args.target).stem)
-    out_dir.mkdir(parents=True, exist_ok=True)
     base = args.domain_base if args.domain_base is not None else domain_base_default()
     if args.backend == "nodes" and not args.from_bags:
         print(f"ROS domains {base}..{base + jobs - 1}, loopback only", flush=True)

@@ -29,23 +29,38 @@ lib/puma_force_control/ of colcon), then from the directory of the running Pytho
 
 Every output line of a node is printed as ``[name] line``, interleaved as it arrives.
 
-Stopping: the launcher listens to /trajectory/done (latched) with a small rclpy node of its own.
+Before any node starts the launcher checks what it can: the robot exists, every value has its
+parameter's type (a list's elements too) and range, the ``--record`` folder does not exist yet,
+the ``--view-port`` is free (else it names the process holding it); and it looks at the ROS
+graph for OCCUPANCY_WAIT s: nodes of the names it would start (or another puma_launch) already
+on the domain belong to another run, and it refuses naming them (a node SIGKILLed less than
+~20 s ago stays in the graph until its DDS lease ends). At start it also removes the
+``puma_launch_<pid>_*`` temporary folders of launchers that were killed (their pid is dead).
+
+Stopping: the launcher listens to /trajectory/done (latched) with a small rclpy node of its own,
+and takes only its own run's done: one from a publisher (its gid in the message's info) that was
+on the domain before the run, or from a node other than /trajectory, is ignored and named.
 When the task is done, on Ctrl-C/SIGTERM, on ``--timeout`` (wall clock) or when any node exits
 first, it stops every node: SIGINT, then SIGTERM after ``--grace`` seconds, then SIGKILL after
 another grace period (the recorder gets RECORDER_GRACE, 30 s, each time: it writes what it holds
 and closes the bag; a bag left unclosed is rebuilt from its chunks, as ``puma_ros bag reindex``
 does, and the launcher says so). Each node runs in its own process group (its own session, so a
 terminal's Ctrl-C reaches only the launcher, which then stops them all) and the signals go to the
-whole group, so grandchildren stop too; only a process that starts a session of its own, or a
-SIGKILL of the launcher itself, escapes this.
+whole group, so grandchildren stop too. Every node (the container, the recorder and the view
+too) dies with the launcher, however the launcher dies (SIGKILL included): each gets SIGINT from
+the kernel when it does (prctl PR_SET_PDEATHSIG, Linux), and a watchdog process of the run
+(tools.supervision: its own session, fed each node's process group through a pipe whose end
+tells it the launcher is gone) stops their groups, SIGINT, SIGTERM, SIGKILL, ``--grace`` s apart.
 
 With ``--record``, a run whose task is done ends with one line of its result from the bag
 (steady force, force RMSE, contact losses: analysis.compute_metrics over run_data.load_run), or
 why it could not be computed; ``--no-result`` leaves it out.
 
 Exit status: 0 when the task is done (also when a node exits 0 and done comes within DONE_GRACE
-s), 1 when a node died ("node <name> died (exit code N)") or the scenario is invalid, 124 on
-timeout, 128 + signal number when interrupted.
+s), 1 when a node died ("node <name> died (exit code N)"), the scenario is invalid or another
+run holds the domain, 3 when the recorder or the view stopped cleanly (exit 0: a SIGINT of its
+own) before the task was done ("recorder stopped cleanly ...": the bag holds the run until
+then), 124 on timeout, 128 + signal number when interrupted.
 """
 import argparse
 import os
@@ -53,7 +68,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from dataclasses import dataclass
@@ -63,15 +77,24 @@ import yaml
 from std_msgs.msg import Bool
 
 from puma_force_control.paths import locate_config
-from puma_force_control.ros_common import LATCHED_QOS, BackgroundNode
+from puma_force_control.ros_common import (
+    LATCHED_QOS,
+    BackgroundNode,
+    gid_bytes,
+    publisher_names,
+)
 from puma_force_control.scenario import (
     NODES,
     RECORDER,
     VIEW,
+    WILDCARD,
     check_sections,
     compose,
+    flatten,
+    node_specs,
     task_and_law,
 )
+from puma_force_control.tools import supervision
 
 CONTAINER = "puma_container"   # the three nodes in one process (--compose)
 DONE_TOPIC = "/trajectory/done"
@@ -79,6 +102,7 @@ DEFAULT_VIEW_PORT = 8080
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
 EXIT_DIED, EXIT_TIMEOUT = 1, 124
+EXIT_INCOMPLETE = 3   # the recorder or the view stopped by itself (exit 0) before done
 POLL_PERIOD = 0.05  # s
 
 
@@ -178,14 +202,19 @@ class Output:
 
 
 class Child:
-    """One node process, leader of its own process group, its output pumped to Output."""
+    """One node process, leader of its own process group, its output pumped to Output. It gets
+    SIGINT when the launcher dies, however it dies (supervision.parent_death_preexec: prctl
+    PR_SET_PDEATHSIG on Linux; the run's Watchdog stops its whole group too)."""
 
-    def __init__(self, command: NodeCommand, env: dict, output: Output):
+    def __init__(self, command: NodeCommand, env: dict, output: Output, watchdog=None):
         self.name, self.grace = command.name, command.grace
         self.killed = False
         self.proc = subprocess.Popen(
             command.argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
+            stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True,
+            preexec_fn=supervision.parent_death_preexec(signal.SIGINT))
+        if watchdog is not None:
+            watchdog.watch(self.proc.pid)
         self.pgid = self.proc.pid   # a session leader's pid is its group id
         self._pump = threading.Thread(target=self._forward, args=(output,), daemon=True)
         self._pump.start()
@@ -220,12 +249,51 @@ class Child:
 
 
 class DoneListener(BackgroundNode):
-    """Sets ``event`` when /trajectory/done says True (an rclpy node on its own context)."""
+    """Sets ``event`` when this run's trajectory node says True on /trajectory/done (an rclpy
+    node on its own context).
 
-    def __init__(self, event: threading.Event, domain_id=None):
+    Only this run's done counts: ``occupants()`` looks at the graph before any node starts
+    (another run's nodes there: the launcher refuses to start) and takes note of every done
+    publisher already on the domain; ``listen()`` then subscribes, and a done whose publisher
+    (its gid, from the message's info) was there before, or whose node on the graph is not
+    /trajectory, is ignored and named once (a stale node's latched True)."""
+
+    def __init__(self, event: threading.Event, domain_id=None, output=None):
         super().__init__("puma_launch", domain_id)
-        self.node.create_subscription(
-            Bool, DONE_TOPIC, lambda msg: event.set() if msg.data else None, LATCHED_QOS)
+        self._event, self._output = event, output or Output()
+        self._foreign = set()    # gids of the done publishers there before this run
+        self._ignored = set()
+
+    def occupants(self, names, wait: float) -> list:
+        """The nodes among ``names`` (and other launchers) seen on the domain within ``wait`` s
+        (discovery takes a moment), as /namespace/name; the done publishers found are foreign."""
+        end = time.monotonic() + wait
+        found = []
+        while True:
+            nodes = self.node.get_node_names_and_namespaces()
+            found = sorted({f"{ns.rstrip('/')}/{name}" for name, ns in nodes if name in names})
+            launchers = sum(name == self.node.get_name() for name, _ in nodes)
+            if launchers > 1:
+                found.append(f"{launchers - 1} other puma_launch")
+            self._foreign.update(publisher_names(self.node, DONE_TOPIC))
+            if found or time.monotonic() >= end:
+                return found
+            time.sleep(0.05)
+
+    def listen(self):
+        self.node.create_subscription(Bool, DONE_TOPIC, self._on_done, LATCHED_QOS)
+
+    def _on_done(self, msg, info):
+        gid = gid_bytes((info.get("publisher_gid") or {}).get("data"))
+        owner = publisher_names(self.node, DONE_TOPIC).get(gid)
+        if gid in self._foreign or (owner is not None and owner != "/trajectory"):
+            if gid not in self._ignored:
+                self._ignored.add(gid)
+                self._output.info(f"ignored a /trajectory/done from {owner or 'a publisher'} "
+                                  "of before this run (not this run's trajectory node)")
+            return
+        if msg.data:
+            self._event.set()
 
 
 def stop_all(children, grace: float, output: Output):
@@ -248,8 +316,23 @@ def stop_all(children, grace: float, output: Output):
         child.finish(grace)
 
 
-def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None) -> int:
-    """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code."""
+# s the launcher looks at the graph for another run's nodes before starting its own (discovery
+# on the loopback takes some 0.1-0.5 s; a loaded machine more)
+OCCUPANCY_WAIT = 1.5
+
+
+def node_names(commands) -> set:
+    """The ROS node names ``commands`` start (the container's three)."""
+    names = set()
+    for command in commands:
+        names.update(NODES if command.name == CONTAINER else (command.name,))
+    return names
+
+
+def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None,
+        occupancy_wait=OCCUPANCY_WAIT) -> int:
+    """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code.
+    Refuses (exit 1, naming them) when nodes of the same names already run on the domain."""
     output = output or Output()
     env = dict(os.environ if env is None else env)
     env.setdefault("PYTHONUNBUFFERED", "1")   # node logs arrive line by line
@@ -259,14 +342,27 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
     received = []
     previous_handlers = {sig: signal.signal(sig, lambda signum, _: received.append(signum))
                          for sig in (signal.SIGINT, signal.SIGTERM)}
-    listener = DoneListener(done, domain_id if domain_id is not None else _env_domain(env))
+    listener = DoneListener(done, domain_id if domain_id is not None else _env_domain(env),
+                            output)
+    occupants = listener.occupants(node_names(commands), occupancy_wait)
+    if occupants:
+        listener.close()
+        for sig, handler in previous_handlers.items():
+            signal.signal(sig, handler)
+        _error(f"another run holds ROS domain {_env_domain(env) or 0}: {', '.join(occupants)} "
+               "already running (stop them, or use another --domain-id); nothing started")
+        return EXIT_DIED
+    listener.listen()
     children = []
     code, reason = EXIT_DIED, "launcher failed"
+    watchdog = supervision.Watchdog(grace)
     try:
-        code, reason = _start_and_wait(commands, env, output, children, done, received, timeout)
+        code, reason = _start_and_wait(commands, env, output, children, done, received, timeout,
+                                       watchdog)
     finally:
         output.info(f"{reason}: stopping all nodes")
         stop_all(children, grace, output)
+        watchdog.release()
         for sig, handler in previous_handlers.items():
             signal.signal(sig, handler)
         listener.close()
@@ -277,10 +373,10 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
     return code
 
 
-def _start_and_wait(commands, env, output, children, done, received, timeout):
+def _start_and_wait(commands, env, output, children, done, received, timeout, watchdog=None):
     for command in commands:
         try:
-            children.append(Child(command, env, output))
+            children.append(Child(command, env, output, watchdog))
         except OSError as exc:
             return EXIT_DIED, f"cannot start {command.name}: {exc}"
         output.info(f"started {command.name} (pid {children[-1].proc.pid}): "
@@ -298,6 +394,13 @@ def _wait(children, done, received, timeout):
                 # message to the listener by a moment: give that message a chance to arrive
                 if child.exit_code() == 0 and done.wait(DONE_GRACE):
                     return 0, "task done"
+                if child.exit_code() == 0 and child.name in (RECORDER, VIEW):
+                    # stopped cleanly (a SIGINT of its own): not a death, yet the run is not
+                    # whole (a bag that ends here)
+                    return EXIT_INCOMPLETE, (f"{child.name} stopped cleanly (exit code 0) before "
+                                             "the task was done" + (": the bag holds the run "
+                                                                    "until then" if child.name
+                                                                    == RECORDER else ""))
                 return EXIT_DIED, f"node {child.name} died (exit code {child.exit_code()})"
         if done.is_set():
             return 0, "task done"
@@ -346,7 +449,9 @@ def parse_args(argv=None):
 
 def main(argv=None) -> int:
     args = parse_args(argv)
-    with tempfile.TemporaryDirectory(prefix="puma_launch_") as directory:
+    for path in supervision.clean_stale_folders():
+        print(f"{LOG_PREFIX} removed {path} (left by a launcher that was killed)", flush=True)
+    with supervision.make_run_folder() as directory:
         try:
             scenario, origin, args.algorithm = find_scenario(args.scenario, args.algorithm)
             scenario = scenario.resolve()
@@ -354,8 +459,14 @@ def main(argv=None) -> int:
             viewed = args.view or args.view_port is not None
             params_file = compose_file(scenario, Path(directory), args.algorithm, args.robot,
                                        recorded=args.record is not None, viewed=viewed)
+            check_run_file(params_file)
             port = (DEFAULT_VIEW_PORT if args.view_port is None else args.view_port) \
                 if viewed else None
+            if port:
+                check_port_free(port)
+            if args.record and Path(args.record).exists():
+                raise ValueError(f"--record {args.record}: it exists already (the recorder writes "
+                                 "a new folder): remove it or choose another")
             if args.record:   # what ran, beside the bag (puma_view --bag reads the surfaces)
                 record = Path(args.record)
                 record.parent.mkdir(parents=True, exist_ok=True)
@@ -373,6 +484,70 @@ def main(argv=None) -> int:
             except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
                 pass
         return code
+
+
+def check_run_file(params_file: Path):
+    """ValueError, before any node starts, for what the nodes would refuse one by one with a
+    traceback: a robot that does not exist, a value of the wrong type (a list with an element
+    of the wrong type, a string for a number) or out of its range."""
+    from puma_force_control.robots import load_robot
+
+    with open(params_file, encoding="utf-8") as f:
+        sections = yaml.safe_load(f) or {}
+    common = flatten((sections.get(WILDCARD) or {}).get("ros__parameters"))
+    try:
+        model = load_robot(common["robot"]) if "robot" in common else load_robot()
+    except (FileNotFoundError, ValueError) as exc:
+        raise ValueError(f"robot: {exc}") from exc
+    for node, specs in node_specs().items():
+        if node not in sections:
+            continue
+        by_name = {spec.name: spec for spec in specs}
+        values = {**common, **flatten((sections[node] or {}).get("ros__parameters"))}
+        for name, value in values.items():
+            spec = by_name.get(name)
+            reason = spec.check(spec.coerce(value), model.dof) if spec is not None else None
+            if reason:
+                raise ValueError(f"{params_file.name}: {node} parameter {name}: {reason}")
+
+
+def check_port_free(port: int):
+    """OSError naming who holds ``port`` on this machine (the view would serve elsewhere)."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(("127.0.0.1", int(port)))
+        except OSError as exc:
+            raise OSError(f"--view-port {port}: the port is taken ({port_holder(port)}): stop "
+                          "it or choose another port (0: any free one)") from exc
+
+
+def port_holder(port: int) -> str:
+    """'pid N (name)' of the process listening on TCP ``port`` (Linux /proc), or 'by another
+    user's process' when it cannot be seen."""
+    inodes = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        try:
+            lines = Path(table).read_text().splitlines()[1:]
+        except OSError:
+            continue
+        for line in lines:
+            fields = line.split()
+            if int(fields[1].rsplit(":", 1)[1], 16) == port and fields[3] == "0A":  # LISTEN
+                inodes.add(fields[9])
+    for fd_dir in Path("/proc").glob("[0-9]*/fd"):
+        try:
+            for fd in fd_dir.iterdir():
+                target = os.readlink(fd)
+                if target.startswith("socket:[") and target[8:-1] in inodes:
+                    pid = fd_dir.parent.name
+                    name = (fd_dir.parent / "comm").read_text().strip()
+                    return f"held by pid {pid} ({name})"
+        except OSError:
+            continue
+    return "held by a process this user cannot see"
 
 
 def find_scenario(name, algorithm):
