@@ -189,8 +189,10 @@ def gid_bytes(gid):
 
 
 def publisher_names(node, topic) -> dict:
-    """{gid bytes: /namespace/name} of the publishers of ``topic`` on the graph."""
-    return {gid_bytes(i.endpoint_gid): f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+    """{gid bytes: /namespace/name} of the publishers of ``topic`` on the graph; the name is
+    None while discovery has the endpoint but not yet its node's name."""
+    return {gid_bytes(i.endpoint_gid): None if "_NODE_NAME_UNKNOWN_" in i.node_name
+            else f"{i.node_namespace.rstrip('/')}/{i.node_name}"
             for i in node.get_publishers_info_by_topic(topic)}
 
 

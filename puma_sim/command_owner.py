@@ -22,6 +22,8 @@ import time
 
 CONTROLLER = "/force_controller"
 RETRY_PERIOD = 0.2   # s before a publisher the graph did not name yet is looked up again
+UNNAMED = "an unnamed publisher"
+HANDSHAKE_NAMING = 1.0   # s the handshake waits for the graph to name the command publishers
 
 
 def _absolute(name: str) -> str:
@@ -42,11 +44,16 @@ class CommandOwnership:
         self._retry = {}        # gid -> monotonic time of the next lookup (name unknown)
         self.refused = {}       # node name (or gid text) -> refused messages
         self._names = {}        # gid -> node name, as last seen on the graph
+        self._next_names = 0.0
 
     def handshake(self, wait_for=()):
         """Lockstep's ready handshake: the command publishers of ``wait_for``'s nodes become the
         owners (else the only publisher on the graph; else the first to send decides)."""
         publishers = self._lookup()
+        end = time.monotonic() + HANDSHAKE_NAMING
+        while None in publishers.values() and time.monotonic() < end:
+            time.sleep(0.01)   # discovery names the nodes a moment after their endpoints
+            publishers = self._lookup()
         self._names.update(publishers)
         names = {_absolute(n) for n in wait_for}
         owners = {g: n for g, n in publishers.items() if n in names}
@@ -55,11 +62,22 @@ class CommandOwnership:
         if owners:
             self._own(owners, "at the lockstep handshake")
 
+    def _name(self, gid) -> str:
+        """The node of ``gid`` as the graph names it (looked up again, at most once per
+        RETRY_PERIOD, while discovery has not named it yet)."""
+        if self._names.get(gid) is None and time.monotonic() >= self._next_names:
+            self._next_names = time.monotonic() + RETRY_PERIOD
+            self._names.update(self._lookup())
+        return self._names.get(gid) or f"{UNNAMED} ({gid.hex()[:12]})"
+
+    def owner_names(self) -> str:
+        return ", ".join(sorted({self._name(g) for g in self.owners}))
+
     def _own(self, owners: dict, when: str):
         self.owners.update(owners)
         for gid in owners:
             self._decided[gid] = True
-        names = ", ".join(sorted(set(owners.values())))
+        names = ", ".join(sorted({self._name(g) for g in owners}))
         self._logger.info(f"takes /effort_controller/commands from {names} ({when}); "
                           "others are refused")
 
@@ -89,9 +107,9 @@ class CommandOwnership:
             if controller and gid not in controller:
                 self._own(controller, "the controller on the graph")
             else:
-                self._own({gid: name or "an unnamed publisher"}, "the first to send")
+                self._own({gid: name}, "the first to send")
                 return True
-        elif name is not None and name in self.owners.values() \
+        elif name is not None and name in {self._names.get(g) for g in self.owners} \
                 and not any(g in publishers for g in self.owners):
             self._own({gid: name}, "the controller again, with a new publisher")
             return True
@@ -103,9 +121,9 @@ class CommandOwnership:
         return False
 
     def _refuse(self, gid, name=None):
-        key = name or self._names.get(gid) or f"publisher {gid.hex()}"
+        key = name or self._name(gid)
         self.refused[key] = self.refused.get(key, 0) + 1
-        owners = ", ".join(sorted(set(self.owners.values())))
+        owners = self.owner_names()
         self._report.warning(
             f"foreign command {key}", f"command from {key} refused: puma_sim takes "
             f"/effort_controller/commands only from {owners} (parameters "

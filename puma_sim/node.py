@@ -122,6 +122,12 @@ STARTUP_DISCOVERY = 0.3  # s of wall time to find another simulator before publi
 WAIT_SLICE = 0.1       # s: lockstep waits in slices, so that shutdown is noticed
 RESET_WAIT = 2.0       # s: the reset service waits this long for the loop to apply the reset
 LATENCY_SAMPLES = 100_000  # state -> command latencies kept for the statistics
+# The command subscription's history: every publisher's messages share it (keep-last), so a
+# flood from a refused publisher would push the controller's command out of a short one before
+# the loop takes it; the loop takes every waiting message, so a deep one costs nothing otherwise
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10_000,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 
 class AnotherSimulator(RuntimeError):
     """Another node publishes /joint_states on this ROS domain."""
@@ -182,7 +188,7 @@ class SimNode(Node):
         self.joint_pub = self.create_publisher(JointState, "/joint_states", CONTROL_QOS)
         self.statistics_pub = self.create_publisher(DiagnosticStatus, "~/statistics", LATCHED_QOS)
         self.command_sub = self.create_subscription(
-            Float64MultiArray, "/effort_controller/commands", polled_callback, CONTROL_QOS,
+            Float64MultiArray, "/effort_controller/commands", polled_callback, COMMAND_QOS,
             callback_group=CallerPolled())
         self._poller = SubscriptionPoller(self, [self.command_sub])
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -323,14 +329,15 @@ class SimNode(Node):
 
     def _wait_for_answer(self, state) -> bool:
         """Lockstep: block until a command arrives (True); False on shutdown."""
-        waited = 0.0
+        # wall time, not slices: a flood of refused commands wakes the wait far more often
+        since = time.monotonic()
         while rclpy.ok(context=self.context):
             if self._take_commands(WAIT_SLICE):
                 return True
             self._report_another_simulator()
             if self._older is not None:
                 return False
-            waited += WAIT_SLICE
+            waited = time.monotonic() - since
             if waited >= self.config["lockstep_timeout"]:
                 self.counts["missing_answer_reports"] += 1
                 self.counts["republished_states"] += 1
@@ -341,7 +348,7 @@ class SimNode(Node):
                     "missing", f"lockstep: no command answers the joint state of "
                     f"t = {state.time:.3f} s after {waited:.1f} s; published it again, waiting "
                     f"({self.counts['missing_answer_reports']} reports so far)")
-                waited = 0.0
+                since = time.monotonic()
         return False
 
     def _pace(self, deadline) -> float:

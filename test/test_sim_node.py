@@ -487,10 +487,10 @@ def test_commands_from_a_second_publisher_are_refused_and_named(ros_env, control
         outputs.append(output)
         probe.close()
     assert runs[0].shape == (301, 12)
-    assert np.array_equal(runs[0], runs[1])
+    assert np.array_equal(runs[0], runs[1]), outputs[1]
     assert "command from /intruder refused" in outputs[1], outputs[1]
     assert "takes /effort_controller/commands from /sim_test_controller" in outputs[1]
-    assert "refused" not in outputs[0]
+    assert "command from" not in outputs[0]
 
 
 class _Lines:
