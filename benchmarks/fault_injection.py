@@ -729,8 +729,12 @@ def launcher_cli_errors(runner, _options):
     result = experiment("--sweep", f"trajectory:speed={many}", "-o", runner.work / "many")
     checks.append(("200-run sweep without --yes", one_line(result, "add --yes")
                    and "200 runs, about" in result.stdout))
-    proc = runner.start([BIN / "puma_experiment", short, "-o", runner.work / "interrupted"],
-                        "experiment_ctrl_c")
+    # SIGINT back to its default first: a shell's background job inherits it ignored
+    restore = "import os, signal, sys; signal.signal(2, signal.SIG_DFL); os.execv(sys.argv[1], " \
+              "sys.argv[1:])"
+    proc = runner.start([sys.executable, "-c", restore, BIN / "puma_experiment", short, "-o",
+                         runner.work / "interrupted", "--jobs", "1", "--domain-base",
+                         str(runner.domain)], "experiment_ctrl_c")
     time.sleep(8.0)
     code, out = runner.stop(proc, signal.SIGINT, 60.0)
     checks.append(("Ctrl-C of puma_experiment", code == 130 and "interrupted" in out

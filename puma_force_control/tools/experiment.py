@@ -490,24 +490,27 @@ def main(argv=None) -> int:
     try:
         return _main(argv)
     except KeyboardInterrupt:
-        print("puma_experiment: interrupted (Ctrl-C); the runs done so far are in "
-              "results.jsonl (--resume goes on from there)", file=sys.stderr)
+        print("puma_experiment: interrupted (Ctrl-C)", file=sys.stderr)
         return 130
     except (ValueError, OSError, yaml.YAMLError) as exc:
         print(f"puma_experiment: error: {exc}", file=sys.stderr)
         return 2
 
 
-def estimated_time(runs, jobs: int) -> float:
-    """Rough wall time (s) of ``runs`` through the real nodes on ``jobs`` parallel jobs."""
-    total = 0.0
-    for spec in runs:
+def estimated_time(runs, jobs: int, samples=5) -> float:
+    """Rough wall time (s) of ``runs`` through the real nodes on ``jobs`` parallel jobs, from the
+    sim time of a few of them (composing every run's file would take long for a big sweep)."""
+    if not runs:
+        return 0.0
+    picked = runs[::max(1, len(runs) // samples)][:samples]
+    sims = []
+    for spec in picked:
         try:
-            sim = _sim_duration(spec.params)
-        except (KeyError, ValueError, TypeError):
-            sim = 0.0
-        total += RUN_OVERHEAD + WALL_PER_SIM_SECOND * sim
-    return total / max(1, jobs)
+            sims.append(_sim_duration(inprocess.merged(spec.params)))
+        except (KeyError, ValueError, TypeError):   # the run refuses it itself, named
+            sims.append(0.0)
+    per_run = RUN_OVERHEAD + WALL_PER_SIM_SECOND * sum(sims) / len(sims)
+    return per_run * len(runs) / max(1, jobs)
 
 
 def confirm_sweep(runs, jobs: int, yes: bool, backend="nodes"):
