@@ -81,3 +81,20 @@ def test_task_timeline_of_the_discontinuous_circle():
     assert start == 0.0 and switch == pytest.approx(3.0) and end == pytest.approx(6.0)
     assert stop == pytest.approx(6.5)
     assert task_timeline(load_scenario("scenarios/line.yaml"))[2] is None
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--sweep", "trajectory:speed="], "--sweep 'trajectory:speed=': no values"),
+    (["--sweep", "nonsense"], "expected NODE:PARAMETER=V1,V2,..."),
+    (["-o", "/proc/puma_forbidden"], "-o /proc/puma_forbidden: cannot write there"),
+    (["--sweep", "trajectory:speed=" + ",".join(str(0.05 + 1e-4 * k) for k in range(60))],
+     "the sweep has 60 runs (more than 50): add --yes to run them all"),
+])
+def test_bad_experiment_input_ends_with_one_line(args, message, tmp_path, capsys, monkeypatch):
+    from puma_force_control.tools import experiment
+
+    monkeypatch.chdir(tmp_path)
+    code = experiment.main(["scenarios/line.yaml", *args])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and "Traceback" not in err
+    assert err.strip().count("\n") == 0, err
