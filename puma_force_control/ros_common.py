@@ -176,8 +176,16 @@ class SubscriptionPoller:
             raise ExternalShutdownException()
 
 
-# Fast DDS gids are 16 bytes; a TopicEndpointInfo may pad its endpoint_gid with zeros
+# Fast DDS gids are 16 bytes, the DDS GUID: the participant's 12-byte prefix (one per process's
+# context: every endpoint of a node shares it), then the entity id; a TopicEndpointInfo may pad
+# its endpoint_gid with zeros
 GID_SIZE = 16
+PARTICIPANT_PREFIX = 12
+
+
+def participant_of(gid):
+    """The participant (GUID prefix) of a gid from gid_bytes, or None."""
+    return None if gid is None else gid[:PARTICIPANT_PREFIX]
 
 
 def gid_bytes(gid):
@@ -203,6 +211,9 @@ def publisher_names(node, topic) -> dict:
 # counts to keep in step with the nodes' code. A recorder reads the simulator's publications
 # from it (BagRecorder ready_for).
 READY_TOPIC = "~/ready"
+# puma_launch gives each run an id in this environment variable; a node's ~/ready carries it
+# ("run"), so that the launcher tells its own run's nodes from a stale run's of the same names
+RUN_ID_ENV = "PUMA_RUN_ID"
 
 
 def announce_ready(node, publisher=None):
@@ -212,6 +223,8 @@ def announce_ready(node, publisher=None):
         publisher = node.create_publisher(String, READY_TOPIC, LATCHED_QOS)
     topics = {"subscriptions": sorted(sub.topic_name for sub in node.subscriptions),
               "publications": sorted(pub.topic_name for pub in node.publishers)}
+    if os.environ.get(RUN_ID_ENV):
+        topics["run"] = os.environ[RUN_ID_ENV]
     publisher.publish(String(data=json.dumps(topics)))
     return publisher
 

@@ -51,7 +51,8 @@ SHORT_TRAJECTORY = node_command("trajectory", "-p", "approach_time:=0.2", "-p", 
 DRIVER = """import json, sys
 from puma_force_control.tools import launch
 commands = [launch.NodeCommand(name, argv) for name, argv in json.loads(sys.argv[1])]
-sys.exit(launch.run(commands, grace=0.5, timeout=float(sys.argv[2]) or None))
+sys.exit(launch.run(commands, grace=0.5, timeout=float(sys.argv[2]) or None,
+                    **json.loads(sys.argv[3])))
 """
 
 
@@ -90,7 +91,7 @@ def wait_for_text(proc, pattern, timeout=15.0):
     return False
 
 
-def start_stand_in_launcher(tmp_path, env, nodes, timeout=0.0):
+def start_stand_in_launcher(tmp_path, env, nodes, timeout=0.0, **run_options):
     """The launcher's run() on nodes {name: python source or argv}."""
     commands = []
     for name, node in nodes.items():
@@ -99,8 +100,8 @@ def start_stand_in_launcher(tmp_path, env, nodes, timeout=0.0):
             script.write_text(node)
             node = [sys.executable, str(script)]
         commands.append((name, node))
-    return start_process([sys.executable, "-c", DRIVER, json.dumps(commands), str(timeout)], env,
-                         name="puma_launch")
+    return start_process([sys.executable, "-c", DRIVER, json.dumps(commands), str(timeout),
+                          json.dumps(run_options)], env, name="puma_launch")
 
 
 def assert_nothing_left(output):
@@ -456,21 +457,46 @@ except KeyboardInterrupt:
 """
 
 
-def test_a_launcher_refuses_a_domain_held_by_another_runs_trajectory(tmp_path, ros_env):
+def start_stale_trajectory(tmp_path, env):
     script = tmp_path / "stale.py"
     script.write_text(STALE_DONE)
-    stale = start_process([sys.executable, str(script)], ros_env, name="stale_trajectory")
-    try:
-        assert wait_for_text(stale, "done latched", 30.0), output_of(stale)
+    stale = start_process([sys.executable, str(script)], env, name="stale_trajectory")
+    assert wait_for_text(stale, "done latched", 30.0), output_of(stale)
+    return stale
+
+
+def test_a_launcher_refuses_a_domain_held_by_another_runs_trajectory(tmp_path, ros_env):
+    stale = start_stale_trajectory(tmp_path, ros_env)
+    try:   # a generous look at the graph: discovery is slow on a loaded machine
         proc = start_stand_in_launcher(tmp_path, ros_env, {
-            "puma_sim": SLEEPER, "force_controller": SLEEPER, "trajectory": SLEEPER})
-        proc.wait(60)
+            "puma_sim": SLEEPER, "force_controller": SLEEPER, "trajectory": SLEEPER},
+            occupancy_wait=20.0, linger=2.0)
+        proc.wait(90)
         code, output = stop_process(proc)
     finally:
         stop_process(stale)
     assert code == 1, output
+    assert "waiting up to 2 s for them to leave" in output
     assert "another run holds ROS domain" in output and "/trajectory already running" in output
     assert "task done" not in output and not started_pids(output)
+
+
+def test_a_stale_trajectorys_latched_done_is_not_this_runs(tmp_path, ros_env):
+    """Past the graph check (here skipped): the stale node's done does not end the run, the
+    run's own trajectory node's does."""
+    stale = start_stale_trajectory(tmp_path, ros_env)
+    try:
+        proc = start_stand_in_launcher(tmp_path, ros_env, {
+            "puma_sim": CLOCK, "force_controller": SLEEPER, "trajectory": SHORT_TRAJECTORY},
+            timeout=120.0, occupancy_wait=0.0, linger=0.0)
+        proc.wait(150)
+        code, output = stop_process(proc)
+    finally:
+        stop_process(stale)
+    assert code == 0, output
+    # the run's own done came after its trajectory node's end (0.5 s of sim time), not at once
+    done_at = output.index("[puma_launch] task done")
+    assert output.index("task done at 0.500 s") < done_at, output
 
 
 def test_stale_launcher_folders_are_removed_only_when_their_owner_is_dead(tmp_path):

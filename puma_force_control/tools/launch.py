@@ -33,13 +33,16 @@ Before any node starts the launcher checks what it can: the robot exists, every 
 parameter's type (a list's elements too) and range, the ``--record`` folder does not exist yet,
 the ``--view-port`` is free (else it names the process holding it); and it looks at the ROS
 graph for OCCUPANCY_WAIT s: nodes of the names it would start (or another puma_launch) already
-on the domain belong to another run, and it refuses naming them (a node SIGKILLed less than
-~20 s ago stays in the graph until its DDS lease ends). At start it also removes the
+on the domain belong to another run: it waits OCCUPANT_LINGER (25) s for them to leave (a node
+SIGKILLed a moment ago stays in the graph until its DDS lease ends, 20 s), then refuses naming
+them. At start it also removes the
 ``puma_launch_<pid>_*`` temporary folders of launchers that were killed (their pid is dead).
 
 Stopping: the launcher listens to /trajectory/done (latched) with a small rclpy node of its own,
-and takes only its own run's done: one from a publisher (its gid in the message's info) that was
-on the domain before the run, or from a node other than /trajectory, is ignored and named.
+and takes only its own run's done: it gives its nodes a run id (environment PUMA_RUN_ID), which
+their latched ~/ready carry, and a done counts only from the process (the publisher gid's DDS
+participant, in the message's info) whose /trajectory/ready names this run; a stale run's
+latched True is ignored.
 When the task is done, on Ctrl-C/SIGTERM, on ``--timeout`` (wall clock) or when any node exits
 first, it stops every node: SIGINT, then SIGTERM after ``--grace`` seconds, then SIGKILL after
 another grace period (the recorder gets RECORDER_GRACE, 30 s, each time: it writes what it holds
@@ -63,6 +66,7 @@ own) before the task was done ("recorder stopped cleanly ...": the bag holds the
 then), 124 on timeout, 128 + signal number when interrupted.
 """
 import argparse
+import json
 import os
 import shutil
 import signal
@@ -70,18 +74,20 @@ import subprocess
 import sys
 import threading
 import time
+import uuid
 from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, String
 
 from puma_force_control.paths import locate_config
 from puma_force_control.ros_common import (
     LATCHED_QOS,
+    RUN_ID_ENV,
     BackgroundNode,
     gid_bytes,
-    publisher_names,
+    participant_of,
 )
 from puma_force_control.scenario import (
     NODES,
@@ -252,48 +258,75 @@ class DoneListener(BackgroundNode):
     """Sets ``event`` when this run's trajectory node says True on /trajectory/done (an rclpy
     node on its own context).
 
-    Only this run's done counts: ``occupants()`` looks at the graph before any node starts
-    (another run's nodes there: the launcher refuses to start) and takes note of every done
-    publisher already on the domain; ``listen()`` then subscribes, and a done whose publisher
-    (its gid, from the message's info) was there before, or whose node on the graph is not
-    /trajectory, is ignored and named once (a stale node's latched True)."""
+    Only this run's done counts: the launcher gives its nodes a run id (RUN_ID_ENV), which the
+    trajectory node's latched ~/ready carries; a done counts only from the participant (the
+    gid's GUID prefix, ros_common.participant_of: the process) whose ready named this run. A
+    stale node's latched True is ignored and named. ``occupants()`` looks at the graph before
+    any node starts, for another run's nodes of the same names."""
 
-    def __init__(self, event: threading.Event, domain_id=None, output=None):
+    def __init__(self, event: threading.Event, domain_id=None, output=None, run_id=None):
         super().__init__("puma_launch", domain_id)
-        self._event, self._output = event, output or Output()
-        self._foreign = set()    # gids of the done publishers there before this run
+        self._event, self._output, self.run_id = event, output or Output(), run_id
+        self._ours, self._theirs = set(), set()   # participants whose ready names this run/not
+        self._done_from = set()                   # participants that said done
         self._ignored = set()
 
     def occupants(self, names, wait: float) -> list:
         """The nodes among ``names`` (and other launchers) seen on the domain within ``wait`` s
-        (discovery takes a moment), as /namespace/name; the done publishers found are foreign."""
+        (discovery takes a moment), as /namespace/name."""
         end = time.monotonic() + wait
-        found = []
         while True:
             nodes = self.node.get_node_names_and_namespaces()
             found = sorted({f"{ns.rstrip('/')}/{name}" for name, ns in nodes if name in names})
             launchers = sum(name == self.node.get_name() for name, _ in nodes)
             if launchers > 1:
                 found.append(f"{launchers - 1} other puma_launch")
-            self._foreign.update(publisher_names(self.node, DONE_TOPIC))
             if found or time.monotonic() >= end:
                 return found
             time.sleep(0.05)
 
+    def occupants_staying(self, names, linger: float) -> list:
+        """The occupants still there after up to ``linger`` s ([] as soon as they are gone)."""
+        end = time.monotonic() + linger
+        while True:
+            found = self.occupants(names, 0.0)
+            if not found or time.monotonic() >= end:
+                return found
+            time.sleep(0.2)
+
     def listen(self):
+        self.node.create_subscription(String, DONE_TOPIC.rsplit("/", 1)[0] + "/ready",
+                                      self._on_ready, LATCHED_QOS)
         self.node.create_subscription(Bool, DONE_TOPIC, self._on_done, LATCHED_QOS)
 
+    @staticmethod
+    def _participant(info):
+        return participant_of(gid_bytes((info.get("publisher_gid") or {}).get("data")))
+
+    def _on_ready(self, msg, info):
+        try:
+            run = json.loads(msg.data).get("run")
+        except (ValueError, AttributeError):
+            run = None
+        participant = self._participant(info)
+        if self.run_id is None or run == self.run_id or participant is None:
+            self._ours.add(participant)
+        else:
+            self._theirs.add(participant)
+        self._check()
+
     def _on_done(self, msg, info):
-        gid = gid_bytes((info.get("publisher_gid") or {}).get("data"))
-        owner = publisher_names(self.node, DONE_TOPIC).get(gid)
-        if gid in self._foreign or (owner is not None and owner != "/trajectory"):
-            if gid not in self._ignored:
-                self._ignored.add(gid)
-                self._output.info(f"ignored a /trajectory/done from {owner or 'a publisher'} "
-                                  "of before this run (not this run's trajectory node)")
-            return
         if msg.data:
+            self._done_from.add(self._participant(info))
+            self._check()
+
+    def _check(self):
+        if self._done_from & self._ours:
             self._event.set()
+        for stale in (self._done_from & self._theirs) - self._ignored:
+            self._ignored.add(stale)
+            self._output.info("ignored a /trajectory/done from a trajectory node of another "
+                              "run (its ~/ready names another run id)")
 
 
 def stop_all(children, grace: float, output: Output):
@@ -319,6 +352,10 @@ def stop_all(children, grace: float, output: Output):
 # s the launcher looks at the graph for another run's nodes before starting its own (discovery
 # on the loopback takes some 0.1-0.5 s; a loaded machine more)
 OCCUPANCY_WAIT = 1.5
+# s it waits for such nodes to leave before it refuses: a node SIGKILLed a moment ago stays in
+# the graph until its DDS participant's lease ends (Fast DDS: 20 s), and a campaign's next run on
+# the same domain must not fail for it
+OCCUPANT_LINGER = 25.0
 
 
 def node_names(commands) -> set:
@@ -330,7 +367,7 @@ def node_names(commands) -> set:
 
 
 def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None,
-        occupancy_wait=OCCUPANCY_WAIT) -> int:
+        occupancy_wait=OCCUPANCY_WAIT, linger=OCCUPANT_LINGER) -> int:
     """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code.
     Refuses (exit 1, naming them) when nodes of the same names already run on the domain."""
     output = output or Output()
@@ -342,9 +379,15 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
     received = []
     previous_handlers = {sig: signal.signal(sig, lambda signum, _: received.append(signum))
                          for sig in (signal.SIGINT, signal.SIGTERM)}
+    env[RUN_ID_ENV] = uuid.uuid4().hex   # the nodes' ~/ready carry it (DoneListener)
     listener = DoneListener(done, domain_id if domain_id is not None else _env_domain(env),
-                            output)
+                            output, env[RUN_ID_ENV])
     occupants = listener.occupants(node_names(commands), occupancy_wait)
+    if occupants and linger > 0:
+        output.info(f"{', '.join(occupants)} already on the domain: waiting up to {linger:g} s "
+                    "for them to leave (a node killed a moment ago stays in the graph until its "
+                    "DDS lease ends)")
+        occupants = listener.occupants_staying(node_names(commands), linger)
     if occupants:
         listener.close()
         for sig, handler in previous_handlers.items():
