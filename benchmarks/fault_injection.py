@@ -577,11 +577,15 @@ from puma_force_control.ros_common import CONTROL_QOS
 rclpy.init()
 node = rclpy.create_node("intruder")
 pub = node.create_publisher(Float64MultiArray, "/effort_controller/commands", CONTROL_QOS)
+while pub.get_subscription_count() == 0:   # once the sim hears it, else the burst is lost
+    rclpy.spin_once(node, timeout_sec=0.05)
 print("publishing", flush=True)
 sign = 1.0
-while rclpy.ok():
+for _ in range(50000):   # a burst as fast as it can (a sustained one only slows a lockstep run)
     sign = -sign
     pub.publish(Float64MultiArray(data=[sign * 50.0] * 6))
+print("flood over", flush=True)
+rclpy.spin(node)
 """
 
 

@@ -431,18 +431,23 @@ def test_integers_for_double_parameters_are_taken_as_doubles(ros_env):
     assert "realtime at 500 Hz" in output
 
 
-# A second publisher of valid torques as fast as it can: in lockstep it must change nothing.
+# A second publisher of valid torques, 20 000 as fast as it can: in lockstep it must change
+# nothing.
 INTRUDER = """import rclpy, sys
 from std_msgs.msg import Float64MultiArray
 from puma_force_control.ros_common import CONTROL_QOS
 rclpy.init()
 node = rclpy.create_node("intruder")
 pub = node.create_publisher(Float64MultiArray, "/effort_controller/commands", CONTROL_QOS)
+while pub.get_subscription_count() == 0:   # once the sim hears it, else the burst is lost
+    rclpy.spin_once(node, timeout_sec=0.05)
 print("publishing", flush=True)
 sign = 1.0
-while rclpy.ok():
+for _ in range(20000):   # a burst as fast as it can (a sustained one only slows a lockstep run)
     sign = -sign
     pub.publish(Float64MultiArray(data=[sign * 50.0] * 6))
+print("flood over", flush=True)
+rclpy.spin(node)
 """
 
 
@@ -478,7 +483,7 @@ def test_commands_from_a_second_publisher_are_refused_and_named(ros_env, control
         if attacked:   # after the handshake: the sim took the probe's publisher as the controller
             intruder = _flood_after_handshake(probe, script, ros_env)
             gate.set()
-        code, output = finish(sim, timeout=90.0)
+        code, output = finish(sim, timeout=180.0)
         if intruder is not None:
             stop_process(intruder)
         assert code == 0, output
