@@ -50,7 +50,10 @@ the reset service and the parameter services.
 
 Bad input never stops the sim: a command with the wrong length or a NaN/inf is rejected and the
 previous one held; finite torques beyond ``torque_limits`` are clamped, however large; a diverged
-physics state is reset.
+physics state is reset. Commands are taken only from the controller (puma_sim.command_owner:
+its publisher gid, from the lockstep handshake or the first to send; allowed_command_publishers
+and accept_any_command_publisher let others in); another publisher's are refused, named and
+counted (foreign_commands), and never release a lockstep step.
 
 Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
 fresh command / a held one / the watchdog's hold, rejected commands, clamped steps, missing-answer
