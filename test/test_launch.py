@@ -443,12 +443,14 @@ def test_a_sigkilled_launchers_nodes_die_with_it(tmp_path, ros_env):
     assert groups_gone(groups, 60.0), {g: live_pids_in_group(g) for g in groups}
 
 
+# A trajectory node of another run (its run id in PUMA_RUN_ID): done latched, and its ~/ready
 STALE_DONE = """import time, rclpy
 from std_msgs.msg import Bool
-from puma_force_control.ros_common import LATCHED_QOS
+from puma_force_control.ros_common import LATCHED_QOS, announce_ready
 rclpy.init()
 node = rclpy.create_node("trajectory")
 node.create_publisher(Bool, "/trajectory/done", LATCHED_QOS).publish(Bool(data=True))
+announce_ready(node)
 print("done latched", flush=True)
 try:
     rclpy.spin(node)
@@ -460,7 +462,8 @@ except KeyboardInterrupt:
 def start_stale_trajectory(tmp_path, env):
     script = tmp_path / "stale.py"
     script.write_text(STALE_DONE)
-    stale = start_process([sys.executable, str(script)], env, name="stale_trajectory")
+    stale = start_process([sys.executable, str(script)], {**env, "PUMA_RUN_ID": "an-old-run"},
+                          name="stale_trajectory")
     assert wait_for_text(stale, "done latched", 30.0), output_of(stale)
     return stale
 
@@ -482,21 +485,21 @@ def test_a_launcher_refuses_a_domain_held_by_another_runs_trajectory(tmp_path, r
 
 
 def test_a_stale_trajectorys_latched_done_is_not_this_runs(tmp_path, ros_env):
-    """Past the graph check (here skipped): the stale node's done does not end the run, the
-    run's own trajectory node's does."""
+    """Past the graph check (here skipped): the stale node's done does not end the run (its
+    nodes never say done: the run times out); the real trajectory's own done does end one
+    (test_stops_every_process_when_the_task_is_done)."""
     stale = start_stale_trajectory(tmp_path, ros_env)
     try:
         proc = start_stand_in_launcher(tmp_path, ros_env, {
-            "puma_sim": CLOCK, "force_controller": SLEEPER, "trajectory": SHORT_TRAJECTORY},
-            timeout=120.0, occupancy_wait=0.0, linger=0.0)
-        proc.wait(150)
+            "puma_sim": SLEEPER, "force_controller": SLEEPER, "trajectory": SLEEPER},
+            timeout=8.0, check_domain=False)
+        proc.wait(60)
         code, output = stop_process(proc)
     finally:
         stop_process(stale)
-    assert code == 0, output
-    # the run's own done came after its trajectory node's end (0.5 s of sim time), not at once
-    done_at = output.index("[puma_launch] task done")
-    assert output.index("task done at 0.500 s") < done_at, output
+    assert code == launch.EXIT_TIMEOUT, output
+    assert "ignored a /trajectory/done from a trajectory node of another run" in output
+    assert "task done" not in output
 
 
 def test_stale_launcher_folders_are_removed_only_when_their_owner_is_dead(tmp_path):

@@ -32,10 +32,10 @@ Every output line of a node is printed as ``[name] line``, interleaved as it arr
 Before any node starts the launcher checks what it can: the robot exists, every value has its
 parameter's type (a list's elements too) and range, the ``--record`` folder does not exist yet,
 the ``--view-port`` is free (else it names the process holding it); and it looks at the ROS
-graph for OCCUPANCY_WAIT s: nodes of the names it would start (or another puma_launch) already
-on the domain belong to another run: it waits OCCUPANT_LINGER (25) s for them to leave (a node
-SIGKILLed a moment ago stays in the graph until its DDS lease ends, 20 s), then refuses naming
-them. At start it also removes the
+graph for OCCUPANCY_WAIT s: nodes of the names it would start (or another puma_launch), or
+publishers of the loop's topics, already on the domain belong to another run: it waits
+OCCUPANT_LINGER (25) s for them to leave (a node SIGKILLed a moment ago stays in the graph
+until its DDS lease ends, 20 s), then refuses naming them. At start it also removes the
 ``puma_launch_<pid>_*`` temporary folders of launchers that were killed (their pid is dead).
 
 Stopping: the launcher listens to /trajectory/done (latched) with a small rclpy node of its own,
@@ -88,6 +88,7 @@ from puma_force_control.ros_common import (
     BackgroundNode,
     gid_bytes,
     participant_of,
+    publisher_names,
 )
 from puma_force_control.scenario import (
     NODES,
@@ -277,7 +278,13 @@ class DoneListener(BackgroundNode):
         end = time.monotonic() + wait
         while True:
             nodes = self.node.get_node_names_and_namespaces()
-            found = sorted({f"{ns.rstrip('/')}/{name}" for name, ns in nodes if name in names})
+            found = {f"{ns.rstrip('/')}/{name}" for name, ns in nodes if name in names}
+            # endpoints are discovered before the nodes' names: a publisher of a loop topic is
+            # another run's too
+            for topic in OCCUPIED_TOPICS:
+                for name in publisher_names(self.node, topic).values():
+                    found.add(name or f"a publisher of {topic}")
+            found = sorted(found)
             launchers = sum(name == self.node.get_name() for name, _ in nodes)
             if launchers > 1:
                 found.append(f"{launchers - 1} other puma_launch")
@@ -351,7 +358,10 @@ def stop_all(children, grace: float, output: Output):
 
 # s the launcher looks at the graph for another run's nodes before starting its own (discovery
 # on the loopback takes some 0.1-0.5 s; a loaded machine more)
-OCCUPANCY_WAIT = 1.5
+OCCUPANCY_WAIT = 3.0
+# topics only a run's own nodes publish: a publisher of one on the domain is another run's
+OCCUPIED_TOPICS = ("/clock", "/joint_states", "/effort_controller/commands", DONE_TOPIC,
+                   "/reference/trajectory")
 # s it waits for such nodes to leave before it refuses: a node SIGKILLed a moment ago stays in
 # the graph until its DDS participant's lease ends (Fast DDS: 20 s), and a campaign's next run on
 # the same domain must not fail for it
@@ -367,9 +377,10 @@ def node_names(commands) -> set:
 
 
 def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None,
-        occupancy_wait=OCCUPANCY_WAIT, linger=OCCUPANT_LINGER) -> int:
+        occupancy_wait=OCCUPANCY_WAIT, linger=OCCUPANT_LINGER, check_domain=True) -> int:
     """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code.
-    Refuses (exit 1, naming them) when nodes of the same names already run on the domain."""
+    Refuses (exit 1, naming them) when another run's nodes are on the domain (``check_domain``:
+    the look at the graph; off only for a test of the done listener behind it)."""
     output = output or Output()
     env = dict(os.environ if env is None else env)
     env.setdefault("PYTHONUNBUFFERED", "1")   # node logs arrive line by line
@@ -382,7 +393,7 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
     env[RUN_ID_ENV] = uuid.uuid4().hex   # the nodes' ~/ready carry it (DoneListener)
     listener = DoneListener(done, domain_id if domain_id is not None else _env_domain(env),
                             output, env[RUN_ID_ENV])
-    occupants = listener.occupants(node_names(commands), occupancy_wait)
+    occupants = listener.occupants(node_names(commands), occupancy_wait) if check_domain else []
     if occupants and linger > 0:
         output.info(f"{', '.join(occupants)} already on the domain: waiting up to {linger:g} s "
                     "for them to leave (a node killed a moment ago stays in the graph until its "
