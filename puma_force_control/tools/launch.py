@@ -31,7 +31,7 @@ Every output line of a node is printed as ``[name] line``, interleaved as it arr
 
 Before any node starts the launcher checks what it can: the robot exists, every value has its
 parameter's type (a list's elements too) and range, the ``--record`` folder does not exist yet,
-the ``--view-port`` is free (else it names the process holding it); and it looks at the ROS
+the ``--view-port`` asked for is free (else it names the process holding it); and it looks at the ROS
 graph for OCCUPANCY_WAIT s: nodes of the names it would start (or another puma_launch), or
 publishers of the loop's topics, already on the domain belong to another run: it waits
 OCCUPANT_LINGER (25) s for them to leave (a node SIGKILLed a moment ago stays in the graph
@@ -516,8 +516,8 @@ def main(argv=None) -> int:
             check_run_file(params_file)
             port = (DEFAULT_VIEW_PORT if args.view_port is None else args.view_port) \
                 if viewed else None
-            if port:
-                check_port_free(port)
+            if args.view_port:   # the port asked for, or none (the default may move on)
+                check_port_free(args.view_port)
             if args.record and Path(args.record).exists():
                 raise ValueError(f"--record {args.record}: it exists already (the recorder writes "
                                  "a new folder): remove it or choose another")
