@@ -159,16 +159,49 @@ class SubscriptionPoller:
 
     def take(self, sub):
         """The next message waiting on ``sub``, or None."""
+        taken = self.take_with_info(sub)
+        return None if taken is None else taken[0]
+
+    def take_with_info(self, sub):
+        """(message, rmw message info) of the next message waiting on ``sub``, or None; the
+        info's ``publisher_gid`` names the publisher (``gid_bytes``)."""
         try:
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            return sub.handle.take_message(sub.msg_type, sub.raw)
         except (RuntimeError, TypeError, AttributeError):
             self._raise_if_shut_down()
             raise
-        return None if taken is None else taken[0]
 
     def _raise_if_shut_down(self):
         if not self._context.ok():
             raise ExternalShutdownException()
+
+
+# Fast DDS gids are 16 bytes, the DDS GUID: the participant's 12-byte prefix (one per process's
+# context: every endpoint of a node shares it), then the entity id; a TopicEndpointInfo may pad
+# its endpoint_gid with zeros
+GID_SIZE = 16
+PARTICIPANT_PREFIX = 12
+
+
+def participant_of(gid):
+    """The participant (GUID prefix) of a gid from gid_bytes, or None."""
+    return None if gid is None else gid[:PARTICIPANT_PREFIX]
+
+
+def gid_bytes(gid):
+    """A publisher's gid as comparable bytes: from a message info's ``publisher_gid['data']``
+    (bytes) or a TopicEndpointInfo's ``endpoint_gid`` (a list of ints); None stays None."""
+    if gid is None:
+        return None
+    return bytes(gid)[:GID_SIZE]
+
+
+def publisher_names(node, topic) -> dict:
+    """{gid bytes: /namespace/name} of the publishers of ``topic`` on the graph; the name is
+    None while discovery has the endpoint but not yet its node's name."""
+    return {gid_bytes(i.endpoint_gid): None if "_NODE_NAME_UNKNOWN_" in i.node_name
+            else f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+            for i in node.get_publishers_info_by_topic(topic)}
 
 
 # ~/ready (std_msgs/String, latched): a node's topics, {"subscriptions": [...], "publications":
@@ -178,6 +211,9 @@ class SubscriptionPoller:
 # counts to keep in step with the nodes' code. A recorder reads the simulator's publications
 # from it (BagRecorder ready_for).
 READY_TOPIC = "~/ready"
+# puma_launch gives each run an id in this environment variable; a node's ~/ready carries it
+# ("run"), so that the launcher tells its own run's nodes from a stale run's of the same names
+RUN_ID_ENV = "PUMA_RUN_ID"
 
 
 def announce_ready(node, publisher=None):
@@ -187,6 +223,8 @@ def announce_ready(node, publisher=None):
         publisher = node.create_publisher(String, READY_TOPIC, LATCHED_QOS)
     topics = {"subscriptions": sorted(sub.topic_name for sub in node.subscriptions),
               "publications": sorted(pub.topic_name for pub in node.publishers)}
+    if os.environ.get(RUN_ID_ENV):
+        topics["run"] = os.environ[RUN_ID_ENV]
     publisher.publish(String(data=json.dumps(topics)))
     return publisher
 

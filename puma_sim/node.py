@@ -59,7 +59,10 @@ the reset service and the parameter services.
 Bad input never stops the sim: a command with the wrong length or a NaN/inf is rejected and the
 previous one held (in lockstep a rejected command does not answer the step: the sim waits on for
 a valid one); finite torques beyond ``torque_limits`` are clamped, however large; a diverged
-physics state is reset.
+physics state is reset. Commands are taken only from the controller (puma_sim.command_owner:
+its publisher gid, from the lockstep handshake or the first to send; allowed_command_publishers
+and accept_any_command_publisher let others in); another publisher's are refused, named and
+counted (foreign_commands), and never release a lockstep step.
 
 Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
 fresh command / a held one / the watchdog's hold, rejected commands, clamped steps, missing-answer
@@ -107,14 +110,17 @@ from puma_force_control.ros_common import (
     declare_robot_parameters,
     fill_pose,
     fill_wrench,
+    gid_bytes,
     main_with_help,
     polled_callback,
+    publisher_names,
     ready_topics,
     run_with_spinner,
     seconds_to_stamp,
     set_thread_priority,
 )
 from puma_sim import force_guard
+from puma_sim.command_owner import CommandOwnership
 from puma_sim.config import SIM_PARAMETERS, SUMMARY, check_config, make_world
 from puma_sim.world import PhysicsDivergence
 
@@ -127,6 +133,12 @@ STARTUP_DISCOVERY = 0.3  # s of wall time to find another simulator before publi
 WAIT_SLICE = 0.1       # s: lockstep waits in slices, so that shutdown is noticed
 RESET_WAIT = 2.0       # s: the reset service waits this long for the loop to apply the reset
 LATENCY_SAMPLES = 100_000  # state -> command latencies kept for the statistics
+# The command subscription's history: every publisher's messages share it (keep-last), so a
+# flood from a refused publisher would push the controller's command out of a short one before
+# the loop takes it; the loop takes every waiting message, so a deep one costs nothing otherwise
+COMMAND_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10_000,
+                         reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.VOLATILE)
 
 class AnotherSimulator(RuntimeError):
     """Another node publishes /joint_states on this ROS domain."""
@@ -151,6 +163,7 @@ class SimNode(Node):
              "published_states", "force_guard_steps", "force_bound_exceeded_steps"), 0)
         self.counts["peak_contact_force"] = 0.0
         self._create_interfaces()
+        self._ownership = self._command_ownership()
         self._command = np.zeros(self.model.dof)
         self._fresh = False              # a valid command arrived since the last step
         self._last_fresh_time = -math.inf
@@ -190,7 +203,7 @@ class SimNode(Node):
         self.joint_pub = self.create_publisher(JointState, "/joint_states", CONTROL_QOS)
         self.statistics_pub = self.create_publisher(DiagnosticStatus, "~/statistics", LATCHED_QOS)
         self.command_sub = self.create_subscription(
-            Float64MultiArray, "/effort_controller/commands", polled_callback, CONTROL_QOS,
+            Float64MultiArray, "/effort_controller/commands", polled_callback, COMMAND_QOS,
             callback_group=CallerPolled())
         self._poller = SubscriptionPoller(self, [self.command_sub])
         self.create_service(Trigger, "~/reset", self._on_reset)
@@ -218,6 +231,8 @@ class SimNode(Node):
         # lockstep; in real time too when peers are named (a recorder must not miss the start)
         if (lockstep or self.config["lockstep_wait_for"]) and not self._wait_for_peers():
             return 1 if self._older else 0
+        if lockstep:
+            self._ownership.handshake(self.config["lockstep_wait_for"])
         self._start_wall = time.perf_counter()
         self._next_statistics = self._start_wall + STATISTICS_PERIOD
         deadline = self._start_wall
@@ -330,14 +345,15 @@ class SimNode(Node):
 
     def _wait_for_answer(self, state) -> bool:
         """Lockstep: block until a command arrives (True); False on shutdown."""
-        waited = 0.0
+        # wall time, not slices: a flood of refused commands wakes the wait far more often
+        since = time.monotonic()
         while rclpy.ok(context=self.context):
             if self._take_commands(WAIT_SLICE):
                 return True
             self._report_another_simulator()
             if self._older is not None:
                 return False
-            waited += WAIT_SLICE
+            waited = time.monotonic() - since
             if waited >= self.config["lockstep_timeout"]:
                 self.counts["missing_answer_reports"] += 1
                 self.counts["republished_states"] += 1
@@ -348,7 +364,7 @@ class SimNode(Node):
                     "missing", f"lockstep: no command answers the joint state of "
                     f"t = {state.time:.3f} s after {waited:.1f} s; published it again, waiting "
                     f"({self.counts['missing_answer_reports']} reports so far)")
-                waited = 0.0
+                since = time.monotonic()
         return False
 
     def _pace(self, deadline) -> float:
@@ -387,14 +403,33 @@ class SimNode(Node):
         if not self._poller.wait(timeout):
             return False
         received = False
-        while (msg := self._poller.take(self.command_sub)) is not None:
-            if not self._accept(msg.data):
+        while (taken := self._poller.take_with_info(self.command_sub)) is not None:
+            msg, info = taken
+            # only the owner's valid commands answer a step (issue 19 HIGH 5, MED 8)
+            if not self._from_owner(info) or not self._accept(msg.data):
                 continue
             if self._state_published_at is not None:
                 self._latencies.append(time.perf_counter() - self._state_published_at)
                 self._state_published_at = None
             received = True
         return received
+
+    def _command_ownership(self) -> CommandOwnership:
+        """Whose commands this sim takes (puma_sim.command_owner): the controller it handshook
+        with, those of allowed_command_publishers, or anyone with
+        accept_any_command_publisher."""
+        self.counts["foreign_commands"] = 0
+        return CommandOwnership(
+            lambda: publisher_names(self, "/effort_controller/commands"), self.report,
+            self.get_logger(), self.config["allowed_command_publishers"],
+            self.config["accept_any_command_publisher"])
+
+    def _from_owner(self, info) -> bool:
+        """Is this command from a publisher the sim takes commands from? (refused ones named)"""
+        if self._ownership.accepts(gid_bytes((info.get("publisher_gid") or {}).get("data"))):
+            return True
+        self.counts["foreign_commands"] += 1
+        return False
 
     def _accept(self, data) -> bool:
         """True if ``data`` became the held command; False if it was rejected (and said so)."""

@@ -98,3 +98,20 @@ def test_every_stability_entry_has_a_prediction_on_the_arm_at_its_start_pose():
         assert all(v > 0.0 and "arm" in how for v, how in values), entry["gain"]
         if entry["gain"] in ("stiffness.k_f", "admittance.kp"):  # the sampling limit: ~1/T
             assert values[1][0] < 0.5 * values[0][0], (entry["gain"], values)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--sweep", "trajectory:speed="], "--sweep 'trajectory:speed=': no values"),
+    (["--sweep", "nonsense"], "expected NODE:PARAMETER=V1,V2,..."),
+    (["-o", "/proc/puma_forbidden"], "-o /proc/puma_forbidden: cannot write there"),
+    (["--sweep", "trajectory:speed=" + ",".join(str(0.05 + 1e-4 * k) for k in range(60))],
+     "the sweep has 60 runs (more than 50): add --yes to run them all"),
+])
+def test_bad_experiment_input_ends_with_one_line(args, message, tmp_path, capsys, monkeypatch):
+    from puma_force_control.tools import experiment
+
+    monkeypatch.chdir(tmp_path)
+    code = experiment.main(["scenarios/line.yaml", *args])
+    err = capsys.readouterr().err
+    assert code == 2 and message in err and "Traceback" not in err
+    assert err.strip().count("\n") == 0, err

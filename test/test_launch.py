@@ -3,6 +3,7 @@ import json
 import os
 import re
 import signal
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -50,7 +51,8 @@ SHORT_TRAJECTORY = node_command("trajectory", "-p", "approach_time:=0.2", "-p", 
 DRIVER = """import json, sys
 from puma_force_control.tools import launch
 commands = [launch.NodeCommand(name, argv) for name, argv in json.loads(sys.argv[1])]
-sys.exit(launch.run(commands, grace=0.5, timeout=float(sys.argv[2]) or None))
+sys.exit(launch.run(commands, grace=0.5, timeout=float(sys.argv[2]) or None,
+                    **json.loads(sys.argv[3])))
 """
 
 
@@ -89,7 +91,7 @@ def wait_for_text(proc, pattern, timeout=15.0):
     return False
 
 
-def start_stand_in_launcher(tmp_path, env, nodes, timeout=0.0):
+def start_stand_in_launcher(tmp_path, env, nodes, timeout=0.0, **run_options):
     """The launcher's run() on nodes {name: python source or argv}."""
     commands = []
     for name, node in nodes.items():
@@ -98,8 +100,8 @@ def start_stand_in_launcher(tmp_path, env, nodes, timeout=0.0):
             script.write_text(node)
             node = [sys.executable, str(script)]
         commands.append((name, node))
-    return start_process([sys.executable, "-c", DRIVER, json.dumps(commands), str(timeout)], env,
-                         name="puma_launch")
+    return start_process([sys.executable, "-c", DRIVER, json.dumps(commands), str(timeout),
+                          json.dumps(run_options)], env, name="puma_launch")
 
 
 def assert_nothing_left(output):
@@ -532,3 +534,153 @@ def test_the_sim_bounds_the_contact_force_of_a_realtime_run_under_load(tmp_path,
     assert "within the sim's max_contact_force" in result, result
     assert peak <= 200.0
     assert code == 0 or (code == launch.EXIT_RESULT and "LOST" in result), output[-2000:]
+
+
+# --- supervision (issue 19) ---------------------------------------------------------------------
+
+def groups_gone(groups, timeout):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if all(not live_pids_in_group(g) for g in groups):
+            return True
+        time.sleep(0.1)
+    return False
+
+
+def test_a_sigkilled_launchers_nodes_die_with_it(tmp_path, ros_env):
+    # PARENT's grandchild ignores SIGINT and SIGTERM: only the watchdog's SIGKILL of its group
+    # stops it; the sleepers end on the parent-death SIGINT
+    proc = start_stand_in_launcher(tmp_path, ros_env, {
+        "puma_sim": SLEEPER, "force_controller": PARENT, "trajectory": SLEEPER})
+    assert wait_for_text(proc, r"(?m)^\[force_controller\] grandchild \d+$", 30.0), output_of(proc)
+    assert wait_for_text(proc, r"(?m)^\[trajectory\] ready$"), output_of(proc)
+    groups = list(started_pids(output_of(proc)).values())
+    assert len(groups) == 3
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(10)
+    assert groups_gone(groups, 60.0), {g: live_pids_in_group(g) for g in groups}
+
+
+# A trajectory node of another run (its run id in PUMA_RUN_ID): done latched, and its ~/ready
+STALE_DONE = """import time, rclpy
+from std_msgs.msg import Bool
+from puma_force_control.ros_common import LATCHED_QOS, announce_ready
+rclpy.init()
+node = rclpy.create_node("trajectory")
+node.create_publisher(Bool, "/trajectory/done", LATCHED_QOS).publish(Bool(data=True))
+announce_ready(node)
+print("done latched", flush=True)
+try:
+    rclpy.spin(node)
+except KeyboardInterrupt:
+    pass
+"""
+
+
+def start_stale_trajectory(tmp_path, env):
+    script = tmp_path / "stale.py"
+    script.write_text(STALE_DONE)
+    stale = start_process([sys.executable, str(script)], {**env, "PUMA_RUN_ID": "an-old-run"},
+                          name="stale_trajectory")
+    assert wait_for_text(stale, "done latched", 30.0), output_of(stale)
+    return stale
+
+
+def test_a_launcher_refuses_a_domain_held_by_another_runs_trajectory(tmp_path, ros_env):
+    stale = start_stale_trajectory(tmp_path, ros_env)
+    try:   # a generous look at the graph: discovery is slow on a loaded machine
+        proc = start_stand_in_launcher(tmp_path, ros_env, {
+            "puma_sim": SLEEPER, "force_controller": SLEEPER, "trajectory": SLEEPER},
+            occupancy_wait=20.0, linger=2.0)
+        proc.wait(90)
+        code, output = stop_process(proc)
+    finally:
+        stop_process(stale)
+    assert code == 1, output
+    assert "waiting up to 2 s for them to leave" in output
+    assert "another run holds ROS domain" in output and "/trajectory already running" in output
+    assert "task done" not in output and not started_pids(output)
+
+
+def test_a_stale_trajectorys_latched_done_is_not_this_runs(tmp_path, ros_env):
+    """Past the graph check (here skipped): the stale node's done does not end the run (its
+    nodes never say done: the run times out); the real trajectory's own done does end one
+    (test_stops_every_process_when_the_task_is_done)."""
+    stale = start_stale_trajectory(tmp_path, ros_env)
+    try:
+        proc = start_stand_in_launcher(tmp_path, ros_env, {
+            "puma_sim": SLEEPER, "force_controller": SLEEPER, "trajectory": SLEEPER},
+            timeout=8.0, check_domain=False)
+        proc.wait(60)
+        code, output = stop_process(proc)
+    finally:
+        stop_process(stale)
+    assert code == launch.EXIT_TIMEOUT, output
+    assert "ignored a /trajectory/done from a trajectory node of another run" in output
+    assert "task done" not in output
+
+
+def test_stale_launcher_folders_are_removed_only_when_their_owner_is_dead(tmp_path):
+    from puma_force_control.tools import supervision
+
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    stale = tmp_path / f"puma_launch_{dead.pid}_abc"
+    alive = tmp_path / f"puma_launch_{os.getppid()}_def"
+    unnamed = tmp_path / "puma_launch_xyz"
+    for folder in (stale, alive, unnamed):
+        folder.mkdir()
+        (folder / "run.yaml").write_text("x")
+    assert supervision.clean_stale_folders(tmp_path) == [stale]
+    assert not stale.exists() and alive.exists() and unnamed.exists()
+
+
+def test_a_recorder_that_stops_cleanly_is_not_a_death(tmp_path, ros_env):
+    proc = start_stand_in_launcher(tmp_path, ros_env, {
+        "recorder": "print('recording', flush=True)\n", "puma_sim": SLEEPER,
+        "force_controller": SLEEPER, "trajectory": SLEEPER})
+    proc.wait(60)
+    code, output = stop_process(proc)
+    assert code == launch.EXIT_INCOMPLETE, output
+    assert "recorder stopped cleanly (exit code 0) before the task was done" in output
+    assert "died" not in output
+    assert_nothing_left(output)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--robot", "nosuchrobot"], "robot: "),
+    (["--record", "{existing}"], "it exists already"),
+])
+def test_the_launcher_checks_before_starting_any_node(tmp_path, ros_env, extra, message):
+    existing = tmp_path / "bag"
+    existing.mkdir()
+    argv = [a.format(existing=existing) for a in extra]
+    proc = start_process(node_command("puma_launch") + [str(short_line_scenario(tmp_path))]
+                         + argv, ros_env)
+    proc.wait(60)
+    code, output = stop_process(proc)
+    assert code == 1 and message in output, output
+    assert not started_pids(output) and "Traceback" not in output
+
+
+def test_a_list_parameter_with_elements_of_the_wrong_type_is_refused_before_start(tmp_path):
+    sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
+    sections["puma_sim"]["ros__parameters"]["torque_limits"] = ["a", "b", "c", "d", "e", "f"]
+    scenario = tmp_path / "bad.yaml"
+    scenario.write_text(yaml.safe_dump(sections))
+    params_file = launch.compose_file(scenario, tmp_path)
+    with pytest.raises(ValueError, match="puma_sim parameter torque_limits"):
+        launch.check_run_file(params_file)
+
+
+def test_a_view_port_in_use_is_refused_naming_its_holder():
+    import socket
+
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        with pytest.raises(OSError, match=rf"--view-port {port}: the port is taken \(held by "
+                           rf"pid {os.getpid()}"):
+            launch.check_port_free(port)
+    launch.check_port_free(port)   # free again
