@@ -8,7 +8,13 @@ only (set them in the params file's ``/**`` section, which every node reads).
 """
 from puma_force_control import geometry
 from puma_force_control.parameters import FromRobot, ParameterError, ParameterSpec, robot_parameter
-from puma_sim.world import ContactParameters, SensorParameters, SimWorld, steps_per_control
+from puma_sim.world import (
+    PHYSICS_SUBSTEPS,
+    ContactParameters,
+    SensorParameters,
+    SimWorld,
+    steps_per_control,
+)
 
 MODES = ("lockstep", "realtime")
 PUBLISHED_TOPICS = ("/clock", "/ft_sensor/wrench", "/contact/wrench", "/tip_pose", "/joint_states")
@@ -28,9 +34,7 @@ SIM_PARAMETERS = (
     ParameterSpec("rate_hz", 1000.0, "step rate (Hz): the grid of the states' stamps; the "
                   "control period is a whole number of steps", 10.0, 10000.0,
                   read_only=True),
-    # 16: the convergence study's choice (docs/convergence.md): the smallest N whose stability
-    # boundaries move < 5 % and steady forces < 1 % at 2N
-    ParameterSpec("physics_substeps", 16, "PyBullet integration steps per step of 1/rate_hz (the "
+    ParameterSpec("physics_substeps", PHYSICS_SUBSTEPS, "PyBullet integration steps per step of 1/rate_hz (the "
                   "physics substep is 1 / (rate_hz physics_substeps)); the default is the "
                   "convergence study's choice (docs/convergence.md)", 1, 1000, read_only=True),
     ParameterSpec("clock_rate_hz", 100.0, "/clock publishing rate (Hz); rate_hz must be a whole "

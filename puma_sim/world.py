@@ -81,6 +81,9 @@ PYBULLET_SPEED_CLAMP = 10.0 * DIVERGENCE_SPEED
 
 
 _ZERO3 = np.zeros(3)
+# PyBullet steps per step: the convergence study's choice (docs/convergence.md), the smallest
+# number whose stability boundaries move < 5 % and steady forces < 1 % at twice as many
+PHYSICS_SUBSTEPS = 16
 
 
 class PhysicsDivergence(RuntimeError):
@@ -237,7 +240,8 @@ class SimWorld:
     live in one process: every PyBullet call names this world's physics client.
     """
 
-    def __init__(self, model=None, *, rate_hz=1000.0, control_period=None, physics_substeps=1,
+    def __init__(self, model=None, *, rate_hz=1000.0, control_period=None,
+                 physics_substeps=PHYSICS_SUBSTEPS,
                  surfaces=(), contact=ContactParameters(), sensor=SensorParameters(),
                  torque_limits=None, initial_joint_positions=None, gui=False):
         """``model``: a robot model (robots.RobotModel; default the thesis PUMA): its URDF, joint

@@ -29,6 +29,7 @@ from puma_force_control.ros_common import (
     wrench_to_arrays,
 )
 from puma_force_control.rotations import rotation_error
+from puma_sim.config import SIM_PARAMETERS
 from puma_sim.world import SimWorld
 
 from ros_helpers import Probe, node_command, start_process, stop_process
@@ -217,11 +218,14 @@ def test_lockstep_gravity_hold_then_fall_as_the_model_predicts(ros_env, controll
     q0 = np.array(states[0.0].position)
     held = np.array([m.position for t, m in states.items() if t <= hold])
     assert np.abs(held - q0).max() < 1e-3
-    # fall: integrate the model from the state at `hold` as PyBullet does (semi-implicit Euler)
+    # fall: integrate the model from the state at `hold` as PyBullet does (semi-implicit Euler,
+    # the sim's physics_substeps per 1 ms step)
+    substeps = next(s.default for s in SIM_PARAMETERS if s.name == "physics_substeps")
+    h = 1e-3 / substeps
     q, qd = np.array(states[hold].position), np.array(states[hold].velocity)
-    for _ in range(round(fall * 1000)):
-        qd = qd + 1e-3 * MODEL.forward_dynamics(q, qd, np.zeros(6))
-        q = q + 1e-3 * qd
+    for _ in range(round(fall * 1000) * substeps):
+        qd = qd + h * MODEL.forward_dynamics(q, qd, np.zeros(6))
+        q = q + h * qd
     end = states[round(hold + fall, 6)]
     assert np.abs(np.array(end.position) - q0).max() > 0.05
     assert np.array(end.position) == pytest.approx(q, abs=1e-9)
@@ -275,12 +279,12 @@ def test_lockstep_bad_commands_and_a_missing_answer(ros_env, controller):
         seen[t] += 1
         if t == silent_at and seen[t] == 1:
             return None  # no answer: after lockstep_timeout the sim publishes this state again
-        if t in bad:
-            # a bad command does not answer the step (issue 19 MED 8): the valid one after it
+        if t in (0.010, 0.011):
+            # an invalid command does not answer the step (issue 19 MED 8): the valid one after
+            # it does (the clamped ones of 0.012 and 0.013 are valid: each is the answer itself)
             probe.wait_for(lambda: probe.command_pub.get_subscription_count() > 0, 5.0, 0.001)
             probe.send(bad[t])
-            if t in (0.010, 0.011):
-                return G0
+            return G0
         return bad.get(t, G0)
 
     probe = controller(law)
@@ -322,7 +326,11 @@ def test_lockstep_a_nan_flood_never_answers_a_step(ros_env, controller):
     thread = threading.Thread(target=spam, daemon=True)
     thread.start()
     try:
-        sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.3", "lockstep_timeout:=5.0")
+        # every publisher's commands are taken here (else the flood, a foreign publisher, is
+        # refused before its commands are even checked:
+        # test_commands_from_a_second_publisher_are_refused_and_named)
+        sim = start_sim(ros_env, "mode:=lockstep", "duration:=0.3", "lockstep_timeout:=5.0",
+                        "accept_any_command_publisher:=true")
         code, output = finish(sim, timeout=120.0)
     finally:
         stop.set()

@@ -150,9 +150,11 @@ def test_zero_torques_fall_as_the_model_predicts(model):
         q, qd = world.state.q.copy(), np.zeros(6)
         for _ in range(300):
             state = world.step(np.zeros(6))
-            # PyBullet integrates semi-implicit Euler: velocity first, then position
-            qd = qd + world.dt * model.forward_dynamics(q, qd, np.zeros(6))
-            q = q + world.dt * qd
+            # PyBullet integrates semi-implicit Euler: velocity first, then position, at each of
+            # the step's physics substeps
+            for _ in range(world.physics_substeps):
+                qd = qd + world.physics_dt * model.forward_dynamics(q, qd, np.zeros(6))
+                q = q + world.physics_dt * qd
         assert np.abs(state.q - world.initial_joint_positions).max() > 1.0  # it did fall
         assert state.q == pytest.approx(q, abs=1e-9)
         assert state.qd == pytest.approx(qd, abs=1e-8)
@@ -182,7 +184,8 @@ def test_malformed_torques_are_refused():
 
 def test_divergence_is_detected_and_reset_recovers(model):
     stiff = ContactParameters(sensor_stiffness=1e9, environment_stiffness=1e9)
-    with SimWorld(surfaces=surfaces_for("planar"), contact=stiff) as world:
+    # one substep a step: a 1e9 N/m wall blows the integration up (the default's substeps hold it)
+    with SimWorld(surfaces=surfaces_for("planar"), contact=stiff, physics_substeps=1) as world:
         world.reset(pose_at(model, (WALL_X + 0.001, 0.0, 0.0)))
         with pytest.raises(PhysicsDivergence, match="joint speed"):
             for _ in range(100):
@@ -303,7 +306,8 @@ def test_control_period_must_be_whole_physics_steps(period):
 
 def test_divergence_inside_a_control_period_keeps_the_clock_on_its_grid(model):
     stiff = ContactParameters(sensor_stiffness=1e9, environment_stiffness=1e9)
-    with SimWorld(surfaces=surfaces_for("planar"), contact=stiff, control_period=0.004) as world:
+    with SimWorld(surfaces=surfaces_for("planar"), contact=stiff, control_period=0.004,
+                  physics_substeps=1) as world:
         world.reset(pose_at(model, (WALL_X + 0.001, 0.0, 0.0)))
         with pytest.raises(PhysicsDivergence):
             for _ in range(50):
