@@ -270,3 +270,102 @@ def test_every_robots_urdf_loads_with_its_meshes_from_its_file_and_from_a_bag(ro
     from_file = load_urdf(load_robot(robot).urdf)
     from_bag = load_urdf(RobotTopics(robot, get_typestore(Stores.ROS2_KILTED)).description)
     assert len(from_file.scene.geometry) == len(from_bag.scene.geometry) > 0
+
+
+def test_gain_sliders_are_logarithmic_with_the_thesis_gains_mid_slider():
+    from puma_force_control.view.scene import from_decades, log_slider_range
+
+    for value in (0.0008, 0.01):   # the thesis' admittance kp and ki, declared [0, 1], [0, 10]
+        lo, hi = log_slider_range(value, 0.0, 10.0)
+        assert (lo + hi) / 2 == pytest.approx(np.log10(value))
+        assert (lo, hi) == pytest.approx((np.log10(value) - 1, np.log10(value) + 1))
+        assert from_decades((lo + hi) / 2) == pytest.approx(value)
+    assert log_slider_range(0.5, 0.0, 1.0) == pytest.approx((np.log10(0.05), 0.0))   # capped
+    assert log_slider_range(0.002, 0.001, 1.0)[0] == pytest.approx(-3.0)   # the declared low
+    assert log_slider_range(0.0, 0.0, 10.0) == pytest.approx((-2.0, 1.0))  # three decades
+    assert log_slider_range(1.0, 0.0, 1.0) == pytest.approx((-1.0, 0.0))
+    assert from_decades(np.log10(0.0008) + 0.01) == 0.000819   # 3 significant digits
+
+
+def test_the_force_plot_spans_at_least_2_n_or_a_tenth_of_f_d():
+    # a 0.05 N ripple about 15 N: the plot spans 2 N (not 14.95-15.05 N), F_D in it
+    low, high = draw.force_plot_range(15.0 + 0.025 * np.sin(np.arange(100)), np.full(100, 15.0))
+    assert high - low == pytest.approx(2.0, abs=0.2) and low < 14.9 and high > 15.1
+    low, high = draw.force_plot_range(np.full(10, 50.0), np.full(10, 50.0))   # 10 % of 50 N
+    assert high - low == pytest.approx(5.0, abs=0.5) and low < 50.0 < high
+    low, high = draw.force_plot_range(np.linspace(0.0, 30.0, 10), np.full(10, 15.0))
+    assert low <= 0.0 and high >= 30.0 and high - low < 35.0   # a wide one: its extent
+    assert draw.force_plot_range([], []) == (0.0, draw.MIN_FORCE_SPAN)
+
+
+def test_the_websocket_origin_rule():
+    from puma_force_control.view.origin import origin_allowed
+
+    assert origin_allowed("http://localhost:8080", "localhost:8080")
+    assert origin_allowed("http://127.0.0.1:8080", "127.0.0.1:8080")
+    assert origin_allowed("http://localhost:9000", "localhost:9000")   # an SSH forward
+    assert origin_allowed(None, "localhost:8080")                      # no browser page
+    assert not origin_allowed("http://evil.example", "localhost:8080")
+    assert not origin_allowed("http://localhost:3000", "localhost:8080")   # another local page
+    # DNS rebinding: the page's own origin, but not a loopback name
+    assert not origin_allowed("http://evil.example:8080", "evil.example:8080")
+    assert origin_allowed("http://evil.example:8080", "evil.example:8080",
+                          allowed=["http://evil.example:8080/"])
+    assert origin_allowed("http://10.0.0.5:8080", "10.0.0.5:8080", bind_host="10.0.0.5")
+    assert not origin_allowed("http://10.0.0.5:8080", "10.0.0.5:8080", bind_host="0.0.0.0")
+    assert not origin_allowed("null", "localhost:8080")
+
+
+def test_a_websocket_from_a_foreign_origin_is_refused_by_a_real_view_server():
+    """A raw websocket client (the websockets package viser serves with): the page's own origin
+    gets the panel's messages, a foreign one HTTP 403 and nothing."""
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    from puma_force_control.robots import load_robot
+    from puma_force_control.view.scene import ViewScene, load_urdf
+
+    model = load_robot("puma560_thesis")
+    scene = ViewScene(bag_mode_config({"port": 0}), load_urdf(model.urdf), model.task, ["test"])
+    try:
+        port = scene.server.get_port()
+        uri = f"ws://127.0.0.1:{port}"
+        protocols = ["viser-v" + __import__("viser").__version__]
+        with connect(uri, origin=f"http://127.0.0.1:{port}", subprotocols=protocols,
+                     open_timeout=30) as ws:
+            assert ws.recv(timeout=30)   # the scene and the panel come
+        with pytest.raises(InvalidStatus) as refused:
+            connect(uri, origin="http://evil.example", subprotocols=protocols, open_timeout=30)
+        assert refused.value.response.status_code == 403
+        assert scene.refused_origins == ["http://evil.example"]
+    finally:
+        scene.close()
+
+
+def test_a_finished_live_page_turns_into_a_timeline_on_a_real_viser_server():
+    from puma_force_control.robots import load_robot
+    from puma_force_control.view.scene import Controls, ViewScene, load_urdf
+
+    class NoControls(Controls):
+        laws = ("admittance", "hybrid")
+
+        def gains(self, law):
+            return []
+
+    model = load_robot("puma560_thesis")
+    scene = ViewScene(bag_mode_config({"port": 0}), load_urdf(model.urdf), model.task, ["test"],
+                      controls=NoControls())
+    try:
+        buffer = pressing_run(RunBuffer(joint_history=True))
+        scene.render(buffer.frame())
+        playback = Playback(buffer.start_time, buffer.latest_time, playing=False)
+        playback.seek(playback.end)
+        scene.show_timeline(playback, "the task is done")
+        assert scene.controls is None and scene.timeline is playback
+        scene.render(buffer.frame(playback.time()))
+        assert scene.play_button.label == "Replay"   # at the end: a play starts it again
+        assert scene.time_slider.max == pytest.approx(buffer.latest_time)
+        scene._toggle()
+        assert playback.playing and playback.time() < 0.5 and scene.play_button.label == "Pause"
+    finally:
+        scene.close()

@@ -39,6 +39,7 @@ from puma_force_control.view.config import (
 )
 from puma_force_control.view.data import Playback, RunBuffer, add_message, load_bag
 
+DONE_TOPIC = "/trajectory/done"   # latched: the task is done (the trajectory node's)
 SIM_SURFACE_PARAMETERS = ("robot", "surface", "wall_x", "centre_y", "centre_z", "seam_y")
 SERVICE_TIMEOUT = 2.0   # s: a parameter or reset call that takes longer is reported as failed
 SIM_POLL_PERIOD = 1.0   # s between two reads of the simulator's parameters until they come
@@ -104,25 +105,56 @@ def run_bag(bag, config) -> int:
     scene.set_surfaces(surfaces, source)
     print(f"puma_view: open {scene.url} in a browser (bag {bag}, {robot}); Ctrl-C to stop",
           flush=True)
-    shown, started = [None], [False]
+    step = PlaybackStep(scene, playback, timeline.buffer, config["window"], autoplay=True)
+    watcher = FirstBrowser(scene)
 
-    def step():
-        if not started[0] and scene.watched:   # the first browser sees it from the start
-            started[0] = True
-            playback.play()
-            scene.play_button.label = "Pause"
-        t = playback.time()
-        if t != shown[0] and scene.due():
-            scene.render(timeline.buffer.frame(t, config["window"]))
-            shown[0] = t
+    def both():
+        watcher.check()
+        step()
 
     try:
-        _loop(1.0 / config["rate_hz"], step, lambda: True)
+        _loop(1.0 / config["rate_hz"], both, lambda: True)
     except KeyboardInterrupt:
         pass
     finally:
         scene.close()
     return 0
+
+
+class FirstBrowser:
+    """Says once, on stdout, that a browser has the page open (``puma_launch --view-wait``
+    starts the run on this line)."""
+
+    LINE = "puma_view: a browser is watching"
+
+    def __init__(self, scene):
+        self.scene, self.seen = scene, False
+
+    def check(self):
+        if not self.seen and self.scene.watched:
+            self.seen = True
+            print(self.LINE, flush=True)
+
+
+class PlaybackStep:
+    """One step of a timeline's view (a bag, a finished live run): draw the frame at the
+    playback's time when it changed; ``autoplay``: play from the start once a browser watches
+    (so that the first one sees the run from its beginning)."""
+
+    def __init__(self, scene, playback, buffer, window, autoplay):
+        self.scene, self.playback, self.buffer, self.window = scene, playback, buffer, window
+        self.autoplay = autoplay
+        self.shown = None
+
+    def __call__(self):
+        if self.autoplay and self.scene.watched:
+            self.autoplay = False
+            self.playback.seek(self.playback.start)
+            self.playback.play()
+        t = self.playback.time()
+        if t != self.shown and self.scene.due():
+            self.scene.render(self.buffer.frame(t, self.window))
+            self.shown = t
 
 
 # -- live mode (ROS) ---------------------------------------------------------------------------------
@@ -135,7 +167,7 @@ def run_live(args) -> int:
     from rclpy.parameter_client import AsyncParameterClient
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
-    from std_msgs.msg import String
+    from std_msgs.msg import Bool, String
     from std_srvs.srv import Trigger
     from trajectory_msgs.msg import MultiDOFJointTrajectory
 
@@ -222,7 +254,7 @@ def run_live(args) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
         return 1
-    buffer = RunBuffer()
+    buffer = RunBuffer(joint_history=True)   # the poses drawn (one per view update): a replay
     polled = CallerPolled()
     subscriptions = {
         topic: node.create_subscription(msg_type, topic, polled_callback, best_effort(depth),
@@ -234,6 +266,8 @@ def run_live(args) -> int:
     poller = SubscriptionPoller(node, subscriptions.values())
     node.create_subscription(String, f"{config['controller']}/active_algorithm",
                              lambda msg: buffer.set_algorithm(msg.data), LATCHED_QOS)
+    done = threading.Event()
+    node.create_subscription(Bool, DONE_TOPIC, lambda msg: msg.data and done.set(), LATCHED_QOS)
     controls = RosControls(node, config["controller"], config["sim"])
     scene = ViewScene(config, load_urdf(model.urdf), model.task, [
         f"**puma_view** · live · robot `{model.name}`",
@@ -241,6 +275,13 @@ def run_live(args) -> int:
     announce_ready(node)
     print(f"puma_view: open {scene.url} in a browser (live, {model.name}); Ctrl-C to stop",
           flush=True)
+
+    def drain_away():
+        """A finished run's view takes no more samples (the nodes stop; a new run needs a new
+        view): drop what still arrives."""
+        for subscription in subscriptions.values():
+            while poller.take(subscription) is not None:
+                pass
 
     def drain():
         got = False
@@ -252,8 +293,32 @@ def run_live(args) -> int:
 
     sim = SimParameters(AsyncParameterClient(node, config["sim"]))
     law_shown, fresh = [None], [False]
+    watcher = FirstBrowser(scene)
+    finished = []   # the PlaybackStep of the finished run, once the task is done
+
+    def finish():
+        """The task is done: the page keeps the run, with a timeline, until the view stops."""
+        start, end = buffer.start_time, buffer.latest_time
+        playback = Playback(start, end, playing=False)
+        playback.seek(end)   # the whole run drawn; Replay (or the slider) goes through it again
+        scene.show_timeline(playback, f"the task is done: the run's {end - start:.2f} s with a "
+                            "timeline; the controls are gone with the run's nodes")
+        print(f"puma_view: the task is done; {scene.url} keeps showing the finished run with a "
+              "timeline; Ctrl-C to stop", flush=True)
+        # a browser that comes only now sees the run played from its start
+        finished.append(PlaybackStep(scene, playback, buffer, config["window"],
+                                     autoplay=not watcher.seen))
 
     def step():
+        watcher.check()
+        if finished:
+            drain_away()
+            finished[0]()
+            return
+        if done.is_set() and config["hold"] and buffer.start_time is not None:
+            drain()   # what came before the done message
+            finish()
+            return
         if sim.poll():
             values = sim.values
             note = f"from {config['sim']}'s parameters"

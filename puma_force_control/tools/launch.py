@@ -1,7 +1,8 @@
 """puma_launch: run one scenario as plain processes (ROS launch is not available).
 
     puma_launch SCENARIO.yaml [--algorithm LAW] [--robot ROBOT] [--compose] [--domain-id N]
-                              [--record DIR] [--view] [--view-port PORT] [--timeout S] [--grace S]
+                              [--record DIR] [--view] [--view-port PORT] [--[no-]view-wait]
+                              [--[no-]view-hold] [--timeout S] [--grace S]
 
 
 SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
@@ -22,7 +23,11 @@ the run's file (its ``robot`` for the bag's /robot_description and /tf), and a l
 until it records every topic of the three. With ``--view`` the 3D view in the browser, ``puma_view
 --ros-args --params-file RUN.yaml -p port:=PORT`` (default 8080), runs beside them (it prints the
 page's URL; the robot comes from ``/**``), and a lockstep sim also waits for it, so that the view
-draws the run from t = 0. Every section is checked before anything starts: a section that names no
+draws the run from t = 0. ``--view-wait`` (the default when stdin is a terminal) starts the
+three nodes only once a browser has the page open (the view prints "a browser is watching"), so
+that the run is watched from t = 0. After the task the view keeps serving the finished run (the
+page with a timeline, as ``puma_view --bag``) until Ctrl-C, the other nodes stopped
+(``--no-view-hold``: the launcher stops it with them). Every section is checked before anything starts: a section that names no
 node of the scenario (a typo), or one that is not a mapping with ``ros__parameters``, is refused
 naming it. Console scripts are taken from the launcher's own directory (bin/ of a pip install,
 lib/puma_force_control/ of colcon), then from the directory of the running Python, then from PATH.
@@ -76,6 +81,7 @@ from puma_force_control.scenario import (
 CONTAINER = "puma_container"   # the three nodes in one process (--compose)
 DONE_TOPIC = "/trajectory/done"
 DEFAULT_VIEW_PORT = 8080
+VIEW_WATCHED = "puma_view: a browser is watching"   # nodes.view.FirstBrowser's line
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
 EXIT_DIED, EXIT_TIMEOUT = 1, 124
@@ -93,6 +99,8 @@ class NodeCommand:
     name: str
     argv: list
     grace: float = None   # s between its stop signals; None: the launcher's --grace
+    wait_for: str = None  # start the later commands once this one printed a line with this
+    hold: bool = False    # kept running after the task is done, until a signal
 
 
 def find_executable(name: str) -> str:
@@ -127,10 +135,12 @@ def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None,
     return path
 
 
-def scenario_commands(params_file: Path, record_dir=None, view_port=None, compose=False) -> list:
+def scenario_commands(params_file: Path, record_dir=None, view_port=None, compose=False,
+                      view_wait=False, view_hold=False) -> list:
     """The processes of a composed params file, recorder (and view) first so they see every topic
-    appear; ``view_port``: with puma_view serving on that port; ``compose``: the three nodes as
-    one puma_container process."""
+    appear; ``view_port``: with puma_view serving on that port (``view_wait``: the nodes start
+    once a browser watches; ``view_hold``: it serves the finished run after the task);
+    ``compose``: the three nodes as one puma_container process."""
     with open(params_file, encoding="utf-8") as f:
         check_sections(yaml.safe_load(f) or {}, params_file)
     commands = []
@@ -143,8 +153,10 @@ def scenario_commands(params_file: Path, record_dir=None, view_port=None, compos
         commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file]),
                                     grace=RECORDER_GRACE))
     if view_port is not None:
-        commands.append(NodeCommand(VIEW, [find_executable(VIEW)] + _params_args([params_file])
-                                    + ["-p", f"port:={int(view_port)}"]))
+        commands.append(NodeCommand(
+            VIEW, [find_executable(VIEW)] + _params_args([params_file])
+            + ["-p", f"port:={int(view_port)}", "-p", f"hold:={str(bool(view_hold)).lower()}"],
+            wait_for=VIEW_WATCHED if view_wait else None, hold=view_hold))
     if compose:
         return commands + [NodeCommand(CONTAINER, [find_executable(CONTAINER)]
                                        + _params_args([params_file]))]
@@ -182,7 +194,9 @@ class Child:
 
     def __init__(self, command: NodeCommand, env: dict, output: Output):
         self.name, self.grace = command.name, command.grace
+        self.command = command
         self.killed = False
+        self.waited_line = threading.Event()   # command.wait_for was printed
         self.proc = subprocess.Popen(
             command.argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True)
@@ -193,6 +207,8 @@ class Child:
     def _forward(self, output: Output):
         for text in self.proc.stdout:
             output.line(f"[{self.name}]", text)
+            if self.command.wait_for and self.command.wait_for in text:
+                self.waited_line.set()
 
     def exit_code(self):
         return self.proc.poll()
@@ -248,8 +264,11 @@ def stop_all(children, grace: float, output: Output):
         child.finish(grace)
 
 
-def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None) -> int:
-    """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code."""
+def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None,
+        after_done=None) -> int:
+    """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code.
+    A command with ``hold`` outlives the done task: the others are stopped, ``after_done()`` is
+    called, and it runs on until a signal (or its own exit)."""
     output = output or Output()
     env = dict(os.environ if env is None else env)
     env.setdefault("PYTHONUNBUFFERED", "1")   # node logs arrive line by line
@@ -263,7 +282,17 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
     children = []
     code, reason = EXIT_DIED, "launcher failed"
     try:
-        code, reason = _start_and_wait(commands, env, output, children, done, received, timeout)
+        code, reason = _start_and_wait(commands, env, output, children, done, received, timeout,
+                                       grace)
+        held = [c for c in children if c.command.hold and c.exit_code() is None]
+        if code == 0 and held:
+            stop_all([c for c in children if c not in held], grace, output)
+            if after_done is not None:
+                after_done()
+            output.info(f"task done; {', '.join(c.name for c in held)} keeps running (the "
+                        "finished run with a timeline): Ctrl-C to stop")
+            while not received and all(c.exit_code() is None for c in held):
+                time.sleep(POLL_PERIOD)
     finally:
         output.info(f"{reason}: stopping all nodes")
         stop_all(children, grace, output)
@@ -277,7 +306,8 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
     return code
 
 
-def _start_and_wait(commands, env, output, children, done, received, timeout):
+def _start_and_wait(commands, env, output, children, done, received, timeout, grace=5.0):
+    deadline = None if timeout is None else time.monotonic() + timeout
     for command in commands:
         try:
             children.append(Child(command, env, output))
@@ -285,7 +315,19 @@ def _start_and_wait(commands, env, output, children, done, received, timeout):
             return EXIT_DIED, f"cannot start {command.name}: {exc}"
         output.info(f"started {command.name} (pid {children[-1].proc.pid}): "
                     f"{' '.join(command.argv)}")
-    return _wait(children, done, received, timeout)
+        if command.wait_for:
+            output.info(f"waiting for {command.name}: '{command.wait_for}' before starting the "
+                        "others (--no-view-wait: do not wait)")
+            child = children[-1]
+            while not child.waited_line.wait(POLL_PERIOD):
+                if child.exit_code() is not None:
+                    return EXIT_DIED, f"node {child.name} died (exit code {child.exit_code()})"
+                if received:
+                    return 128 + received[0], f"interrupted by {signal.Signals(received[0]).name}"
+                if deadline is not None and time.monotonic() > deadline:
+                    return EXIT_TIMEOUT, f"timed out after {timeout} s"
+    return _wait(children, done, received,
+                 None if deadline is None else max(0.0, deadline - time.monotonic()))
 
 
 def _wait(children, done, received, timeout):
@@ -336,6 +378,12 @@ def parse_args(argv=None):
                         "in the browser (it prints the URL)")
     parser.add_argument("--view-port", type=int, metavar="PORT", help="with --view: the page's "
                         f"port (default {DEFAULT_VIEW_PORT}; 0: any free one)")
+    parser.add_argument("--view-wait", action=argparse.BooleanOptionalAction, default=None,
+                        help="with --view: start the run once a browser has the page open "
+                        "(default: when stdin is a terminal)")
+    parser.add_argument("--view-hold", action=argparse.BooleanOptionalAction, default=True,
+                        help="with --view: after the task, keep serving the finished run (a "
+                        "timeline) until Ctrl-C (default: yes)")
     parser.add_argument("--timeout", type=float, help="stop after this many wall-clock seconds")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds between SIGINT, SIGTERM and SIGKILL (default 5)")
@@ -360,18 +408,31 @@ def main(argv=None) -> int:
                 record = Path(args.record)
                 record.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(params_file, record.parent / f"{record.name}.run.yaml")
-            commands = scenario_commands(params_file, args.record, port, args.compose)
+            view_wait = sys.stdin.isatty() if args.view_wait is None else args.view_wait
+            commands = scenario_commands(params_file, args.record, port, args.compose,
+                                         view_wait=viewed and view_wait,
+                                         view_hold=viewed and args.view_hold)
         except (OSError, ValueError, yaml.YAMLError) as exc:
             _error(str(exc))
             return EXIT_DIED
-        code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace)
-        if args.record:
-            recover_bag(Path(args.record))
-        if code == 0 and args.record and not args.no_result:
-            try:
-                print(f"{LOG_PREFIX} {result_line(args.record, params_file)}", flush=True)
-            except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
-                pass
+        reported = []
+
+        def report(done=True):
+            """The bag rebuilt if need be, and the run's result line (once)."""
+            if reported:
+                return
+            reported.append(True)
+            if args.record:
+                recover_bag(Path(args.record))
+            if done and args.record and not args.no_result:
+                try:
+                    print(f"{LOG_PREFIX} {result_line(args.record, params_file)}", flush=True)
+                except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is done
+                    pass
+
+        code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace,
+                   after_done=report)
+        report(code == 0)
         return code
 
 

@@ -19,7 +19,14 @@ VIEW_PARAMETERS = (
     ParameterSpec("port", 8080, "TCP port of the page (http://HOST:PORT); 0 = any free port",
                   0, 65535, read_only=True),
     ParameterSpec("host", "127.0.0.1", "address the page is served on (0.0.0.0: every "
-                  "interface)", read_only=True),
+                  "interface; safer: keep 127.0.0.1 and forward the port over SSH)",
+                  read_only=True),
+    ParameterSpec("allowed_origins", [], "page origins (http://name:port) whose websocket is "
+                  "accepted besides the page's own on a loopback address (or on host); any "
+                  "other browser page is refused", read_only=True, kind="str_list"),
+    ParameterSpec("hold", True, "live: when /trajectory/done says the task is done, keep "
+                  "serving the finished run with a timeline (as --bag does) until stopped",
+                  read_only=True),
     ParameterSpec("rate_hz", MAX_RATE_HZ, "scene updates per second (the plots get a third "
                   "of them)", 1.0, MAX_RATE_HZ, read_only=True),
     ParameterSpec("window", 5.0, "length of the live plots' sliding window (s of sim time)", 0.5,

@@ -4,6 +4,7 @@
   drawn path and the page's colour bar (``colour_bar_html``) share;
 * ``force_arrow``: the contact force as an arrow from the tip (start, end) and where its label goes;
 * ``surface_box``: a geometry.Surface (a box face) as a box's centre, size and orientation;
+* ``force_plot_range``: the force plot's y range, never narrower than a minimum span;
 * ``segments``: a polyline as line segments (N - 1, 2, 3) with per-point colours;
 * ``Chunks``: a growing polyline cut into fixed chunks, so that a scene update re-sends only the
   chunks that changed (the last one, as a path grows), not the whole path.
@@ -58,6 +59,28 @@ def force_arrow(tip, force, scale: float) -> Arrow:
     end = tip + scale * force
     return Arrow(start=tip, end=end, label_position=end + 0.01 * np.array([0.0, 0.0, 1.0]),
                  magnitude=magnitude, visible=magnitude >= MIN_ARROW_FORCE)
+
+
+MIN_FORCE_SPAN = 2.0        # N: the force plot spans at least this ...
+MIN_FORCE_SPAN_FRACTION = 0.1   # ... and this fraction of |F_D|
+
+
+def force_plot_range(force, desired) -> tuple:
+    """(low, high) N of the force plot over the shown samples of the force and |F_D|: their
+    extent, widened about its middle to at least the larger of 10 % of |F_D| and 2 N (a 0.05 N
+    ripple about 15 N must not fill the plot), rounded out to a step of a tenth of the span
+    (so that the range changes, and the plot is redrawn, only now and then)."""
+    values = np.concatenate([np.ravel(force), np.ravel(desired)])
+    values = values[np.isfinite(values)]
+    if not len(values):
+        return (0.0, MIN_FORCE_SPAN)
+    low, high = float(values.min()), float(values.max())
+    span = max(high - low, MIN_FORCE_SPAN,
+               MIN_FORCE_SPAN_FRACTION * float(np.max(np.abs(np.ravel(desired)), initial=0.0)))
+    middle = 0.5 * (low + high)
+    low, high = min(low, middle - span / 2), max(high, middle + span / 2)
+    step = 10.0 ** np.floor(np.log10(span / 10.0))
+    return (float(np.floor(low / step) * step), float(np.ceil(high / step) * step))
 
 
 @dataclass(frozen=True)

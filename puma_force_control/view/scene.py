@@ -28,6 +28,7 @@ from viser.extras import ViserUrdf
 
 from puma_force_control.rotations import matrix_to_quaternion
 from puma_force_control.view import draw
+from puma_force_control.view.origin import checking_origins
 
 PATH_CHUNK = 250               # points per chunk of the drawn and reference paths
 PLOT_EVERY = 3                 # plots get every third scene update
@@ -36,6 +37,9 @@ SPEEDS = ("0.1", "0.25", "0.5", "1", "2", "4")
 REFERENCE_COLOUR = (120, 120, 120)
 ARROW_COLOUR = (220, 40, 40)
 SURFACE_COLOUR = (170, 185, 210)
+# px: both plots and the panel above them fit a 1400 x 900 window (issue 22)
+FORCE_PLOT_HEIGHT, ERROR_PLOT_HEIGHT = 170, 140
+LOG_STEP = 0.01                # a gain slider's step in decades
 
 
 @dataclass(frozen=True)
@@ -87,6 +91,31 @@ def load_urdf(source) -> yourdfpy.URDF:
     return yourdfpy.URDF.load(io.StringIO(source), filename_handler=mesh_path)
 
 
+def log_slider_range(value: float, low: float, high: float) -> tuple:
+    """(from, to) in decades (log10) of a gain's logarithmic slider: a decade each side of
+    ``value`` within the declared range [low, high] (its positive part), so that the current
+    value sits mid-slider (the thesis' kp 0.0008 in [0, 1] would sit at the left end of a linear
+    one); for a value <= 0, the three decades below ``high``. The number box beside it takes any
+    value of the range, 0 too."""
+    top = np.log10(high) if high > 0 else 0.0
+    if value > 0:
+        centre = float(np.log10(value))
+        lo, hi = centre - 1.0, min(centre + 1.0, top)
+        if low > 0:
+            lo = max(lo, float(np.log10(low)))
+    else:
+        lo, hi = top - 3.0, top
+    if hi - lo < 2 * LOG_STEP:   # the value at an end of a narrow range: still a usable slider
+        lo = hi - 1.0
+    return float(lo), float(hi)
+
+
+def from_decades(x: float) -> float:
+    """The gain at slider position ``x`` (decades), to 3 significant digits (a slider moves in
+    steps of LOG_STEP decades: more digits would be noise)."""
+    return float(f"{10.0 ** x:.3g}")
+
+
 def slider_step(value: float, low: float, high: float) -> float:
     """A step fine enough for ``value`` (a hundredth of its order of magnitude; a millionth of
     the range for 0) and at most 10^6 steps over the range; the slider's number field takes any
@@ -103,8 +132,13 @@ class ViewScene:
     def __init__(self, config, urdf, placement, title_lines, controls=None, timeline=None,
                  server=None):
         self.config = config
-        self.server = server or viser.ViserServer(host=config["host"], port=config["port"],
-                                                  verbose=False)
+        self.refused_origins = []
+        if server is None:
+            with checking_origins(config.get("allowed_origins", ()), config["host"],
+                                  refused=self._refused):
+                server = viser.ViserServer(host=config["host"], port=config["port"],
+                                           verbose=False)
+        self.server = server
         self.controls, self.timeline = controls, timeline
         self._lock = threading.Lock()
         self._frames = 0
@@ -114,11 +148,17 @@ class ViewScene:
         self._reference_chunks = draw.Chunks(PATH_CHUNK)
         self._gain_handles = []
         self._law = None
+        self._plot_range = None
         self._surfaces = []
         self._sent = {}
         self._last_render = -float("inf")
         self._build_scene(urdf, placement)
         self._build_panel(title_lines)
+
+    def _refused(self, origin):
+        self.refused_origins.append(origin)
+        print(f"puma_view: refused a websocket from the page origin {origin} (not this view's; "
+              "allowed_origins lets more in)", flush=True)
 
     @property
     def url(self) -> str:
@@ -173,7 +213,13 @@ class ViewScene:
                     f"/surfaces/{box.name}", dimensions=box.size, position=box.centre,
                     wxyz=box.wxyz, color=SURFACE_COLOUR, opacity=0.55))
             names = ", ".join(s.name for s in surfaces) or "none"
-            self.surfaces_note.content = f"surfaces: {names} ({source})"
+            self.surfaces_note.content = self._note_html(f"surfaces: {names} ({source})")
+
+    @staticmethod
+    def _note_html(text):
+        """A note that folds anywhere (a long path has no spaces to break at)."""
+        return (f'<div style="padding: 0 0.5em; font-size: 0.85em; overflow-wrap: anywhere">'
+                f'{html.escape(text)}</div>')
 
     def _pose_arm(self, joints):
         if joints is None or joints == self._last_joints:
@@ -227,7 +273,7 @@ class ViewScene:
         gui = self.server.gui
         gui.configure_theme(control_width="large")
         gui.add_markdown("  \n".join(title_lines))
-        self.surfaces_note = gui.add_markdown("surfaces: not known yet")
+        self.surfaces_note = gui.add_html(self._note_html("surfaces: not known yet"))
         self.readout = gui.add_html(self._readout_html(None, None, None, None))
         if self.controls is not None:
             self._build_controls()
@@ -240,13 +286,14 @@ class ViewScene:
             series=({"label": "t (s)"},
                     {"label": "F along F_D (N)", "stroke": "#d62728", "width": 2},
                     {"label": "|F_D| (N)", "stroke": "#1f77b4", "dash": [6, 4], "width": 2}),
-            title=f"force, last {window:g} s", scales={"x": {"time": False}}, aspect=2.0)
+            title=f"force, last {window:g} s", scales={"x": {"time": False}},
+            height=FORCE_PLOT_HEIGHT)
         self.error_plot = gui.add_uplot(
             data=(np.zeros(2), np.zeros(2)),
             series=({"label": "t (s)"},
                     {"label": "|tip - reference| (mm)", "stroke": "#2ca02c", "width": 2}),
             title=f"tip position error, last {window:g} s", scales={"x": {"time": False}},
-            aspect=2.5)
+            height=ERROR_PLOT_HEIGHT)
 
     def _readout_html(self, t, force, desired, law):
         def number(value, digits):
@@ -260,7 +307,8 @@ class ViewScene:
 
     def _build_controls(self):
         gui = self.server.gui
-        with gui.add_folder("Controls"):
+        self.controls_folder = gui.add_folder("Controls")
+        with self.controls_folder:
             self.law_dropdown = gui.add_dropdown("law", tuple(self.controls.laws))
             self.status = gui.add_html(self._status_html(""))
             self.gains_folder = gui.add_folder("gains")
@@ -280,6 +328,7 @@ class ViewScene:
         if event.client is None:   # set by the view itself (the controller's active law)
             return
         name = self.law_dropdown.value
+        self.status.content = self._status_html(f"law {name}: asking the controller")
         reason = self.controls.set_algorithm(name)
         self._show_status(reason, f"law {name}")
         if reason and self._law is not None:
@@ -288,7 +337,9 @@ class ViewScene:
             self._use_law(name)
 
     def _use_law(self, law):
-        """Show ``law`` in the dropdown and its gains as sliders (the controller's active law)."""
+        """Show ``law`` in the dropdown and its gains (the controller's active law): each a
+        logarithmic slider (a decade each side of its value, log_slider_range) and a number box
+        for an exact value."""
         with self._lock:
             if law == self._law:
                 return
@@ -299,25 +350,41 @@ class ViewScene:
                 handle.remove()
             self._gain_handles = []
             gains = self.controls.gains(law)
+            gui = self.server.gui
             with self.gains_folder:
                 for gain in gains:
-                    slider = self.server.gui.add_slider(
-                        gain.name.split(".", 1)[1], min=gain.low, max=gain.high,
-                        step=slider_step(gain.value, gain.low, gain.high), initial_value=gain.value,
-                        hint=f"{gain.name}: {gain.description} [{gain.low:g}, {gain.high:g}]")
-                    slider.on_update(partial(self._on_gain, gain))
-                    self._gain_handles.append(slider)
+                    short = gain.name.split(".", 1)[1]
+                    hint = f"{gain.name}: {gain.description} [{gain.low:g}, {gain.high:g}]"
+                    lo, hi = log_slider_range(gain.value, gain.low, gain.high)
+                    number = gui.add_number(
+                        short, initial_value=gain.value, min=gain.low, max=gain.high,
+                        step=slider_step(gain.value, gain.low, gain.high), hint=hint)
+                    slider = gui.add_slider(
+                        f"{short} (log)", min=lo, max=hi, step=LOG_STEP,
+                        initial_value=float(np.clip(np.log10(gain.value), lo, hi))
+                        if gain.value > 0 else lo,
+                        marks=tuple((x, f"{10.0 ** x:.2g}") for x in (lo, (lo + hi) / 2, hi)),
+                        hint=hint + "; the slider moves in decades")
+                    number.on_update(partial(self._on_gain, gain, number, slider, False))
+                    slider.on_update(partial(self._on_gain, gain, number, slider, True))
+                    self._gain_handles += [number, slider]
 
-    def _on_gain(self, gain, event):
-        if event.client is None:
+    def _on_gain(self, gain, number, slider, from_slider, event):
+        if event.client is None:   # the view's own echo of the other widget
             return
-        value = float(event.target.value)
+        value = from_decades(slider.value) if from_slider else float(number.value)
+        if from_slider:
+            number.value = value
+        elif value > 0:
+            slider.value = float(np.clip(np.log10(value), slider.min, slider.max))
+        self.status.content = self._status_html(f"{gain.name} = {value:g}: asking the controller")
         reason = self.controls.set_gain(gain.name, value)
         self._show_status(reason, f"{gain.name} = {value:g}")
 
-    def _build_timeline(self):
+    def _build_timeline(self, order=None):
         gui, timeline = self.server.gui, self.timeline
-        with gui.add_folder("Timeline"):
+        self.timeline_folder = gui.add_folder("Timeline", order=order)
+        with self.timeline_folder:
             self.play_button = gui.add_button("Pause" if timeline.playing else "Play")
             self.time_slider = gui.add_slider(
                 "time (s)", min=float(timeline.start), max=float(max(timeline.end,
@@ -329,9 +396,29 @@ class ViewScene:
             lambda event: event.client is not None and timeline.seek(event.target.value))
         self.speed.on_update(lambda event: timeline.set_speed(float(event.target.value)))
 
+    def show_timeline(self, timeline, note):
+        """The live page turns into a finished run's (the run is done): the controls give way
+        to ``timeline`` (as in bag mode), and ``note`` says so."""
+        with self._lock:
+            order = None
+            if self.controls is not None:
+                order = self.controls_folder.order
+                self.controls_folder.remove()
+                self.controls = None
+            self.timeline = timeline
+            self._build_timeline(order)
+            self.server.gui.add_html(self._note_html(note), order=order)
+
     def _toggle(self):
         self.timeline.toggle()
-        self.play_button.label = "Pause" if self.timeline.playing else "Play"
+        self._play_label()
+
+    def _play_label(self):
+        """Pause while playing; Replay at the end (a play there starts from the beginning)."""
+        timeline = self.timeline
+        label = "Pause" if timeline.playing else (
+            "Replay" if timeline.time() >= timeline.end else "Play")
+        self._set(self.play_button, "label", label)
 
     # -- one update -------------------------------------------------------------------------------
 
@@ -360,8 +447,15 @@ class ViewScene:
         self._draw_chunks("/reference", self._reference_chunks, frame.reference)
         if self._frames % PLOT_EVERY == 1 and len(frame.plot_t) >= 2:
             self.force_plot.data = (frame.plot_t, frame.plot_force, frame.plot_desired)
+            y_range = draw.force_plot_range(frame.plot_force, frame.plot_desired)
+            if y_range != self._plot_range:   # a new range redraws the plot: only on change
+                self._plot_range = y_range
+                self.force_plot.scales = {"x": {"time": False},
+                                          "y": {"auto": False, "range": list(y_range)}}
             self.error_plot.data = (frame.plot_t, frame.plot_error)
         if self.controls is not None and frame.algorithm and frame.algorithm != self._law:
             self._use_law(frame.algorithm)
-        if self.timeline is not None and abs(self.time_slider.value - frame.t) > 1e-4:
-            self.time_slider.value = float(frame.t)
+        if self.timeline is not None:
+            if abs(self.time_slider.value - frame.t) > 1e-4:
+                self.time_slider.value = float(frame.t)
+            self._play_label()
