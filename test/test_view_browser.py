@@ -14,7 +14,7 @@ import yaml
 
 from puma_force_control.paths import config_dir
 
-from ros_helpers import Probe, node_command, start_process, stop_process
+from ros_helpers import node_command, start_process, stop_process
 from view_bags import write_bag
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -26,12 +26,18 @@ URL = re.compile(r"puma_view: open (http://\S+)")
 READOUT = ("return ['time', 'force', 'law', 'status'].map(k => {"
            "var e = document.getElementById('puma-view-' + k); return e && e.textContent})")
 MS = 1_000_000
+BAG_SECONDS = 120.0   # it plays on while a loaded machine takes its pictures
 
 
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+WIDTH, HEIGHT = 1100, 760     # the page (small: the software renderer's frames are costly)
+FIT = (1400, 900)              # the window the panel must fit (issue 22)
+SLOW = 180.0                   # s: a browser call on a loaded 2-core machine may take minutes
 
 
 @pytest.fixture
@@ -42,13 +48,26 @@ def browser():
 
     options = webdriver.ChromeOptions()
     for arg in ("--headless=new", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
-                "--no-sandbox", "--window-size=1100,760"):
+                "--no-sandbox", f"--window-size={WIDTH},{HEIGHT}"):
         options.add_argument(arg)
     options.binary_location = CHROMIUM
     driver = webdriver.Chrome(options=options, service=Service(CHROMEDRIVER))
-    driver.set_script_timeout(20)
+    page_size(driver, WIDTH, HEIGHT)   # the page's own size (the window's frame takes some)
+    driver.set_script_timeout(SLOW)
+    driver.set_page_load_timeout(SLOW)
     yield driver
     driver.quit()
+
+
+def until(driver, condition, timeout=SLOW, message=""):
+    """condition(driver)'s first true value, polled (WebDriverWait; a call that fails because the
+    page is still building is tried again)."""
+    from selenium.common.exceptions import WebDriverException
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    return WebDriverWait(driver, timeout, poll_frequency=0.5,
+                         ignored_exceptions=(WebDriverException,)).until(
+        condition, message or getattr(condition, "__name__", ""))
 
 
 def wait_for(predicate, timeout, period=0.2):
@@ -65,12 +84,52 @@ def readout(driver) -> dict:
     return dict(zip(("time", "force", "law", "status"), driver.execute_script(READOUT)))
 
 
-def open_page(driver, url, timeout=20.0):
+def open_page(driver, url, timeout=SLOW):
     """Load the page and wait until the view shows a time and a force."""
     driver.get(url)
-    assert wait_for(lambda: re.fullmatch(r"[\d.]+", readout(driver)["force"] or ""), timeout), \
-        readout(driver)
+    until(driver, lambda d: re.fullmatch(r"[\d.]+", readout(d)["force"] or ""), timeout,
+          "the page shows no force")
     time.sleep(1.0)   # the scene fades in
+
+
+# the input of a labelled field (viser's Mantine inputs carry their label)
+LABELLED = ("return Array.from(document.querySelectorAll('input')).find(e => e.labels && "
+            "e.labels[0] && e.labels[0].textContent.trim() === arguments[0])")
+# the thumb of the slider in the row labelled arguments[0]
+THUMB = ("var l = Array.from(document.querySelectorAll('label')).find(e => "
+         "e.textContent.trim() === arguments[0]); var row = l;"
+         "while (row && !row.querySelector('[role=slider]')) row = row.parentElement;"
+         "return row && row.querySelector('[role=slider]')")
+
+
+def element(driver, script, *args, timeout=SLOW):
+    return until(driver, lambda d: d.execute_script(script, *args), timeout,
+                 f"no element for {args}")
+
+
+def button(driver, label, timeout=SLOW):
+    from selenium.webdriver.common.by import By
+
+    return until(driver, lambda d: [b for b in d.find_elements(By.TAG_NAME, "button")
+                                    if b.text.strip() == label], timeout,
+                 f"no button {label!r}")[0]
+
+
+def page_size(driver, width, height):
+    driver.execute_cdp_cmd("Emulation.setDeviceMetricsOverride", {
+        "width": width, "height": height, "deviceScaleFactor": 1, "mobile": False})
+
+
+def bottom_of_plots(driver) -> tuple:
+    """(the lowest plot's bottom edge, the page's height) in px in a FIT page: the plots are
+    the canvases of the panel (the 3D canvas is the widest)."""
+    page_size(driver, *FIT)
+    time.sleep(1.0)   # the panel lays itself out again
+    return tuple(driver.execute_script(
+        "var c = Array.from(document.querySelectorAll('canvas')).sort((a, b) => "
+        "b.width * b.height - a.width * a.height).slice(1);"
+        "return [Math.max(...c.map(e => e.getBoundingClientRect().bottom)), "
+        "window.innerHeight]"))
 
 
 def canvas_image(driver) -> np.ndarray:
@@ -104,7 +163,11 @@ def start_view(args, env, timeout=30.0):
 
 def test_a_bag_in_the_browser_the_arm_moves_and_the_force_shown_is_the_bags(
         tmp_path, ros_env, browser):
-    force_at = write_bag(tmp_path / "bag")
+    """Also: the plots fit a 1400 x 900 window, a bag played to its end offers Replay, and
+    SIGINT stops the view."""
+    from selenium.webdriver.common.keys import Keys
+
+    force_at = write_bag(tmp_path / "bag", seconds=BAG_SECONDS)
     view, url = start_view(["--bag", str(tmp_path / "bag"), "--ros-args", "-p",
                             f"port:={free_port()}"], ros_env)
     try:
@@ -126,95 +189,124 @@ def test_a_bag_in_the_browser_the_arm_moves_and_the_force_shown_is_the_bags(
         page = browser.page_source
         assert "assumed: no simulator parameters recorded with the bag" in page
         assert "Timeline" in page
+        bottom, height = bottom_of_plots(browser)
+        assert bottom <= height, (bottom, height)   # the error plot is not cut off
+        # to the end (the slider's End key), where it offers Replay, which plays it again
+        element(browser, THUMB, "time (s)").send_keys(Keys.END)
+        replay = button(browser, "Replay")
+        assert float(readout(browser)["time"]) == pytest.approx(BAG_SECONDS, abs=0.05)
+        replay.click()
+        until(browser, lambda d: float(readout(d)["time"]) < BAG_SECONDS - 1.0,
+              message="no replay")
     finally:
-        code, output = stop_process(view)
+        code, output = stop_process(view, timeout=30.0)
     assert code == 0, output
 
 
-def click_option(driver, current, wanted, attempts=4):
-    """Open the dropdown showing ``current`` and pick ``wanted`` (Mantine's Select): by mouse,
-    else by keyboard; done once the panel's status shows the outcome."""
-    from selenium.common.exceptions import WebDriverException
-    from selenium.webdriver.common.action_chains import ActionChains
+def pick_law(driver, wanted):
+    """Pick ``wanted`` in the law dropdown (Mantine's Select) with the mouse, as a person does:
+    nothing may cover the field or its options (a click elsewhere raises and is tried again)."""
     from selenium.webdriver.common.by import By
-    from selenium.webdriver.common.keys import Keys
 
-    def answered():
-        return wait_for(lambda: (readout(driver)["status"] or "").startswith(
-            (f"law {wanted}", "refused")), 5.0)
+    def pick(d):
+        element(d, LABELLED, "law").click()
+        options = [o for o in d.find_elements(By.CSS_SELECTOR, "[role=option]")
+                   if o.text == wanted]
+        if not options:
+            return False
+        options[0].click()
+        return True
 
-    for _ in range(attempts):
-        try:
-            field = wait_for(lambda: driver.execute_script(
-                "return Array.from(document.querySelectorAll('input:not([type=hidden])'))"
-                ".filter(e => e.value === arguments[0])[0]", current), 10.0)
-            ActionChains(driver).move_to_element(field).click().perform()
-            option = wait_for(lambda: [o for o in driver.find_elements(
-                By.CSS_SELECTOR, "[role=option]") if o.text == wanted], 3.0)
-            if option:
-                ActionChains(driver).move_to_element(option[0]).click().perform()
-                if answered():
-                    return
-                # the click did not reach it (a busy page): the keyboard, from the field
-                field.send_keys(Keys.ARROW_DOWN)
-                for _ in range(20):
-                    highlighted = driver.execute_script(
-                        "var o = document.querySelector('[role=option][data-combobox-selected]');"
-                        " return o && o.textContent")
-                    if highlighted == wanted:
-                        field.send_keys(Keys.ENTER)
-                        break
-                    field.send_keys(Keys.ARROW_DOWN)
-                if answered():
-                    return
-        except WebDriverException:
-            pass
-        time.sleep(0.5)   # a panel animation was in the way
-    raise AssertionError(f"could not pick {wanted!r} in the dropdown: {readout(driver)}")
+    until(driver, pick, message=f"could not pick {wanted!r} in the law dropdown")
 
 
-def live_scenario(tmp_path):
+def live_scenario(tmp_path, duration=120.0):
     sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
-    sections["trajectory"]["ros__parameters"].update(duration=120.0)   # it presses until stopped
-    sections["puma_sim"]["ros__parameters"]["duration"] = 121.0
+    sections["trajectory"]["ros__parameters"].update(duration=duration)
+    sections["puma_sim"]["ros__parameters"]["duration"] = duration + 1.0
     path = tmp_path / "live_line.yaml"
     path.write_text(yaml.safe_dump(sections))
     return path
 
 
-def test_a_live_run_in_the_browser_and_the_law_switched_from_the_dropdown(
-        tmp_path, ros_env, ros_domain, browser):
-    """On 2 cores the four nodes and the software-rendered page share the CPU: a browser call
-    takes seconds, a canvas screenshot ~10 s. The law is switched first, while the run is
-    young; one picture comes after."""
-    from std_msgs.msg import String
+def param_get(env, name) -> str:
+    """The controller's parameter as `puma_ros param get` prints it (its own process)."""
+    import subprocess
 
-    from puma_force_control.ros_common import LATCHED_QOS
+    out = subprocess.run(node_command("puma_ros") + ["param", "get", "force_controller", name],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stdout + out.stderr
+    return out.stdout.strip().rsplit(" ", 1)[-1]
 
-    probe = Probe(ros_domain)
-    laws = []
-    probe.node.create_subscription(String, "/force_controller/active_algorithm",
-                                   lambda msg: laws.append(msg.data), LATCHED_QOS)
+
+def test_a_live_run_in_the_browser_a_gain_and_the_law_set_from_the_page(
+        tmp_path, ros_env, browser):
+    """A gain moved one step on its logarithmic slider (the keyboard, on the focused thumb) and
+    the law picked with the mouse; both acknowledged on the page and seen from outside by
+    `puma_ros param get`. On 2 cores the four nodes and the software-rendered page share the
+    CPU: a browser call can take seconds, so every wait is generous. It presses until stopped."""
+    from selenium.webdriver.common.keys import Keys
+
+    from puma_force_control.view.scene import LOG_STEP, from_decades
+
     launch = start_process(node_command("puma_launch") + [
         str(live_scenario(tmp_path)), "--view", "--view-port", str(free_port()),
-        "--timeout", "120"], ros_env)
+        "--timeout", "900", "--no-view-wait"], ros_env)
     try:
-        found = wait_for(lambda: URL.search("".join(launch.output_lines)), 30.0)
+        found = wait_for(lambda: URL.search("".join(launch.output_lines)), 60.0)
         assert found, "".join(launch.output_lines)
         assert "[puma_view] puma_view: open" in "".join(launch.output_lines)
         open_page(browser, found.group(1))
+        until(browser, lambda d: readout(d)["law"] == "admittance", message="law")
         assert "from /puma_sim's parameters" in browser.page_source
-        assert wait_for(lambda: laws[-1:] == ["admittance"], 10.0), laws
-        click_option(browser, "admittance", "hybrid")
-        assert wait_for(lambda: laws[-1:] == ["hybrid"], 10.0), (
-            laws, readout(browser), "".join(launch.output_lines)[-3000:])
-        assert wait_for(lambda: readout(browser)["law"] == "hybrid", 20.0), readout(browser)
+        kp = from_decades(round(np.log10(0.0008), 2) + LOG_STEP)   # one step up from 0.0008
+        element(browser, THUMB, "log10 kp").send_keys(Keys.ARROW_RIGHT)
+        until(browser, lambda d: readout(d)["status"] == f"admittance.kp = {kp:g}: done",
+              message=f"the page did not acknowledge kp {kp:g}: {readout(browser)}")
+        assert float(param_get(ros_env, "admittance.kp")) == pytest.approx(kp)
+        pick_law(browser, "hybrid")
+        until(browser, lambda d: readout(d)["status"] == "law hybrid: done",
+              message=f"the page did not acknowledge the law: {readout(browser)}")
+        assert param_get(ros_env, "algorithm") == "hybrid"
+        until(browser, lambda d: readout(d)["law"] == "hybrid", message="law shown")
+        print("live: the plots' bottom, the page's height:", bottom_of_plots(browser))
         t_first = float(readout(browser)["time"])
         assert_drawn(canvas_image(browser))   # (that it moves: the bag test, the same drawing)
         assert float(readout(browser)["time"]) > t_first   # live
         if os.environ.get("PUMA_VIEW_SCREENSHOT"):   # the README's picture
             browser.save_screenshot(os.environ["PUMA_VIEW_SCREENSHOT"])
     finally:
-        probe.close()
-        code, output = stop_process(launch, timeout=20.0)
+        code, output = stop_process(launch, timeout=60.0)
     assert "[puma_view]" in output and "node puma_view died" not in output, output
+
+
+def test_after_the_task_the_view_keeps_the_whole_run_with_a_timeline(
+        tmp_path, ros_env, browser):
+    """puma_launch --view --view-wait: the run starts once the browser watches; after the task
+    the launcher stops the nodes but the view, and a browser that opens the page then sees the
+    whole run (the time slider from 0 to its end) and replays it; Ctrl-C ends it, exit 0."""
+    launch = start_process(node_command("puma_launch") + [
+        str(live_scenario(tmp_path, duration=2.0)), "--view", "--view-port", str(free_port()),
+        "--timeout", "900", "--view-wait"], ros_env)
+    try:
+        found = wait_for(lambda: URL.search("".join(launch.output_lines)), 60.0)
+        assert found, "".join(launch.output_lines)
+        assert wait_for(lambda: "waiting for puma_view" in "".join(launch.output_lines), 30.0)
+        assert "started puma_sim" not in "".join(launch.output_lines)   # not before a browser
+        browser.get(found.group(1))
+        assert wait_for(lambda: "keeps running" in "".join(launch.output_lines), 600.0), \
+            "".join(launch.output_lines)[-3000:]
+        out = "".join(launch.output_lines)
+        assert out.index("a browser is watching") < out.index("started puma_sim")
+        open_page(browser, found.group(1))   # a browser that comes after the run
+        assert "the task is done" in browser.page_source and "Timeline" in browser.page_source
+        slider = element(browser, THUMB, "time (s)")
+        start, end = (float(slider.get_attribute(k)) for k in ("aria-valuemin", "aria-valuemax"))
+        assert start < 0.1 and end >= 2.0, (start, end)   # the whole run
+        button(browser, "Replay").click()
+        until(browser, lambda d: float(readout(d)["time"]) < end - 0.1, message="no replay")
+        assert float(readout(browser)["force"]) >= 0.0
+    finally:
+        code, output = stop_process(launch, timeout=60.0)
+    assert code == 0, output
+    assert "task done" in output and "node puma_view died" not in output, output

@@ -15,10 +15,14 @@ its parameter descriptors, /puma_sim/reset). The surfaces are those of the runni
 built from its parameters (surface, wall_x, centre_y, centre_z, seam_y, read through its
 parameter services once it is there) with geometry.surfaces_for. The latched ~/ready announces
 the view, so a lockstep puma_sim that names it in lockstep_wait_for (``puma_launch --view``)
-starts once the view gets every sample.
+starts once the view gets every sample. When the latched /trajectory/done says True (and
+``hold``), the page keeps the run: its controls give way to a timeline over the buffer (as in bag
+mode; PlaybackStep), later samples are dropped. The first browser prints "puma_view: a browser is
+watching" (FirstBrowser; ``puma_launch --view-wait`` starts the run on it). The websocket takes
+only the page's own origin (view.origin).
 
 Bag: view.data.load_bag reads the bag once; the timeline (play / pause / scrub / speed) picks the
-time drawn. The surfaces come from the bag's recorded parameters if it has them (the simulator's
+time drawn; at the end the button offers Replay. The surfaces come from the bag's recorded parameters if it has them (the simulator's
 parameter events, or the run's params file beside the bag), else the robot's task placement with
 a planar wall; the page says which. The robot is the bag's /robot_description if recorded.
 """

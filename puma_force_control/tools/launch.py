@@ -27,10 +27,11 @@ draws the run from t = 0. ``--view-wait`` (the default when stdin is a terminal)
 three nodes only once a browser has the page open (the view prints "a browser is watching"), so
 that the run is watched from t = 0. After the task the view keeps serving the finished run (the
 page with a timeline, as ``puma_view --bag``) until Ctrl-C, the other nodes stopped
-(``--no-view-hold``: the launcher stops it with them). Every section is checked before anything starts: a section that names no
-node of the scenario (a typo), or one that is not a mapping with ``ros__parameters``, is refused
-naming it. Console scripts are taken from the launcher's own directory (bin/ of a pip install,
-lib/puma_force_control/ of colcon), then from the directory of the running Python, then from PATH.
+(``--no-view-hold``: the launcher stops it with them). Every section is checked before anything
+starts: a section that names no node of the scenario (a typo), or one that is not a mapping with
+``ros__parameters``, is refused naming it. Console scripts are taken from the launcher's own
+directory (bin/ of a pip install, lib/puma_force_control/ of colcon), then from the directory of
+the running Python, then from PATH.
 
 Every output line of a node is printed as ``[name] line``, interleaved as it arrives.
 

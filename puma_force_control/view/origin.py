@@ -11,7 +11,7 @@ it is let in.
 
 ``checking_origins(allowed, bind_host)`` wraps viser's server start (it has no hook of its own):
 while a ViserServer is built inside it, the handshake of every websocket it serves is checked,
-and a refused one gets HTTP 403 naming the Origin.
+and a refused one gets HTTP 403 naming the Origin; and a browser may answer pings late.
 """
 import contextlib
 import http
@@ -20,6 +20,7 @@ from urllib.parse import urlsplit
 
 LOOPBACK = ("localhost", "127.0.0.1", "::1")
 WILDCARD = ("", "0.0.0.0", "::")
+PING_TIMEOUT = 120.0   # s a browser may take to answer the server's ping
 
 
 def origin_allowed(origin, host_header, allowed=(), bind_host="127.0.0.1") -> bool:
@@ -72,6 +73,10 @@ def checking_origins(allowed=(), bind_host="127.0.0.1", refused=None):
 
     def serve(*args, **kwargs):
         kwargs["process_request"] = check(kwargs.get("process_request"))
+        # a browser busy drawing on a loaded machine answers pings late: with websockets'
+        # default 20 s the server dropped it, and the page's "connecting" overlay then covered
+        # the controls (clicks "intercepted"); a dead one is still found within PING_TIMEOUT
+        kwargs.setdefault("ping_timeout", PING_TIMEOUT)
         return original(*args, **kwargs)
 
     with _patch_lock:

@@ -359,9 +359,10 @@ class ViewScene:
                     number = gui.add_number(
                         short, initial_value=gain.value, min=gain.low, max=gain.high,
                         step=slider_step(gain.value, gain.low, gain.high), hint=hint)
+                    # its own box shows the position in decades: labelled so
                     slider = gui.add_slider(
-                        f"{short} (log)", min=lo, max=hi, step=LOG_STEP,
-                        initial_value=float(np.clip(np.log10(gain.value), lo, hi))
+                        f"log10 {short}", min=lo, max=hi, step=LOG_STEP,
+                        initial_value=round(float(np.clip(np.log10(gain.value), lo, hi)), 2)
                         if gain.value > 0 else lo,
                         marks=tuple((x, f"{10.0 ** x:.2g}") for x in (lo, (lo + hi) / 2, hi)),
                         hint=hint + "; the slider moves in decades")
