@@ -35,7 +35,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-WIDTH, HEIGHT = 1100, 760     # the page (small: the software renderer's frames are costly)
+WIDTH, HEIGHT = 1100, 760     # the window (small: the software renderer's frames are costly)
 FIT = (1400, 900)              # the window the panel must fit (issue 22)
 SLOW = 180.0                   # s: a browser call on a loaded 2-core machine may take minutes
 
@@ -52,7 +52,6 @@ def browser():
         options.add_argument(arg)
     options.binary_location = CHROMIUM
     driver = webdriver.Chrome(options=options, service=Service(CHROMEDRIVER))
-    page_size(driver, WIDTH, HEIGHT)   # the page's own size (the window's frame takes some)
     driver.set_script_timeout(SLOW)
     driver.set_page_load_timeout(SLOW)
     yield driver
@@ -121,8 +120,8 @@ def page_size(driver, width, height):
 
 
 def bottom_of_plots(driver) -> tuple:
-    """(the lowest plot's bottom edge, the page's height) in px in a FIT page: the plots are
-    the canvases of the panel (the 3D canvas is the widest)."""
+    """(the lowest plot's bottom edge, the page's height) in px in a FIT page (its own size, not
+    the window's): the plots are the canvases of the panel (the 3D canvas is the widest)."""
     page_size(driver, *FIT)
     time.sleep(1.0)   # the panel lays itself out again
     return tuple(driver.execute_script(
@@ -208,10 +207,14 @@ def pick_law(driver, wanted):
     nothing may cover the field or its options (a click elsewhere raises and is tried again)."""
     from selenium.webdriver.common.by import By
 
+    def shown():
+        return [o for o in driver.find_elements(By.CSS_SELECTOR, "[role=option]")
+                if o.text == wanted]
+
     def pick(d):
-        element(d, LABELLED, "law").click()
-        options = [o for o in d.find_elements(By.CSS_SELECTOR, "[role=option]")
-                   if o.text == wanted]
+        if not shown():   # open it (a second click would close it)
+            element(d, LABELLED, "law").click()
+        options = wait_for(shown, 30.0)
         if not options:
             return False
         options[0].click()

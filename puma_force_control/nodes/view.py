@@ -22,9 +22,10 @@ watching" (FirstBrowser; ``puma_launch --view-wait`` starts the run on it). The 
 only the page's own origin (view.origin).
 
 Bag: view.data.load_bag reads the bag once; the timeline (play / pause / scrub / speed) picks the
-time drawn; at the end the button offers Replay. The surfaces come from the bag's recorded parameters if it has them (the simulator's
-parameter events, or the run's params file beside the bag), else the robot's task placement with
-a planar wall; the page says which. The robot is the bag's /robot_description if recorded.
+time drawn; at the end the button offers Replay. The surfaces come from the bag's recorded
+parameters if it has them (the simulator's parameter events, or the run's params file beside the
+bag), else the robot's task placement with a planar wall; the page says which. The robot is the
+bag's /robot_description if recorded.
 """
 import sys
 import threading
