@@ -52,6 +52,7 @@ def browser():
         options.add_argument(arg)
     options.binary_location = CHROMIUM
     driver = webdriver.Chrome(options=options, service=Service(CHROMEDRIVER))
+    driver.command_executor.client_config.timeout = 2 * SLOW   # one command on a busy page
     driver.set_script_timeout(SLOW)
     driver.set_page_load_timeout(SLOW)
     yield driver
@@ -248,6 +249,7 @@ def test_a_live_run_in_the_browser_a_gain_and_the_law_set_from_the_page(
     the law picked with the mouse; both acknowledged on the page and seen from outside by
     `puma_ros param get`. On 2 cores the four nodes and the software-rendered page share the
     CPU: a browser call can take seconds, so every wait is generous. It presses until stopped."""
+    from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.keys import Keys
 
     from puma_force_control.view.scene import LOG_STEP, from_decades
@@ -263,7 +265,9 @@ def test_a_live_run_in_the_browser_a_gain_and_the_law_set_from_the_page(
         until(browser, lambda d: readout(d)["law"] == "admittance", message="law")
         assert "from /puma_sim's parameters" in browser.page_source
         kp = from_decades(round(np.log10(0.0008), 2) + LOG_STEP)   # one step up from 0.0008
-        element(browser, THUMB, "log10 kp").send_keys(Keys.ARROW_RIGHT)
+        # focused from the page, the key through the browser's input (a person's arrow key)
+        browser.execute_script("arguments[0].focus()", element(browser, THUMB, "log10 kp"))
+        ActionChains(browser).send_keys(Keys.ARROW_RIGHT).perform()
         until(browser, lambda d: readout(d)["status"] == f"admittance.kp = {kp:g}: done",
               message=f"the page did not acknowledge kp {kp:g}: {readout(browser)}")
         assert float(param_get(ros_env, "admittance.kp")) == pytest.approx(kp)
