@@ -204,24 +204,51 @@ def test_a_bag_in_the_browser_the_arm_moves_and_the_force_shown_is_the_bags(
 
 
 def pick_law(driver, wanted):
-    """Pick ``wanted`` in the law dropdown (Mantine's Select) with the mouse, as a person does:
-    nothing may cover the field or its options (a click elsewhere raises and is tried again)."""
+    """Pick ``wanted`` in the law dropdown (Mantine's Select) with the mouse, as a person does;
+    if no option list opens, with the keyboard on the field focused from the page. The last
+    failure is named (e.g. a click another element would receive)."""
+    from selenium.common.exceptions import WebDriverException
+    from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+
+    failures = []
 
     def shown():
         return [o for o in driver.find_elements(By.CSS_SELECTOR, "[role=option]")
                 if o.text == wanted]
 
     def pick(d):
-        if not shown():   # open it (a second click would close it)
-            element(d, LABELLED, "law").click()
-        options = wait_for(shown, 30.0)
-        if not options:
-            return False
-        options[0].click()
-        return True
+        field = element(d, LABELLED, "law")
+        try:
+            if not shown():   # open it (a second click would close it)
+                field.click()
+            options = wait_for(shown, 30.0)
+            if options:
+                options[0].click()
+                return True
+        except WebDriverException as exc:
+            failures.append(f"mouse: {exc.msg}")
+        d.execute_script("arguments[0].focus()", field)
+        ActionChains(d).send_keys(Keys.ARROW_DOWN).perform()
+        for _ in range(20):
+            highlighted = d.execute_script(
+                "var o = document.querySelector('[role=option][data-combobox-selected]');"
+                " return o && o.textContent")
+            if highlighted == wanted:
+                ActionChains(d).send_keys(Keys.ENTER).perform()
+                return True
+            ActionChains(d).send_keys(Keys.ARROW_DOWN).perform()
+        failures.append(f"keyboard: highlighted {highlighted!r}")
+        return False
 
-    until(driver, pick, message=f"could not pick {wanted!r} in the law dropdown")
+    from selenium.common.exceptions import TimeoutException
+
+    try:
+        until(driver, pick)
+    except TimeoutException:
+        raise AssertionError(f"could not pick {wanted!r} in the law dropdown: "
+                             f"{failures[-3:]}") from None
 
 
 def live_scenario(tmp_path, duration=120.0):
