@@ -1,7 +1,8 @@
 """puma_launch: run one scenario as plain processes (ROS launch is not available).
 
     puma_launch SCENARIO.yaml [--algorithm LAW] [--robot ROBOT] [--compose] [--domain-id N]
-                              [--record DIR] [--view] [--view-port PORT] [--timeout S] [--grace S]
+                              [--record DIR] [--view] [--view-port PORT] [--[no-]view-wait]
+                              [--[no-]view-hold] [--timeout S] [--grace S]
 
 
 SCENARIO is a standard ros2 params file (a path, or a name under config/ such as
@@ -22,10 +23,15 @@ the run's file (its ``robot`` for the bag's /robot_description and /tf), and the
 real time) waits until it records every topic of the three. With ``--view`` the 3D view in the browser, ``puma_view
 --ros-args --params-file RUN.yaml -p port:=PORT`` (default 8080), runs beside them (it prints the
 page's URL; the robot comes from ``/**``), and a lockstep sim also waits for it, so that the view
-draws the run from t = 0. Every section is checked before anything starts: a section that names no
-node of the scenario (a typo), or one that is not a mapping with ``ros__parameters``, is refused
-naming it. Console scripts are taken from the launcher's own directory (bin/ of a pip install,
-lib/puma_force_control/ of colcon), then from the directory of the running Python, then from PATH.
+draws the run from t = 0. ``--view-wait`` (the default when stdin is a terminal) starts the
+three nodes only once a browser has the page open (the view prints "a browser is watching"), so
+that the run is watched from t = 0. After the task the view keeps serving the finished run (the
+page with a timeline, as ``puma_view --bag``) until Ctrl-C, the other nodes stopped
+(``--no-view-hold``: the launcher stops it with them). Every section is checked before anything
+starts: a section that names no node of the scenario (a typo), or one that is not a mapping with
+``ros__parameters``, is refused naming it. Console scripts are taken from the launcher's own
+directory (bin/ of a pip install, lib/puma_force_control/ of colcon), then from the directory of
+the running Python, then from PATH.
 
 Every output line of a node is printed as ``[name] line``, interleaved as it arrives.
 
@@ -120,6 +126,7 @@ DONE_TOPIC = "/trajectory/done"
 SIM_STATISTICS = "/puma_sim/statistics"
 STATISTIC = re.compile(r"(\w+) ([-\d.e+]+)(?:,|$)")   # "name value" of puma_sim's statistics line
 DEFAULT_VIEW_PORT = 8080
+VIEW_WATCHED = "puma_view: a browser is watching"   # nodes.view.FirstBrowser's line
 DONE_GRACE = 2.0  # s: after a node exits 0, how long the done message may still take to come
 LOG_PREFIX = "[puma_launch]"
 EXIT_DIED, EXIT_TIMEOUT = 1, 124
@@ -140,6 +147,8 @@ class NodeCommand:
     name: str
     argv: list
     grace: float = None   # s between its stop signals; None: the launcher's --grace
+    wait_for: str = None  # start the later commands once this one printed a line with this
+    hold: bool = False    # kept running after the task is done, until a signal
 
 
 def find_executable(name: str) -> str:
@@ -175,10 +184,12 @@ def compose_file(scenario: Path, directory: Path, algorithm=None, robot=None,
     return path
 
 
-def scenario_commands(params_file: Path, record_dir=None, view_port=None, compose=False) -> list:
+def scenario_commands(params_file: Path, record_dir=None, view_port=None, compose=False,
+                      view_wait=False, view_hold=False) -> list:
     """The processes of a composed params file, recorder (and view) first so they see every topic
-    appear; ``view_port``: with puma_view serving on that port; ``compose``: the three nodes as
-    one puma_container process."""
+    appear; ``view_port``: with puma_view serving on that port (``view_wait``: the nodes start
+    once a browser watches; ``view_hold``: it serves the finished run after the task);
+    ``compose``: the three nodes as one puma_container process."""
     sections = check_sections(read_yaml(params_file), params_file)
     commands = []
     if record_dir is not None:
@@ -193,8 +204,10 @@ def scenario_commands(params_file: Path, record_dir=None, view_port=None, compos
         commands.append(NodeCommand(RECORDER, recorder + _params_args([params_file]),
                                     grace=RECORDER_GRACE))
     if view_port is not None:
-        commands.append(NodeCommand(VIEW, [find_executable(VIEW)] + _params_args([params_file])
-                                    + ["-p", f"port:={int(view_port)}"]))
+        commands.append(NodeCommand(
+            VIEW, [find_executable(VIEW)] + _params_args([params_file])
+            + ["-p", f"port:={int(view_port)}", "-p", f"hold:={str(bool(view_hold)).lower()}"],
+            wait_for=VIEW_WATCHED if view_wait else None, hold=view_hold))
     if compose:
         return commands + [NodeCommand(CONTAINER, [find_executable(CONTAINER)]
                                        + _params_args([params_file]))]
@@ -242,8 +255,10 @@ class Child:
 
     def __init__(self, command: NodeCommand, env: dict, output: Output, watchdog=None):
         self.name, self.grace = command.name, command.grace
+        self.command = command
         self.killed = False
         self.statistics = {}   # puma_sim's exit statistics, {name: text}
+        self.waited_line = threading.Event()   # command.wait_for was printed
         self.proc = subprocess.Popen(
             command.argv, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, errors="replace", start_new_session=True,
@@ -259,6 +274,8 @@ class Child:
             output.line(f"[{self.name}]", text)
             if "statistics: " in text:   # puma_sim's exit line: its counts
                 self.statistics = dict(STATISTIC.findall(text.split("statistics: ", 1)[1]))
+            if self.command.wait_for and self.command.wait_for in text:
+                self.waited_line.set()
 
     def exit_code(self):
         return self.proc.poll()
@@ -408,11 +425,13 @@ def node_names(commands) -> set:
 
 def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=None,
         occupancy_wait=OCCUPANCY_WAIT, linger=OCCUPANT_LINGER, check_domain=True,
-        sim_statistics=None) -> int:
+        sim_statistics=None, after_done=None) -> int:
     """Start ``commands``, wait for done, a death, a signal or the timeout; stop all; exit code.
     Refuses (exit 1, naming them) when another run's nodes are on the domain (``check_domain``:
     the look at the graph; off only for a test of the done listener behind it).
-    ``sim_statistics`` (a dict): filled with puma_sim's exit statistics, if it printed them."""
+    ``sim_statistics`` (a dict): filled with puma_sim's exit statistics, if it printed them. A
+    command with ``hold`` outlives the done task: the others are stopped, ``after_done()`` is
+    called, and it runs on until a signal (or its own exit)."""
     output = output or Output()
     env = dict(os.environ if env is None else env)
     env.setdefault("PYTHONUNBUFFERED", "1")   # node logs arrive line by line
@@ -445,6 +464,17 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
     try:
         code, reason = _start_and_wait(commands, env, output, children, done, received, timeout,
                                        watchdog)
+        held = [c for c in children if c.command.hold and c.exit_code() is None]
+        if code == 0 and held:
+            stop_all([c for c in children if c not in held], grace, output)
+            if sim_statistics is not None:   # the result line reads them
+                sim_statistics.update(next((c.statistics for c in children if c.statistics), {}))
+            if after_done is not None:
+                after_done()
+            output.info(f"task done; {', '.join(c.name for c in held)} keeps running (the "
+                        "finished run with a timeline): Ctrl-C to stop")
+            while not received and all(c.exit_code() is None for c in held):
+                time.sleep(POLL_PERIOD)
     finally:
         output.info(f"{reason}: stopping all nodes")
         stop_all(children, grace, output)
@@ -468,6 +498,7 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
 
 
 def _start_and_wait(commands, env, output, children, done, received, timeout, watchdog=None):
+    deadline = None if timeout is None else time.monotonic() + timeout
     for command in commands:
         try:
             children.append(Child(command, env, output, watchdog))
@@ -475,7 +506,19 @@ def _start_and_wait(commands, env, output, children, done, received, timeout, wa
             return EXIT_DIED, f"cannot start {command.name}: {exc}"
         output.info(f"started {command.name} (pid {children[-1].proc.pid}): "
                     f"{' '.join(command.argv)}")
-    return _wait(children, done, received, timeout)
+        if command.wait_for:
+            output.info(f"waiting for {command.name}: '{command.wait_for}' before starting the "
+                        "others (--no-view-wait: do not wait)")
+            child = children[-1]
+            while not child.waited_line.wait(POLL_PERIOD):
+                if child.exit_code() is not None:
+                    return EXIT_DIED, f"node {child.name} died (exit code {child.exit_code()})"
+                if received:
+                    return 128 + received[0], f"interrupted by {signal.Signals(received[0]).name}"
+                if deadline is not None and time.monotonic() > deadline:
+                    return EXIT_TIMEOUT, f"timed out after {timeout} s"
+    return _wait(children, done, received,
+                 None if deadline is None else max(0.0, deadline - time.monotonic()))
 
 
 def _wait(children, done, received, timeout):
@@ -533,6 +576,12 @@ def parse_args(argv=None):
                         "in the browser (it prints the URL)")
     parser.add_argument("--view-port", type=int, metavar="PORT", help="with --view: the page's "
                         f"port (default {DEFAULT_VIEW_PORT}; 0: any free one)")
+    parser.add_argument("--view-wait", action=argparse.BooleanOptionalAction, default=None,
+                        help="with --view: start the run once a browser has the page open "
+                        "(default: when stdin is a terminal)")
+    parser.add_argument("--view-hold", action=argparse.BooleanOptionalAction, default=True,
+                        help="with --view: after the task, keep serving the finished run (a "
+                        "timeline) until Ctrl-C (default: yes)")
     parser.add_argument("--timeout", type=float, help="stop after this many wall-clock seconds")
     parser.add_argument("--grace", type=float, default=5.0,
                         help="seconds between SIGINT, SIGTERM and SIGKILL (default 5)")
@@ -567,25 +616,40 @@ def main(argv=None) -> int:
                 record = Path(args.record)
                 record.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(params_file, record.parent / f"{record.name}.run.yaml")
-            commands = scenario_commands(params_file, bag, port, args.compose)
+            view_wait = sys.stdin.isatty() if args.view_wait is None else args.view_wait
+            commands = scenario_commands(params_file, bag, port, args.compose,
+                                         view_wait=viewed and view_wait,
+                                         view_hold=viewed and args.view_hold)
         except (OSError, ValueError, yaml.YAMLError) as exc:
             _error(str(exc))
             return EXIT_DIED
         sim_statistics = {}
+        reported = []
+
+        def report(done=True) -> int:
+            """The bag rebuilt if need be, and the run's result line (once): EXIT_RESULT when it
+            is unsound, else 0."""
+            if reported:
+                return reported[0]
+            outcome = 0
+            if bag is not None:
+                recover_bag(bag)
+            if done and bag is not None and not args.no_result:
+                try:
+                    line, sound = result_line(bag, params_file, sim_statistics)
+                    print(f"{LOG_PREFIX} {line}", flush=True)
+                    if not sound:
+                        _error(f"the run's result is unsound: {line}")
+                        outcome = EXIT_RESULT
+                except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is done
+                    pass
+            reported.append(outcome)
+            return outcome
+
         code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace,
-                   sim_statistics=sim_statistics)
-        if bag is not None:
-            recover_bag(bag)
-        if code == 0 and bag is not None and not args.no_result:
-            try:
-                line, sound = result_line(bag, params_file, sim_statistics)
-                print(f"{LOG_PREFIX} {line}", flush=True)
-                if not sound:
-                    _error(f"the run's result is unsound: {line}")
-                    code = EXIT_RESULT
-            except KeyboardInterrupt:  # Ctrl-C while it reads the bag: the run is still done
-                pass
-        return code
+                   sim_statistics=sim_statistics, after_done=report)
+        result = report(code == 0)   # after a hold, the one of after_done
+        return code or result
 
 
 def check_run_file(params_file: Path):
