@@ -12,7 +12,7 @@ force_controller:
       bandwidth: 9.990009990009991  # force loop bandwidth w_c = k k_i / (1 + k k_p) (rad/s); added here: the thesis' admittance gains (k_p = 0.0008, k_i = 0.01, fig. 5.42) on its wall
       derivative_gain: 0.0  # G_d = k k_d (s); added here: like admittance's k_d: none on the planar surface
       initial_stiffness: 4975.124378109453  # the estimate's start, k_SE (N/m); added here: the thesis' k_SE (eq. 4.16, k_S = 5000, k_E = 1e6 N/m)
-      forgetting: 0.995  # RLS forgetting factor per control cycle (1); added here: a memory of 200 cycles (0.2 s at the thesis setup's 1 ms; chosen for 2 ms, 0.4 s, and kept)
+      forgetting: 0.995  # RLS forgetting factor per control cycle (1); added here: a memory of 200 cycles (0.2 s at the thesis setup's 1 ms; chosen as 0.4 s at 2 ms, kept)
       contact_force: 3.0  # the estimator learns only above this force (N); added here: a fifth of F_D: off the surface the spring law does not hold, and a fast arm's F/T reading carries newtons of tool-compensation error
       contact_cycles: 10.0  # ... and only after this many control cycles in contact; added here: 10 ms at 1 ms (chosen as 20 ms at 2 ms, kept): an impact's first samples are not the spring
       min_stiffness: 50.0  # lower clamp of the estimate (N/m); added here: bounds k_p = G / k^ on a barely touched surface

@@ -15,7 +15,7 @@ def test_a_scenario_merges_the_laws_config_under_its_own_values(line_admittance)
     assert controller["algorithm"] == "admittance"
     assert controller["admittance.kp"] == 0.0008          # config/controller_admittance.yaml
     assert controller["input_wait_timeout"] == 30.0       # the scenario's own
-    assert line_admittance["puma_sim"]["control_period"] == 0.002
+    assert line_admittance["puma_sim"]["control_period"] == 0.001
 
 
 def test_runs_are_deterministic_and_press_the_set_point(line_admittance):
@@ -23,7 +23,7 @@ def test_runs_are_deterministic_and_press_the_set_point(line_admittance):
     second = run_scenario(line_admittance, duration=1.5)
     assert np.array_equal(first.torque, second.torque)
     s = first.series
-    assert np.diff(s.t) == pytest.approx(0.002)  # one sample per control period
+    assert np.diff(s.t) == pytest.approx(0.001)  # one sample per control period
     assert s.path_start == 0.0 and s.force[-1, 0] == pytest.approx(15.0, abs=0.5)
     assert (first.divergences, first.restarts) == (0, 0)
 

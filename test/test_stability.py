@@ -185,7 +185,11 @@ def test_stiffness_growth_rate_matches_the_spectral_radius_over_periods_and_mass
     law = stiffness_law(period, critical * factor)
     model = predicted(loop, law, 200)
     sim = brute_force("stiffness", {"k_f": critical * factor}, mass, period, 200)
-    assert np.abs(sim - model).max() < 1e-4 * np.abs(model).max()
+    # the linear regime only: a growing oscillation (1.5x the limit for 0.6 s) reaches the law's
+    # force clamp and back-off, which no linear model has; 1 mm is 5 N on the wall
+    linear = int(np.argmax(np.abs(model) > 1e-3)) or len(model)
+    assert linear >= 20
+    assert np.abs(sim[:linear] - model[:linear]).max() < 1e-4 * np.abs(model[:linear]).max()
     assert (spectral_radius(closed_loop(loop, law)) < 1.0) == (factor < 1.0)
 
 

@@ -51,14 +51,15 @@ class AdaptiveAdmittanceControl(AdmittanceControl):
                                   "the estimate's start, k_SE (N/m)", 1.0, 1.0e9,
                                   note="the thesis' k_SE (eq. 4.16, k_S = 5000, k_E = 1e6 N/m)"),
         "forgetting": Gain(0.995, "RLS forgetting factor per control cycle (1)", 0.5, 1.0,
-                           note="a memory of 200 cycles, 0.4 s at the thesis' 2 ms"),
+                           note="a memory of 200 cycles (0.2 s at the thesis setup's 1 ms; "
+                           "chosen as 0.4 s at 2 ms, kept)"),
         "contact_force": Gain(3.0, "the estimator learns only above this force (N)", 0.0, 1000.0,
                               note="a fifth of F_D: off the surface the spring law does not "
                               "hold, and a fast arm's F/T reading carries newtons of "
                               "tool-compensation error"),
         "contact_cycles": Gain(10.0, "... and only after this many control cycles in contact",
-                               1.0, 1e6, note="20 ms at 2 ms: an impact's first samples are "
-                               "not the spring"),
+                               1.0, 1e6, note="10 ms at 1 ms (chosen as 20 ms at 2 ms, kept): "
+                               "an impact's first samples are not the spring"),
         "min_stiffness": Gain(50.0, "lower clamp of the estimate (N/m)", 1.0, 1.0e9,
                               note="bounds k_p = G / k^ on a barely touched surface"),
         "max_stiffness": Gain(1.0e6, "upper clamp of the estimate (N/m)", 1.0, 1.0e9,

@@ -517,13 +517,14 @@ def _start_and_wait(commands, env, output, children, done, received, timeout, wa
                     return 128 + received[0], f"interrupted by {signal.Signals(received[0]).name}"
                 if deadline is not None and time.monotonic() > deadline:
                     return EXIT_TIMEOUT, f"timed out after {timeout} s"
-    return _wait(children, done, received,
-                 None if deadline is None else max(0.0, deadline - time.monotonic()))
+    return _wait(children, done, received, timeout, deadline)
 
 
-def _wait(children, done, received, timeout):
-    """(exit code, reason) of the first event that ends the run."""
-    deadline = None if timeout is None else time.monotonic() + timeout
+def _wait(children, done, received, timeout, deadline=None):
+    """(exit code, reason) of the first event that ends the run: ``timeout`` s after the start
+    (``deadline``, time.monotonic(); default: from now)."""
+    if deadline is None and timeout is not None:
+        deadline = time.monotonic() + timeout
     while True:
         for child in children:
             if child.exit_code() is not None:
