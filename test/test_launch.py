@@ -472,11 +472,13 @@ def test_a_huge_scenario_is_refused_quickly_by_the_launcher_and_the_node(tmp_pat
 
 def realtime_scenario(tmp_path, name="realtime.yaml", **sim):
     """The short line in real time with the README's settings (thread_priority 50 on sim and
-    controller, ft_max_age 0.005)."""
+    controller, ft_max_age 0.005) at a 2 ms control period (what these tests were written for:
+    with 16 physics substeps a 1 ms period leaves a 2-core machine little room in real time)."""
     sections = yaml.safe_load(short_line_scenario(tmp_path).read_text())
     parameters = sections["puma_sim"]["ros__parameters"]
     parameters.pop("lockstep_wait_for")
-    parameters.update(mode="realtime", thread_priority=50, duration=3.0, **sim)
+    parameters.update(mode="realtime", thread_priority=50, duration=3.0, control_period=0.002,
+                      **sim)
     sections["force_controller"]["ros__parameters"].update(
         thread_priority=50, ft_max_age=0.005, input_wait_timeout=0.5)
     sections["trajectory"]["ros__parameters"]["duration"] = 2.5

@@ -649,7 +649,8 @@ def main(argv=None) -> int:
 
         code = run(commands, domain_id=args.domain_id, timeout=args.timeout, grace=args.grace,
                    sim_statistics=sim_statistics, after_done=report)
-        result = report(code == 0)   # after a hold, the one of after_done
+        # the task done (also when its force passed the sim's bound): its result line
+        result = report(code in (0, EXIT_RESULT))   # after a hold, the one of after_done
         return code or result
 
 
