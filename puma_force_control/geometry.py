@@ -55,6 +55,11 @@ class Surface:
                   and self.extent_v[0] <= sv <= self.extent_v[1])
         return depth if inside else 0.0
 
+    @property
+    def unit_normal(self) -> tuple:
+        """The outward normal as a tuple of floats."""
+        return self._planes[1]
+
     @cached_property
     def _planes(self):
         """The same vectors as plain tuples: scalar math is cheaper than numpy on 3-vectors."""

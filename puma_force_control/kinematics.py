@@ -162,6 +162,22 @@ class PumaKinematics:
         p = np.array([rx + DP * R[0][2], ry + DP * R[1][2], rz + DP * R[2][2]])
         return p, np.array(R)
 
+    def tip_position(self, q):
+        """The tip position of ``forward_kinematics`` alone, as a tuple, bit for bit the same
+        (its third column of C06 only): the simulator's physics substep. ``q``: six finite
+        floats (unchecked: the caller's are)."""
+        q1, q2, q23, q4, q5 = q[0], q[1], q[1] + q[2], q[3], q[4]
+        c1, s1 = math.cos(q1), math.sin(q1)
+        c23, s23 = math.cos(q23), math.sin(q23)
+        c4, s4 = math.cos(q4), math.sin(q4)
+        c5, s5 = math.cos(q5), math.sin(q5)
+        w02, w12, w22 = c4 * s5, s4 * s5, c5
+        rx, ry, rz = self._wrist_point(q1, q2, q23)
+        DP = self.dp
+        return (rx + DP * (c1 * c23 * w02 + -s1 * w12 + c1 * s23 * w22),
+                ry + DP * (s1 * c23 * w02 + c1 * w12 + s1 * s23 * w22),
+                rz + DP * (-s23 * w02 + 0.0 * w12 + c23 * w22))
+
     def wrist_position(self, q):
         """Wrist point r (3,) of eq. 4.10 (the intersection of the last three joint axes)."""
         q1, q2, q3, _, _, _ = _check_vector("q", q, 6)

@@ -80,7 +80,7 @@ DIVERGENCE_SPEED = 1.0e3
 PYBULLET_SPEED_CLAMP = 10.0 * DIVERGENCE_SPEED
 
 
-_ZERO3 = np.zeros(3)
+_ZERO3 = (0.0, 0.0, 0.0)
 # PyBullet steps per step: the convergence study's choice (docs/convergence.md), the smallest
 # number whose stability boundaries move < 5 % and steady forces < 1 % at twice as many
 PHYSICS_SUBSTEPS = 16
@@ -169,21 +169,31 @@ class SimState:
 
 def contact_force(surfaces, contact: ContactParameters, position, velocity) -> np.ndarray:
     """F (tool on environment, world) for a tip at ``position`` moving at ``velocity``."""
-    total = np.zeros(3)
+    return np.array(contact_force_tuple(surfaces, contact, position, velocity))
+
+
+def contact_force_tuple(surfaces, contact: ContactParameters, position, velocity) -> tuple:
+    """``contact_force`` on plain floats (3-sequences in, a 3-tuple out): the physics substep's
+    form, where numpy's per-call cost on 3-vectors is larger than the arithmetic."""
+    fx = fy = fz = 0.0
     for surface in surfaces:
-        depth = surface.penetration(position)  # scalar math: a few us, every physics substep
+        depth = surface.penetration(position)
         if depth <= 0.0:
             continue
-        normal = surface.arrays()[1]
-        normal_speed = float(velocity @ normal)  # = -d(depth)/dt
+        nx, ny, nz = surface.unit_normal
+        vx, vy, vz = velocity[0], velocity[1], velocity[2]
+        normal_speed = vx * nx + vy * ny + vz * nz  # = -d(depth)/dt
         pressure = max(0.0, contact.stiffness * depth - contact.damping * normal_speed)
-        total -= pressure * normal  # the tool pushes the surface against its outward normal
+        # the tool pushes the surface against its outward normal
+        fx, fy, fz = fx - pressure * nx, fy - pressure * ny, fz - pressure * nz
         if contact.friction_coefficient > 0.0:
-            sliding = velocity - normal_speed * normal
-            speed = math.sqrt(float(sliding @ sliding) + contact.friction_smoothing_velocity ** 2)
+            sx, sy, sz = vx - normal_speed * nx, vy - normal_speed * ny, vz - normal_speed * nz
+            speed = math.sqrt(sx * sx + sy * sy + sz * sz
+                              + contact.friction_smoothing_velocity ** 2)
             # the tool drags the surface along: on the robot the friction opposes sliding
-            total += (contact.friction_coefficient * pressure / speed) * sliding
-    return total
+            drag = contact.friction_coefficient * pressure / speed
+            fx, fy, fz = fx + drag * sx, fy + drag * sy, fz + drag * sz
+    return fx, fy, fz
 
 
 class WristSensor:
@@ -394,22 +404,22 @@ class SimWorld:
         self.saturated = applied != tau
         c, body, joints, tip = self._client, self._body, self._joints, self._tip_link
         forces = applied.tolist()
-        force = self.state.contact_force
-        position = self.state.tip_position
-        touching = self.state.in_contact
+        # the substep runs on Python floats and tuples: on 3- and 6-vectors numpy's per-call cost
+        # is larger than the arithmetic (about half the substep's time before)
+        push = self._push(self.state.tip_position.tolist(), self.state.contact_force.tolist())
         substeps = steps * self.physics_substeps
         for i in range(substeps):
             # a torque command lasts one PyBullet step: it is set again each substep
             p.setJointMotorControlArray(body, joints, p.TORQUE_CONTROL, forces=forces,
                                         physicsClientId=c)
-            if touching:
-                p.applyExternalForce(body, tip, (-force).tolist(), position.tolist(),
-                                     p.WORLD_FRAME, physicsClientId=c)
+            if push is not None:
+                p.applyExternalForce(body, tip, push[1], push[0], p.WORLD_FRAME,
+                                     physicsClientId=c)
             p.stepSimulation(physicsClientId=c)
             q, qd = self._read_joints((i + 1) * self.physics_dt)
             if i + 1 < substeps:
-                position, force = self._substep_contact(q, qd)
-                touching = force[0] != 0.0 or force[1] != 0.0 or force[2] != 0.0
+                push = self._substep_contact(q, qd)
+        q, qd = np.array(q), np.array(qd)
         self._step += steps
         kin = self._tip_kinematics(q, qd)
         com_velocity = self._tool_com_velocity(kin)
@@ -420,29 +430,46 @@ class SimWorld:
             self._trace.add(self.state)
         return self.state
 
+    @staticmethod
+    def _push(position, force):
+        """(tip position, -F) as tuples for applyExternalForce; None out of contact."""
+        if force[0] == 0.0 and force[1] == 0.0 and force[2] == 0.0:
+            return None
+        return tuple(position), (-force[0], -force[1], -force[2])
+
     def _substep_contact(self, q, qd):
-        """(tip position, F) inside a period: the tip's velocity only where the contact needs it
-        (damping or friction), the Jacobian being the dearest part of the substep."""
-        position, _ = self.model.fk(q)
+        """(tip position, -F) inside a period, None out of contact, on plain floats: the tip's
+        position from the model's position-only kinematics; its velocity only where the contact
+        needs it (damping or friction), the Jacobian being the dearest part of the substep."""
+        position = self.model.tip_position(q)
+        surfaces = self.surfaces
+        if not any(surface.penetration(position) > 0.0 for surface in surfaces):
+            return None  # the common case in free motion
         if self._contact_uses_velocity:
-            velocity = self.model.jacobian(q)[:3] @ qd
+            velocity = (self.model.jacobian(np.array(q))[:3] @ np.array(qd)).tolist()
         else:
             velocity = _ZERO3
-        return position, contact_force(self.surfaces, self.contact, position, velocity)
+        return self._push(position, contact_force_tuple(surfaces, self.contact, position,
+                                                        velocity))
 
     def _read_joints(self, elapsed):
-        """q, qd after ``elapsed`` seconds of the current advance; PhysicsDivergence if blown up."""
+        """q, qd (lists) after ``elapsed`` seconds of the current advance; PhysicsDivergence if
+        blown up."""
         states = p.getJointStates(self._body, self._joints, physicsClientId=self._client)
         q = [s[0] for s in states]
         qd = [s[1] for s in states]
-        # on the Python floats: numpy's reductions cost more than the PyBullet step's share here
-        if not (all(map(math.isfinite, q)) and all(map(math.isfinite, qd))):
-            raise PhysicsDivergence(f"non-finite joint state at t = {self.time + elapsed:.3f} s: "
-                                    f"q = {q}, qd = {qd}")
-        if max(map(abs, qd)) > DIVERGENCE_SPEED:
-            raise PhysicsDivergence(f"runaway joint speed at t = {self.time + elapsed:.3f} s: qd = "
-                                    f"{[round(v, 1) for v in qd]} rad/s (limit {DIVERGENCE_SPEED})")
-        return np.array(q), np.array(qd)
+        # on the Python floats (numpy's reductions cost more than the PyBullet step's share
+        # here): a sum is finite only if every term is; a NaN speed fails the comparison
+        speed = max(map(abs, qd))
+        if not (math.isfinite(sum(q) + sum(qd)) and speed <= DIVERGENCE_SPEED):
+            if not (all(map(math.isfinite, q)) and all(map(math.isfinite, qd))):
+                raise PhysicsDivergence(f"non-finite joint state at t = {self.time + elapsed:.3f}"
+                                        f" s: q = {q}, qd = {qd}")
+            if speed > DIVERGENCE_SPEED:
+                raise PhysicsDivergence(
+                    f"runaway joint speed at t = {self.time + elapsed:.3f} s: qd = "
+                    f"{[round(v, 1) for v in qd]} rad/s (limit {DIVERGENCE_SPEED})")
+        return q, qd
 
     def _tip_kinematics(self, q, qd) -> _Kinematics:
         """From PyBullet's joint state (double precision) through the model's kinematics (the
@@ -458,7 +485,8 @@ class SimWorld:
         return kin.velocity + _cross(kin.angular_velocity, com_from_tip)
 
     def _snapshot(self, q, qd, tau, kin, com_acceleration) -> SimState:
-        force = contact_force(self.surfaces, self.contact, kin.position, kin.velocity)
+        force = contact_force(self.surfaces, self.contact, kin.position.tolist(),
+                              kin.velocity.tolist())
         ft_force, ft_torque = self.sensor.measure(kin.rotation, self._tip_offset, com_acceleration,
                                                   force, time=self.time)
         return SimState(step=self._step, time=self.time, q=q, qd=qd, tau=tau,

@@ -39,6 +39,11 @@ class ArmModel:
         """The start's joint angles: the IK from the model file's seed."""
         return self.ik(p, R, near)
 
+    def tip_position(self, q) -> tuple:
+        """The tip's position alone (a tuple of floats), where a caller needs no orientation: the
+        simulator's physics substep. A model with a cheaper closed form overrides it."""
+        return tuple(self.fk(np.asarray(q, float))[0].tolist())
+
     def sensor_pose(self, q):
         """The F/T sensor frame: origin ``tip_offset`` behind the tip along the tool axis."""
         p, R = self.fk(q)

@@ -19,6 +19,7 @@ class PumaModel(ArmModel):
         self.parameters = load_robot_parameters(spec.path)
         self.kinematics = PumaKinematics.from_parameters(self.parameters)
         self.fk = self.kinematics.forward_kinematics
+        self.tip_position = self.kinematics.tip_position
         self.jacobian = self.kinematics.jacobian
         self.ik = self.kinematics.inverse_kinematics
         self.ik_all = self.kinematics.inverse_kinematics_all

@@ -171,7 +171,7 @@ def run_scenario(params: dict, overrides: dict = None, duration=None, model=None
             rows["torque"].append(tau)
             rows["measured"].append(cycle.force)
             rows["force_error"].append(cycle.force_error)
-            max_speed = max(max_speed, float(np.max(np.abs(state.qd))))
+            max_speed = max(max_speed, max(map(abs, state.qd.tolist())))
             buffer.prune(t)
             try:
                 state = world.step_control(tau)
