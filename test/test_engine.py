@@ -230,6 +230,22 @@ def test_resume_runs_only_what_results_jsonl_lacks(tmp_path, monkeypatch):
     assert len(ran) == 4 and len((tmp_path / FILE_NAME).read_text().splitlines()) == 4
 
 
+@pytest.mark.parametrize("backend, compose", [("nodes", False), ("composed", True)])
+def test_a_node_backend_launches_its_mode(backend, compose, monkeypatch):
+    """--backend composed runs each spec through puma_launch --compose (execute's compose, whose
+    runs test_inprocess_equality checks against the in-process backend), nodes as three
+    processes."""
+    from puma_force_control.tools import experiment
+    calls = []
+    monkeypatch.setattr(experiment, "execute",
+                        lambda spec, domain, compose=False: calls.append((domain, compose)) or
+                        RunResult(spec, 0, 0.1))
+    spec = RunSpec("g", "run", load_scenario("scenarios/line.yaml", "admittance"))
+    assert engine_mod.run_one(spec, backend, 7).exit_code == 0
+    assert calls == [(7, compose)]
+    assert experiment.parse_args(["reproduce", "--backend", backend]).backend == backend
+
+
 def test_resume_reruns_and_names_records_that_do_not_fit(tmp_path, monkeypatch, capsys):
     """Issue 19 MED 10: a valid JSON record with a field more (or less) crashed --resume
     (RunMetrics got an unexpected keyword); such a record is run again and named."""

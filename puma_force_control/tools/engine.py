@@ -63,7 +63,7 @@ def run_one(spec, backend, domain=None, from_bags=False):
             return experiment.analyze(spec)
         if backend == "inprocess":
             return experiment.execute_inprocess(spec)
-        return experiment.execute(spec, domain)
+        return experiment.execute(spec, domain, compose=backend == "composed")
     except Exception as exc:  # reported as the run's failure, the others go on
         return experiment.RunResult(spec, 1, time.monotonic() - start,
                                     error=f"{type(exc).__name__}: {exc}")

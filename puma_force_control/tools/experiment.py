@@ -3,11 +3,13 @@
     puma_experiment SCENARIO.yaml [--algorithm LAW] [--robot ROBOT] [--sweep NODE:PARAM=V1,V2,...]
                     [-o OUT] [--jobs N]
     puma_experiment reproduce [--robot ROBOT] [-o OUT] [--jobs N] [--only GROUP ...]
-                    [--backend nodes|inprocess]
+                    [--backend nodes|composed|inprocess]
     puma_experiment demo [-o OUT]
 
 Backends: ``nodes`` (default): each run is ``puma_launch SCENARIO --record BAG`` in lockstep mode
 on its own ROS_DOMAIN_ID, and the metrics and figures come from the recorded bag alone;
+``composed``: the same with the three loop nodes in one puma_container process (``puma_launch
+--compose``: no DDS hop between them, the recorder still a process of its own);
 ``inprocess``: the same core objects without ROS (tools.inprocess), which in lockstep give the
 nodes' trajectories exactly (test/test_inprocess_equality.py). OUT gets ``report.md``,
 ``metrics.csv``, ``figures/`` and ``runs/<group>/<run>/`` (params, log, bag).
@@ -53,7 +55,8 @@ DOMAIN_BASE = 102          # experiment domains start above the test suite's (1.
 RECORDED_START = {"lockstep_wait_for": ["force_controller", "trajectory", "recorder"]}
 RUN_TIMEOUT = 180.0        # s of wall time for one run
 LAUNCH_GRACE = 60.0        # s past RUN_TIMEOUT before a launcher that has not exited is killed
-BACKENDS = ("nodes", "inprocess")
+BACKENDS = ("nodes", "composed", "inprocess")
+NODE_BACKENDS = ("nodes", "composed")   # recorded runs of the real nodes (composed: puma_launch --compose)
 # a sweep of more runs asks for --yes first (it prints the count and the estimated time)
 SWEEP_CONFIRM_RUNS = 50
 # s of wall time per run beyond its sim time, and wall per sim second, of a lockstep run
@@ -521,8 +524,10 @@ def parse_args(argv=None):
                         help="runs in parallel, each on its own ROS_DOMAIN_ID (default: one per core)")
     parser.add_argument("--only", nargs="+", metavar="GROUP", help="reproduce: only these groups")
     parser.add_argument("--backend", choices=BACKENDS, default=None,
-                        help="nodes: the real nodes over DDS, recorded (default; a map's: "
-                             "inprocess); inprocess: the same core objects without ROS, the same "
+                        help="nodes: the real nodes over DDS as three processes, recorded "
+                             "(default; a map's: inprocess); composed: the same nodes in one "
+                             "puma_container process (puma_launch --compose), recorded; "
+                             "inprocess: the same core objects without ROS, the same "
                              "trajectories, no bags")
     parser.add_argument("--no-stability", action="store_true",
                         help="reproduce: skip the stability bisections")
@@ -570,7 +575,7 @@ def estimated_time(runs, jobs: int, samples=5) -> float:
 def confirm_sweep(runs, jobs: int, yes: bool, backend="nodes"):
     """Prints the run count and the estimated time; ValueError above SWEEP_CONFIRM_RUNS without
     ``yes``."""
-    estimate = estimated_time(runs, jobs) if backend == "nodes" else None
+    estimate = estimated_time(runs, jobs) if backend in NODE_BACKENDS else None
     print(f"{len(runs)} runs" + (f", about {estimate / 60:.0f} min with {jobs} job(s)"
                                  if estimate is not None else ""), flush=True)
     if len(runs) > SWEEP_CONFIRM_RUNS and not yes:
@@ -629,7 +634,7 @@ def _main(argv=None) -> int:
         campaign = Campaign([Group(name, name, runs, drawn_path=True)])
         title = f"Experiment {name}"
     base = args.domain_base if args.domain_base is not None else domain_base_default()
-    if args.backend == "nodes" and not args.from_bags:
+    if args.backend in NODE_BACKENDS and not args.from_bags:
         print(f"ROS domains {base}..{base + jobs - 1}, loopback only", flush=True)
     results, runs_time = run_all(campaign.groups, out_dir, jobs, base, args.from_bags,
                                  args.backend, run_engine, args.resume)
@@ -641,7 +646,7 @@ def _main(argv=None) -> int:
                            "jobs": jobs, "backend": args.backend})
     failed = [r for r in results if r.error]
     print(f"report: {out_dir / 'report.md'}  figures: {out_dir / 'figures'}"
-          + (f"  bags: {out_dir / 'runs'}" if args.backend == "nodes" else ""))
+          + (f"  bags: {out_dir / 'runs'}" if args.backend in NODE_BACKENDS else ""))
     if claims:
         print(f"claims: {claim_summary(claims)}")
     print(f"total wall time {time.monotonic() - started:.0f} s")

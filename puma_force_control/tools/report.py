@@ -286,10 +286,14 @@ def write_report(campaign, out_dir: Path, title: str, command: str, stability_ro
     claims = evaluate_claims(runs)
     n_runs = len({r.spec.key for g in campaign.groups for r in g.results})
     backend = timing.get("backend", "nodes")
-    how = ("the real nodes (puma_sim, force_controller, trajectory) in lockstep mode, each run "
-           "recorded to a rosbag2 (MCAP) bag, the figures and metrics computed from the bags"
-           if backend == "nodes" else "the nodes' core objects in one process (tools.inprocess, "
-           "the nodes' trajectories exactly in lockstep), without bags")
+    recorded = ("in lockstep mode, each run recorded to a rosbag2 (MCAP) bag, the figures and "
+                "metrics computed from the bags")
+    how = {"nodes": "the real nodes (puma_sim, force_controller, trajectory as three processes) "
+                    + recorded,
+           "composed": "the real nodes (puma_sim, force_controller, trajectory composed in one "
+                       "puma_container process, puma_launch --compose) " + recorded,
+           }.get(backend, "the nodes' core objects in one process (tools.inprocess, the nodes' "
+                          "trajectories exactly in lockstep), without bags")
     lines = [f"# {title}", "",
              f"Made by `{command}` on {time.strftime('%Y-%m-%d %H:%M %Z')}: "
              f"{_count(n_runs, 'run')} through {how}."]
