@@ -246,6 +246,72 @@ def test_a_node_backend_launches_its_mode(backend, compose, monkeypatch):
     assert experiment.parse_args(["reproduce", "--backend", backend]).backend == backend
 
 
+FAKE_LAUNCH = ("import sys; print(\"[puma_launch] error: task done, but the contact force passed "
+               "the sim's max_contact_force for 3 steps (peak 250 N)\"); sys.exit({code})")
+
+
+def _fake_launcher(monkeypatch, code, series_of):
+    """puma_launch replaced by a process that exits ``code`` printing the launcher's line of a
+    run past the sim's force bound; the bag's analysis by ``series_of(call)``."""
+    import sys
+
+    from puma_force_control.tools import experiment
+    calls = []
+    monkeypatch.setattr(experiment, "_launcher",
+                        lambda: [sys.executable, "-c", FAKE_LAUNCH.format(code=code)])
+
+    def load_run(*args, **kwargs):
+        calls.append(args[0])
+        return series_of(len(calls))
+    monkeypatch.setattr(experiment, "load_run", load_run)
+    return calls
+
+
+def test_a_node_run_past_the_sims_force_bound_is_a_flagged_result(tmp_path, monkeypatch):
+    """puma_launch exits 3 when the task was done but the force passed the sim's bound: the
+    campaign keeps the run (its bag is whole) and the report flags it (the in-process backend
+    has no such guard). Any other non-zero exit stays a failed run."""
+    from puma_force_control.tools import experiment
+    from puma_force_control.tools.report import group_section
+    _fake_launcher(monkeypatch, 3, lambda call: _series(_pressing()))
+    spec = RunSpec("g", "run", load_scenario("scenarios/line.yaml", "admittance"))
+    spec.directory = tmp_path / "run"
+    result = experiment.execute(spec, 7)
+    assert (result.exit_code, result.error) == (0, "") and result.metrics is not None
+    assert result.details["force_bound"] == ("the contact force passed the sim's "
+                                             "max_contact_force for 3 steps (peak 250 N)")
+    group = experiment.Group("g", "G", [spec])
+    group.results = [result]
+    (tmp_path / "fig").mkdir()
+    table = "\n".join(group_section(group, tmp_path / "fig", []))
+    assert "| run **(the sim's force guard: the contact force passed" in table
+    _fake_launcher(monkeypatch, 1, lambda call: _series(_pressing()))
+    failed = experiment.execute(spec, 7)
+    assert failed.exit_code == 1 and "puma_launch exited 1" in failed.error
+
+
+def test_a_bag_recorded_late_is_run_again_once_and_said(tmp_path, monkeypatch, capsys):
+    from puma_force_control.tools import experiment
+    from puma_force_control.tools.run_data import LateRecording
+
+    def late_first(call):
+        if call == 1:
+            raise LateRecording("bag: the reference is recorded from t = 0.100 s only")
+        return _series(_pressing())
+    calls = _fake_launcher(monkeypatch, 0, late_first)
+    spec = RunSpec("g", "run", load_scenario("scenarios/line.yaml", "admittance"))
+    spec.directory = tmp_path / "run"
+    result = experiment.execute(spec, 7)
+    assert len(calls) == 2 and result.error == "" and result.metrics is not None
+    assert "recorded from t = 0.100 s" in result.details["rerun"]
+    assert "g/run: bag: the reference is recorded from t = 0.100 s only; running it again" in (
+        capsys.readouterr().out)
+    calls.clear()
+    always_late = _fake_launcher(monkeypatch, 0, lambda call: late_first(1))
+    again = experiment.execute(spec, 7)
+    assert len(always_late) == 2 and again.error.startswith("analysis failed: bag: the reference")
+
+
 def test_resume_reruns_and_names_records_that_do_not_fit(tmp_path, monkeypatch, capsys):
     """Issue 19 MED 10: a valid JSON record with a field more (or less) crashed --resume
     (RunMetrics got an unexpected keyword); such a record is run again and named."""

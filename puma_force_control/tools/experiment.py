@@ -46,7 +46,7 @@ from puma_force_control.control.base import THESIS
 from puma_force_control.paths import config_file
 from puma_force_control.tools import inprocess
 from puma_force_control.tools.claims import summary as claim_summary
-from puma_force_control.tools.run_data import load_run
+from puma_force_control.tools.run_data import LateRecording, load_run
 
 DOMAIN_BASE = 102          # experiment domains start above the test suite's (1..90)
 # lockstep state 0 waits for the controller, the trajectory node and the recorder (puma_launch
@@ -240,9 +240,26 @@ def stop_launchers(kill=False):
             pass
 
 
+FORCE_BOUND_LINE = "passed the sim's max_contact_force"   # puma_launch's EXIT_RESULT reason
+EXIT_RESULT = 3   # tools.launch.EXIT_RESULT (not imported: launch pulls in rclpy)
+
+
 def execute(spec: RunSpec, domain_id: int, compose=False) -> RunResult:
     """One run through the real nodes: params file -> puma_launch --record -> metrics
-    (``compose``: the three loop nodes as one puma_container process)."""
+    (``compose``: the three loop nodes as one puma_container process). A run whose contact
+    force passed the sim's bound (puma_launch exit 3 with that reason) is a result, flagged in
+    ``details["force_bound"]`` (by analyze, from its launch.log); a bag whose recording began
+    late (LateRecording) is run again once, and said."""
+    try:
+        return _execute_once(spec, domain_id, compose, retry=True)
+    except LateRecording as exc:
+        print(f"{spec.group}/{spec.label}: {exc}; running it again", flush=True)
+        result = _execute_once(spec, domain_id, compose, retry=False)
+        result.details["rerun"] = str(exc)
+        return result
+
+
+def _execute_once(spec: RunSpec, domain_id: int, compose, retry) -> RunResult:
     spec.directory.mkdir(parents=True, exist_ok=True)
     params_file = spec.directory / "params.yaml"
     params = with_overrides(spec.params, {"puma_sim": RECORDED_START})
@@ -271,21 +288,41 @@ def execute(spec: RunSpec, domain_id: int, compose=False) -> RunResult:
             with _LAUNCHERS_LOCK:
                 _LAUNCHERS.discard(proc)
     result = RunResult(spec, code, time.monotonic() - start)
-    if code != 0:
+    if code == EXIT_RESULT and _force_bound_reason(spec.directory):
+        result.exit_code = 0   # the task ran to its end: the bag is whole (analyze flags it)
+    elif code != 0:
         result.error = f"puma_launch exited {code} (see {spec.directory / 'launch.log'})"
         return result
-    return analyze(spec, result)
+    return analyze(spec, result, raise_late=retry)
 
 
-def analyze(spec: RunSpec, result: RunResult = None) -> RunResult:
-    """Metrics of a recorded run, from its bag alone."""
+def _force_bound_reason(run_dir: Path) -> str:
+    """The launcher's reason (launch.log) when the task was done but the force passed the sim's
+    bound; "" if it did not (or there is no log)."""
+    log_file = run_dir / "launch.log"
+    if not log_file.is_file():
+        return ""
+    for line in reversed(log_file.read_text(encoding="utf-8", errors="replace").splitlines()):
+        if FORCE_BOUND_LINE in line:
+            return line.split("but ", 1)[-1].strip()
+    return ""
+
+
+def analyze(spec: RunSpec, result: RunResult = None, raise_late=False) -> RunResult:
+    """Metrics of a recorded run, from its bag alone (``raise_late``: a LateRecording is raised,
+    for the caller to run it again, instead of reported)."""
     result = result or RunResult(spec, 0, 0.0)
     try:
         path_start, path_end, switch, end = task_timeline(spec.params)
         result.series = load_run(spec.directory / "bag", path_start, path_end, switch,
                                  labels=_labels(spec), end_time=end)
         result.metrics = compute_metrics(result.series)
+        bound = _force_bound_reason(spec.directory)
+        if bound:
+            result.details["force_bound"] = bound
     except Exception as exc:  # a broken run is reported, the campaign goes on
+        if raise_late and isinstance(exc, LateRecording):
+            raise
         result.error = f"analysis failed: {exc}"
     return result
 

@@ -167,6 +167,10 @@ def group_section(group, fig_dir, rows) -> list:
         m = r.metrics.as_dict()
         # a run where the max_contact_force back-off fired is not the law's own response
         flag = f" **(back-off fired {m['backoffs']}x)**" if m.get("backoffs") else ""
+        # through the nodes puma_sim's own force guard (hold, back off) may step in: the
+        # in-process backend has no such guard, so this run is not the law's response alone
+        if r.details.get("force_bound"):
+            flag += f" **(the sim's force guard: {r.details['force_bound']})**"
         lines.append(f"| {r.spec.label}{flag} | " + " | ".join(_metric(m, k) for k, _ in
                                                                METRIC_COLUMNS) + " |")
         rows.append({"group": group.name, "run": r.spec.label,

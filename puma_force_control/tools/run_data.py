@@ -54,6 +54,13 @@ def _interp_columns(t, times, values):
     return np.column_stack([np.interp(t, times, values[:, k]) for k in range(values.shape[1])])
 
 
+class LateRecording(ValueError):
+    """The bag misses the start of a topic: the recorder's subscription was matched after the
+    run began (a start-up race of the middleware, seen once in ~100 runs on a loaded machine: a
+    volatile reader that matches late starts after the samples already sent). Running it again
+    is sound; the bag itself cannot be repaired."""
+
+
 def load_run(bag_dir, path_start=0.0, path_end=np.inf, switch_time=None, labels=None,
              end_time=np.inf) -> RunSeries:
     """The run's series up to (not including) ``end_time``, the task's end: the launcher stops
@@ -70,8 +77,8 @@ def load_run(bag_dir, path_start=0.0, path_end=np.inf, switch_time=None, labels=
     ref_t, ref_p = _reference_points(msgs["/reference/trajectory"])
     if len(ref_t) and ref_t[0] > t[0] + 1e-9:
         # interpolating would hold the first recorded point over the missing start
-        raise ValueError(f"{bag_dir}: the reference is recorded from t = {ref_t[0]:.3f} s only "
-                         f"(the recorder joined /reference/trajectory late)")
+        raise LateRecording(f"{bag_dir}: the reference is recorded from t = {ref_t[0]:.3f} s "
+                            f"only (the recorder joined /reference/trajectory late)")
     wrench_samples = sorted((_stamp(m.header), (m.wrench.force.x, m.wrench.force.y, m.wrench.force.z))
                             for m in msgs["/reference/wrench"])
     if wrench_samples:
