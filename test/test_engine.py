@@ -366,6 +366,10 @@ def test_a_resumed_sweep_reports_what_an_uninterrupted_one_does(tmp_path):
     assert len(log.read_text().splitlines()) == 3
     kept = json.loads(log.read_text().splitlines()[0])
     assert (out / kept["series"]).is_file() and kept["metrics"]["force_rmse"] > 0
+    # the header's wall time is this invocation's: it says which runs it did not run
+    made_by = (out / "report.md").read_text().splitlines()[2]
+    assert ("1 run of these came from an earlier invocation (results.jsonl, --resume), not run "
+            f"in this one: their own wall times add up to {kept['wall_time']:.0f} s") in made_by
 
 
 # -- maps end to end -----------------------------------------------------------------------------

@@ -307,6 +307,13 @@ def write_report(campaign, out_dir: Path, title: str, command: str, stability_ro
         parallel = "one job" if jobs == 1 else f"{jobs} parallel jobs"
         lines[-1] += (f" Wall time on this machine: {timing['total']:.0f} s in all "
                       f"({timing.get('runs', 0):.0f} s of runs, {parallel}; the rest {rest}).")
+        unique = {r.spec.key: r for g in campaign.groups for r in g.results}.values()
+        resumed = [r for r in unique if r.details.get("resumed")]
+        if resumed:   # --resume: those runs' time is not in this invocation's
+            own = sum(r.wall_time for r in resumed)
+            lines[-1] += (f" {_count(len(resumed), 'run')} of these came from an earlier "
+                          f"invocation (results.jsonl, --resume), not run in this one: their own "
+                          f"wall times add up to {own:.0f} s ({own / jobs:.0f} s on {parallel}).")
     lines += [""]
     lines += setup_section(campaign)
     lines += convergence_section()
