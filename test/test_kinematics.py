@@ -9,11 +9,13 @@ from puma_force_control.robots.puma import PumaModel
 
 KIN = PumaModel().kinematics
 
-RNG = np.random.default_rng(20030901)
+SEED = 20030901
 
 
 def random_configurations(n):
-    return RNG.uniform(-np.pi, np.pi, size=(n, 6))
+    """The same n configurations whatever ran before (tests may run in any order, or split over
+    pytest-xdist's workers)."""
+    return np.random.default_rng(SEED).uniform(-np.pi, np.pi, size=(n, 6))
 
 
 def test_fk_matches_urdf_in_pinocchio_to_1e9():
@@ -62,8 +64,10 @@ def test_ik_round_trip_every_branch():
             p2, R2 = KIN.forward_kinematics(sol)
             assert np.abs(p2 - p).max() < 1e-9 and np.abs(R2 - R).max() < 1e-9
             count += 1
-        # the pose came from q: the nearest branch is q itself
-        assert np.abs(KIN.inverse_kinematics(p, R, q) - q).max() < 1e-9
+        # the pose came from q: the nearest branch is q itself, to rounding amplified near the
+        # wrist singularity (q5 = 0, where q4 and q6 are found from terms scaled by sin q5)
+        tolerance = 1e-9 + 1e-10 / abs(np.sin(q[4]))
+        assert np.abs(KIN.inverse_kinematics(p, R, q) - q).max() < tolerance
     assert count == 80000
 
 

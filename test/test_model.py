@@ -1,4 +1,6 @@
 """One robot model: the parameter file, the generated URDF, and the dynamics on it."""
+import re
+
 import numpy as np
 import pybullet
 import pytest
@@ -12,9 +14,19 @@ PUMA = PumaModel()
 RNG = np.random.default_rng(14263)
 
 
+NUMBER = re.compile(r"-?\d+\.\d*(?:e-?\d+)?|-?\d+e-?\d+")
+
+
 def test_checked_in_urdf_is_the_generated_one():
-    assert urdf_path().read_text() == generate_urdf(), (
-        "config/puma560.urdf is stale: run `puma_model_info --write-urdf`")
+    """The text equal but for the numbers, each number equal to 1e-10: the principal inertias
+    and axes come from LAPACK's eigh, whose last bits differ between numpy builds (the axes' angles
+    by ~1e-11 rad)."""
+    checked_in, generated = urdf_path().read_text(), generate_urdf()
+    stale = "config/puma560.urdf is stale: run `puma_model_info --write-urdf`"
+    assert NUMBER.sub("#", checked_in) == NUMBER.sub("#", generated), stale
+    ours = [float(v) for v in NUMBER.findall(checked_in)]
+    theirs = [float(v) for v in NUMBER.findall(generated)]
+    assert np.allclose(ours, theirs, rtol=1e-10, atol=1e-10), stale
 
 
 def test_thesis_mass_properties():
