@@ -81,9 +81,14 @@ def test_streams_horizons_on_sim_time_and_latches_done(trajectory_node, ros_doma
             velocity = point.velocities[0].linear
             np.testing.assert_allclose([velocity.x, velocity.y, velocity.z],
                                        expected.linear_velocity, atol=1e-12)
-        with listener.lock:
-            stamps = sorted({round(stamp_to_seconds(w.header.stamp), 6) for w in listener.wrenches})
-        assert stamps == [round(0.01 * k, 6) for k in range(26)]
+        def stamps():
+            with listener.lock:
+                return sorted({round(stamp_to_seconds(w.header.stamp), 6)
+                               for w in listener.wrenches})
+        # the batch's wrench samples may still be on their way when its horizon is in (seen
+        # on a loaded machine): wait for them
+        expected = [round(0.01 * k, 6) for k in range(26)]
+        assert probe.wait_for(lambda: stamps() == expected, 30), stamps()
         assert listener.wrenches[0].wrench.force.x == pytest.approx(15.0)
 
         assert probe.wait_for(lambda: (listener.publish_clock(0.7), bool(listener.done)
