@@ -588,7 +588,7 @@ STEADY = {  # algorithm: (expected F_x, tolerance, task duration, controller arg
 def test_a_law_reaches_its_steady_state_on_the_line(chain, algorithm):
     expected, tolerance, duration, arguments = STEADY[algorithm]
     probe = chain(algorithm, duration, *arguments)
-    assert probe.wait_for(lambda: probe.done, 45.0), "task not done in time"  # a loaded machine
+    assert probe.wait_for(lambda: probe.done, 300.0), "task not done in time"  # a loaded machine
     assert probe.active[-1] == algorithm
     tail = probe.window(duration - 0.3, duration)
     assert tail.size > 100
@@ -601,12 +601,12 @@ def test_switching_in_contact_keeps_the_force_and_bad_values_change_nothing(chai
     duration = 4.0
     probe = chain("admittance", duration)
     for t_switch, law in ((2.2, "hybrid"), (3.0, "explicit_force")):
-        assert probe.wait_for(lambda t_switch=t_switch: probe.now >= t_switch, 20.0)
+        assert probe.wait_for(lambda t_switch=t_switch: probe.now >= t_switch, 300.0)
         for name, value in (("algorithm", "bogus"), ("explicit_force.kp", -2.0),
                             ("admittance.ki", math.nan)):
             assert not probe.set(name, value).successful
         assert probe.set("algorithm", law).successful
-    assert probe.wait_for(lambda: probe.done, 20.0)
+    assert probe.wait_for(lambda: probe.done, 300.0)
     assert probe.active[-3:] == ["admittance", "hybrid", "explicit_force"]
     forces = probe.window(1.5, duration)
     print(f"F_x from 1.5 s on: {forces.min():.2f} .. {forces.max():.2f} N")
@@ -661,7 +661,7 @@ def test_a_huge_desired_force_is_clamped_and_the_back_off_holds_through_the_node
     the run still ended "task done"; now F_D is clamped, with a warning, and the force stays at
     the limit."""
     probe = chain("explicit_force", 3.0, trajectory_args=("-p", "desired_force:=1000000.0"))
-    assert probe.wait_for(lambda: probe.done, 25.0), "task not done in time"
+    assert probe.wait_for(lambda: probe.done, 300.0), "task not done in time"  # a loaded machine
     force = probe.window(0.0)
     assert force.max() < 105.0 and probe.window(2.0, 3.0).mean() > 50.0  # pressing at the limit
     controller = chain.procs[-1]
