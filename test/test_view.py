@@ -369,3 +369,48 @@ def test_a_finished_live_page_turns_into_a_timeline_on_a_real_viser_server():
         assert playback.playing and playback.time() < 0.5 and scene.play_button.label == "Pause"
     finally:
         scene.close()
+
+
+def test_a_law_picked_on_the_page_stays_until_the_controller_reports_another():
+    """The dropdown is built once; a pick rebuilds only the gains, once; the controller's old
+    report (it switches at its next joint state) does not turn the pick back."""
+    from types import SimpleNamespace
+
+    from puma_force_control.robots import load_robot
+    from puma_force_control.view.scene import Controls, Gain, ViewScene, load_urdf
+
+    class FakeControls(Controls):
+        laws = ("admittance", "hybrid")
+        asked = []
+
+        def gains(self, law):
+            self.asked.append(law)
+            return [Gain(f"{law}.kp", 0.5, 0.0, 10.0)]
+
+        def set_algorithm(self, name):
+            return ""
+
+    model = load_robot("puma560_thesis")
+    controls = FakeControls()
+    scene = ViewScene(bag_mode_config({"port": 0}), load_urdf(model.urdf), model.task, ["test"],
+                      controls=controls)
+    try:
+        dropdown = scene.law_dropdown
+        buffer = pressing_run(RunBuffer(joint_history=True))
+        buffer.set_algorithm("admittance")
+        scene.render(buffer.frame())
+        assert dropdown.value == "admittance" and controls.asked == ["admittance"]
+        dropdown.value = "hybrid"                        # as the page's pick sets it
+        scene._on_law(SimpleNamespace(client=object()))  # ... from a browser
+        assert "law hybrid: done" in scene.status.content
+        sliders = list(scene._gain_handles)
+        scene.render(buffer.frame())                     # the controller still says admittance
+        assert dropdown.value == "hybrid" and scene._gain_handles == sliders
+        buffer.set_algorithm("hybrid")                   # its report of the pick
+        scene.render(buffer.frame())
+        assert scene.law_dropdown is dropdown and controls.asked == ["admittance", "hybrid"]
+        buffer.set_algorithm("admittance")               # switched from elsewhere: followed
+        scene.render(buffer.frame())
+        assert dropdown.value == "admittance" and controls.asked[-1] == "admittance"
+    finally:
+        scene.close()

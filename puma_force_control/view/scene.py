@@ -147,7 +147,8 @@ class ViewScene:
         self._path_chunks = draw.Chunks(PATH_CHUNK)
         self._reference_chunks = draw.Chunks(PATH_CHUNK)
         self._gain_handles = []
-        self._law = None
+        self._law = None        # the law the panel shows (its dropdown value and gains)
+        self._active = None     # the controller's active law, as last reported
         self._plot_range = None
         self._surfaces = []
         self._sent = {}
@@ -330,26 +331,41 @@ class ViewScene:
         name = self.law_dropdown.value
         self.status.content = self._status_html(f"law {name}: asking the controller")
         reason = self.controls.set_algorithm(name)
-        self._show_status(reason, f"law {name}")
         if reason and self._law is not None:
             self.law_dropdown.value = self._law   # the controller kept its law
         elif not reason:
-            self._use_law(name)
+            self._use_law(name)   # its gains shown before the page says done
+        self._show_status(reason, f"law {name}")
+
+    def _follow_law(self, active):
+        """The panel follows the controller's active law when that changes (another client, a
+        plugin, the command line), not whenever it differs from the panel: a law just picked on
+        the page is shown before the controller reports it (at its next joint state), and the
+        old report must not turn the dropdown back and rebuild the gains meanwhile."""
+        if active and active != self._active:
+            self._active = active
+            self._use_law(active)
 
     def _use_law(self, law):
-        """Show ``law`` in the dropdown and its gains (the controller's active law): each a
-        logarithmic slider (a decade each side of its value, log_slider_range) and a number box
-        for an exact value."""
+        """Show ``law`` in the dropdown and its gains: each a logarithmic slider (a decade each
+        side of its value, log_slider_range) and a number box for an exact value. Only a new
+        law rebuilds the gains; the dropdown is never rebuilt (its value is set in place)."""
         with self._lock:
-            if law == self._law:
+            controls = self.controls
+            if law == self._law or controls is None:
                 return
             self._law = law
+        # the controller's answers take seconds on a busy machine: asked outside the lock and
+        # outside the render's atomic block (which holds every message to the page meanwhile)
+        gains = controls.gains(law)
+        with self._lock, self.server.atomic():   # the page gets the new gains in one go
+            if law != self._law or self.controls is None:   # another law, or the run ended
+                return
             if law in self.law_dropdown.options:
-                self.law_dropdown.value = law
+                self.law_dropdown.value = law   # (viser sends only a changed value)
             for handle in self._gain_handles:
                 handle.remove()
             self._gain_handles = []
-            gains = self.controls.gains(law)
             gui = self.server.gui
             with self.gains_folder:
                 for gain in gains:
@@ -428,6 +444,8 @@ class ViewScene:
         self._last_render = time.monotonic()
         with self.server.atomic():
             self._render(frame)
+        if self.controls is not None:
+            self._follow_law(frame.algorithm)
 
     def _render(self, frame):
         self._frames += 1
@@ -454,8 +472,6 @@ class ViewScene:
                 self.force_plot.scales = {"x": {"time": False},
                                           "y": {"auto": False, "range": list(y_range)}}
             self.error_plot.data = (frame.plot_t, frame.plot_error)
-        if self.controls is not None and frame.algorithm and frame.algorithm != self._law:
-            self._use_law(frame.algorithm)
         if self.timeline is not None:
             if abs(self.time_slider.value - frame.t) > 1e-4:
                 self.time_slider.value = float(frame.t)
