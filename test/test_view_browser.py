@@ -222,13 +222,43 @@ def param_get(env, name) -> str:
     return out.stdout.strip().rsplit(" ", 1)[-1]
 
 
-def test_a_live_run_in_the_browser_a_gain_set_from_the_page(
+def pick_law(driver, wanted):
+    """Pick ``wanted`` in the law dropdown (Mantine's Select) with the mouse, as a person does:
+    a click on the field opens its list, a click on the option picks it; a try that fails (the
+    page still drawing, a click another element would receive) is tried again, and the last
+    failures are named."""
+    from selenium.common.exceptions import TimeoutException, WebDriverException
+    from selenium.webdriver.common.by import By
+
+    failures = []
+
+    def pick(d):
+        try:
+            shown = [o for o in d.find_elements(By.CSS_SELECTOR, "[role=option]")
+                     if o.text == wanted]
+            if not shown:   # open it (only then: a click on the open field closes it)
+                element(d, LABELLED, "law").click()
+                return False
+            shown[0].click()
+            return True
+        except WebDriverException as exc:
+            failures.append(f"{type(exc).__name__}: {exc.msg}")
+            return False
+
+    try:
+        until(driver, pick)
+    except TimeoutException:
+        raise AssertionError(f"could not pick {wanted!r} in the law dropdown: "
+                             f"{failures[-3:]}") from None
+
+
+def test_a_live_run_in_the_browser_the_law_and_a_gain_set_from_the_page(
         tmp_path, ros_env, browser):
-    """A gain moved one step on its logarithmic slider (the keyboard, on the focused thumb),
-    acknowledged on the page and seen from outside by `puma_ros param get`. (The law dropdown is
-    not picked here: its input goes stale while the panel redraws, the pick failed every try.)
-    On 2 cores the four nodes and the software-rendered page share the
-    CPU: a browser call can take seconds, so every wait is generous. It presses until stopped."""
+    """The law picked in its dropdown with the mouse, then a gain of the new law moved one step
+    on its logarithmic slider (the keyboard, on the focused thumb); each acknowledged on the
+    page and seen from outside by `puma_ros param get`. On 2 cores the four nodes and the
+    software-rendered page share the CPU: a browser call can take seconds, so every wait is
+    generous. It presses until stopped (explicit_force holds F_D as admittance does)."""
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.keys import Keys
 
@@ -244,13 +274,21 @@ def test_a_live_run_in_the_browser_a_gain_set_from_the_page(
         open_page(browser, found.group(1))
         until(browser, lambda d: readout(d)["law"] == "admittance", message="law")
         assert "from /puma_sim's parameters" in browser.page_source
-        kp = from_decades(round(np.log10(0.0008), 2) + LOG_STEP)   # one step up from 0.0008
+        pick_law(browser, "explicit_force")
+        # the page says done once the panel shows the new law's gains
+        until(browser, lambda d: readout(d)["status"] == "law explicit_force: done",
+              message=f"the page did not acknowledge the law: {readout(browser)}")
+        assert param_get(ros_env, "algorithm") == "explicit_force"
+        until(browser, lambda d: readout(d)["law"] == "explicit_force",
+              message=f"the controller's report of the law: {readout(browser)}")
+        element(browser, THUMB, "log10 integral_limit")   # explicit_force's own gain is shown
+        kp = from_decades(round(np.log10(1.0), 2) + LOG_STEP)   # one step up from its 1.0
         # focused from the page, the key through the browser's input (a person's arrow key)
         browser.execute_script("arguments[0].focus()", element(browser, THUMB, "log10 kp"))
         ActionChains(browser).send_keys(Keys.ARROW_RIGHT).perform()
-        until(browser, lambda d: readout(d)["status"] == f"admittance.kp = {kp:g}: done",
+        until(browser, lambda d: readout(d)["status"] == f"explicit_force.kp = {kp:g}: done",
               message=f"the page did not acknowledge kp {kp:g}: {readout(browser)}")
-        assert float(param_get(ros_env, "admittance.kp")) == pytest.approx(kp)
+        assert float(param_get(ros_env, "explicit_force.kp")) == pytest.approx(kp)
         print("live: the plots' bottom, the page's height:", bottom_of_plots(browser))
         t_first = float(readout(browser)["time"])
         assert_drawn(canvas_image(browser))   # (that it moves: the bag test, the same drawing)
