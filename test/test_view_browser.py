@@ -232,21 +232,24 @@ def pick_law(driver, wanted):
 
     failures = []
 
+    def shown():
+        return [o for o in driver.find_elements(By.CSS_SELECTOR, "[role=option]")
+                if o.text == wanted]
+
     def pick(d):
         try:
-            shown = [o for o in d.find_elements(By.CSS_SELECTOR, "[role=option]")
-                     if o.text == wanted]
-            if not shown:   # open it (only then: a click on the open field closes it)
+            if not shown():   # open it (only then: a click on the open field closes it)
                 element(d, LABELLED, "law").click()
-                return False
-            shown[0].click()
-            return True
+            options = wait_for(shown, SLOW / 3)   # a busy page draws the list late
+            if options:
+                options[0].click()
+                return True
         except WebDriverException as exc:
             failures.append(f"{type(exc).__name__}: {exc.msg}")
-            return False
+        return False
 
     try:
-        until(driver, pick)
+        until(driver, pick, 2 * SLOW)
     except TimeoutException:
         raise AssertionError(f"could not pick {wanted!r} in the law dropdown: "
                              f"{failures[-3:]}") from None
