@@ -271,7 +271,7 @@ def test_a_live_run_in_the_browser_the_law_and_a_gain_set_from_the_page(
         str(live_scenario(tmp_path)), "--view", "--view-port", str(free_port()),
         "--timeout", "900", "--no-view-wait"], ros_env)
     try:
-        found = wait_for(lambda: URL.search("".join(launch.output_lines)), 60.0)
+        found = wait_for(lambda: URL.search("".join(launch.output_lines)), SLOW)
         assert found, "".join(launch.output_lines)
         assert "[puma_view] puma_view: open" in "".join(launch.output_lines)
         open_page(browser, found.group(1))
@@ -312,7 +312,7 @@ def test_after_the_task_the_view_keeps_the_whole_run_with_a_timeline(
         str(live_scenario(tmp_path, duration=2.0)), "--view", "--view-port", str(free_port()),
         "--timeout", "900", "--view-wait"], ros_env)
     try:
-        found = wait_for(lambda: URL.search("".join(launch.output_lines)), 60.0)
+        found = wait_for(lambda: URL.search("".join(launch.output_lines)), SLOW)
         assert found, "".join(launch.output_lines)
         assert wait_for(lambda: "waiting for puma_view" in "".join(launch.output_lines), 30.0)
         assert "started puma_sim" not in "".join(launch.output_lines)   # not before a browser
