@@ -507,7 +507,12 @@ def test_a_recorded_realtime_run_keeps_its_joint_states(tmp_path, ros_env):
     kept, published = int(held.group(1)), int(held.group(2))
     assert published > 500, result   # 1 s or more at the 2 ms control period (of 3 s)
     if kept >= 0.99 * published:
-        assert code == 0, output[-2000:]
+        # the recording is whole; the run may still end 3 for its force alone (a slow machine
+        # missing real-time deadlines: seen at 200.1 N for one step), which the launcher says
+        # and test_the_sim_bounds_the_contact_force_of_a_realtime_run_under_load checks
+        force_only = (code == launch.EXIT_RESULT and "LOST" not in result
+                      and "passed the sim's max_contact_force" in output)
+        assert code == 0 or force_only, output[-2000:]
     else:   # said loudly, and not a success
         assert code == launch.EXIT_RESULT and "LOST" in result, output[-2000:]
     assert "SCHED_FIFO at priority 50" in output   # the recorder's line
