@@ -369,7 +369,14 @@ def test_composed_nodes_stay_visible_and_swap_the_law_at_runtime(tmp_path, ros_e
         assert all(n in nodes for n in ("/puma_sim", "/force_controller", "/trajectory")), nodes
         swapped = run_cli(["param", "set", "/force_controller", "algorithm", "hybrid"], ros_env)
         assert swapped.returncode == 0, swapped.stderr
+        # the swap takes effect at the controller's next cycle, and the latched topic says the
+        # old law until then: read it until it follows (a loaded machine may take seconds)
+        deadline = time.monotonic() + 60.0
         echo = run_cli(["topic", "echo", "--once", "/force_controller/active_algorithm"], ros_env)
+        while "hybrid" not in echo.stdout and time.monotonic() < deadline:
+            time.sleep(0.5)
+            echo = run_cli(["topic", "echo", "--once", "/force_controller/active_algorithm"],
+                           ros_env)
         assert "hybrid" in echo.stdout, echo.stdout + echo.stderr
     finally:
         code, output = stop_process(proc)
