@@ -43,6 +43,14 @@ CONTROL_QOS = QoSProfile(
 REFERENCE_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=100,
     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+# The trajectory's publishers of them also keep their history for a reader that asks for it (the
+# recorder subscribes with the offered QoS): under load a writer may match the recorder's reader
+# a second after the reader matched it, and a volatile writer would have dropped what came
+# before (the run then has no result). 1000: the first 13 s of wrench samples at least. A reader
+# with REFERENCE_QOS (volatile: the controller) takes only what comes after it matched.
+REFERENCE_HISTORY_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=1000,
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 # Latched status topics (active algorithm, done): late joiners get the last value.
 LATCHED_QOS = QoSProfile(
     history=HistoryPolicy.KEEP_LAST, depth=1,
@@ -377,6 +385,12 @@ def spin_until_shutdown(node) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RuntimeError:
+        # a take the SIGINT handler's shutdown interrupted fails in pybind11 ("Unable to convert
+        # call argument '0' to Python object", seen under load at a launcher's stop): a shutdown,
+        # not an error; any other RuntimeError is one
+        if node.context.ok():
+            raise
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

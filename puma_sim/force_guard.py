@@ -6,7 +6,15 @@ from the commands when
 
 * the commands are stale (no fresh one for ``command_timeout`` s of sim time, the node's
   watchdog), or
-* |F| reaches ``ENGAGE`` x ``bound`` (F: SimState.contact_force, the tool on the environment),
+* the predicted force reaches ``ENGAGE`` x ``bound``: the larger of |F| (F: SimState.contact_force,
+  the tool on the environment) and the contact force at the tip's position one ``horizon``
+  ahead at its present velocity, x + v h, h = T + 1 / (2 ZETA WN) + |v| / (2 BRAKE_DECELERATION):
+  the control period T for which a torque chosen now acts, the time constant of the hold's
+  damping, and the braking distance of clamped torques at speed. A force checked only where the
+  tip is let a tip arriving at metres per second overrun the bound by one braking distance's
+  penetration (240 N for a 200 N bound at 2.2 m/s, 345 N at 4.2 m/s); the look-ahead holds it
+  before it gets there, in contact or just before it. What it cannot bound: a wrist spun up by
+  clamped torques (the tip at 10-40 m/s) hits the surface whatever the hold does,
 
 and commands the joint hold of the watchdog, tau = G(q) + K (q_w - q) - D qd (K, D the
 controller's inner-loop gains, eq. 5.7), with the held angles q_w moved back along the surface
@@ -14,8 +22,8 @@ normal (-F/|F|) by the penetration in excess of ``TARGET`` x ``bound``, from whe
 q_w = q + J_v^+ dx, dx = (|F| - TARGET bound) / k_c (k_c the contact's series stiffness, J_v the
 tool tip's linear Jacobian at q), at most ``MAX_STEP`` m, recomputed each step (no build-up).
 Below the target it only holds (a tool pressing a wall stays on it, as the watchdog always did).
-It hands back to the commands once
-they are fresh and |F| is at most ``TARGET`` x ``bound``.
+It hands back to the commands once they are fresh and the predicted force is at most ``TARGET``
+x ``bound``.
 
 ``peak`` is the largest |F| seen, ``exceeded`` whether it passed the bound (the node reports it,
 the launcher ends such a run non-zero).
@@ -24,18 +32,30 @@ import math
 
 import numpy as np
 
+from puma_sim.world import contact_force_tuple
+
 ENGAGE = 0.9      # of the bound: the guard takes over (so that the force stays below the bound)
 TARGET = 0.8      # of the bound: where the back-off brings the force, and where it hands back
 MAX_STEP = 0.002  # m per step: the held tip moves back at most this much (2 m/s at 1 kHz)
 WN = 50.0         # rad/s: the hold's joint PD, the controller's inner loop (eq. 5.7)
 ZETA = 0.8
+# m/s^2: the deceleration the look-ahead counts on once the hold's torques clamp (the PUMA's
+# limits allow about 340 m/s^2 along the wall's normal with every joint at its limit; the joint
+# PD reaches a fraction of it): a tip at speed v stops within v^2 / (2 BRAKE_DECELERATION) more
+BRAKE_DECELERATION = 100.0
 
 
 class ForceGuard:
-    def __init__(self, model, bound: float, contact_stiffness: float):
+    def __init__(self, model, bound: float, contact, surfaces=(), period: float = 0.001):
+        """``contact``: the world's ContactParameters, ``surfaces`` its surfaces (the look-ahead's
+        contact model), ``period``: the control period T (s)."""
         self.model = model
         self.bound = float(bound)          # N; 0 or less: no bound (only the stale hold)
-        self.stiffness = float(contact_stiffness)
+        self.contact = contact
+        self.surfaces = tuple(surfaces)
+        self.stiffness = contact.stiffness
+        self.horizon = float(period) + 1.0 / (2.0 * ZETA * WN)   # s, at low speed
+        self.predicted = 0.0               # N, the last step's predicted force
         self.holding = None                # q_w while the guard holds, else None
         self.reason = ""                   # "stale" or "force" while holding
         self.peak = 0.0
@@ -55,13 +75,14 @@ class ForceGuard:
         self.peak = max(self.peak, magnitude)
         if self.bound > 0.0 and magnitude > self.bound:
             self.exceeded_steps += 1
-        over = self.bound > 0.0 and magnitude >= ENGAGE * self.bound
+        predicted = self.predicted = max(magnitude, self._ahead(state))
+        over = self.bound > 0.0 and predicted >= ENGAGE * self.bound
         if self.holding is None:
             if not (stale or over):
                 return command
             self.holding = np.array(state.q, float)
             self.engagements += 1
-        elif not stale and (self.bound <= 0.0 or magnitude <= TARGET * self.bound):
+        elif not stale and (self.bound <= 0.0 or predicted <= TARGET * self.bound):
             self.holding, self.reason = None, ""
             return command
         self.reason = "force" if over else ("stale" if stale else self.reason)
@@ -71,6 +92,16 @@ class ForceGuard:
         m = self.model.mass_matrix_diagonal(q)
         return (self.model.gravity_torque(q) + WN ** 2 * m * (self.holding - q)
                 - 2.0 * ZETA * WN * m * qd)
+
+    def _ahead(self, state) -> float:
+        """|F| at x + v h (0 without a bound: nothing to predict)."""
+        if self.bound <= 0.0 or not self.surfaces:
+            return 0.0
+        x, v, h = state.tip_position, state.tip_velocity, self.horizon
+        h += math.sqrt(float(v @ v)) / (2.0 * BRAKE_DECELERATION)
+        ahead = (float(x[0] + v[0] * h), float(x[1] + v[1] * h), float(x[2] + v[2] * h))
+        fx, fy, fz = contact_force_tuple(self.surfaces, self.contact, ahead, v.tolist())
+        return math.sqrt(fx * fx + fy * fy + fz * fz)
 
     def _back_off(self, q, force, magnitude):
         """q_w: where the tip is, moved back along the normal by the excess penetration."""

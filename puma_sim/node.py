@@ -46,7 +46,8 @@ Modes
               a tool pressing a wall stays on it; above 80 % of ``max_contact_force`` it backs
               off along the surface normal.
 
-Force bound (both modes, puma_sim/force_guard.py): from 90 % of ``max_contact_force`` the sim
+Force bound (both modes, puma_sim/force_guard.py): from 90 % of ``max_contact_force``, where
+the tip is or one look-ahead ahead at its velocity (a fast tip is held before it arrives), the sim
 holds the arm and backs off along the surface normal to 80 %, then hands back to the commands;
 the peak |F| and the steps above the bound are in the statistics (a launcher ends such a run
 non-zero).
@@ -169,7 +170,8 @@ class SimNode(Node):
         self._last_fresh_time = -math.inf
         # the hold of stale commands and the bound on the contact force (force_guard.py)
         self.guard = force_guard.ForceGuard(self.model, self.config["max_contact_force"],
-                                            self.world.contact.stiffness)
+                                            self.world.contact, self.world.surfaces,
+                                            self.world.control_period)
         self._next_duplicate_check = 0.0
         self._instance = f"{socket.gethostname()}:{os.getpid()}"
         self._started_ns = time.time_ns()

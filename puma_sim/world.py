@@ -157,6 +157,7 @@ class SimState:
     qd: np.ndarray             # joint velocities (rad/s)
     tau: np.ndarray            # torques applied in the step that led here (N m), zero after reset
     tip_position: np.ndarray   # world (m)
+    tip_velocity: np.ndarray   # world (m/s)
     tip_rotation: np.ndarray   # C06, hand axes in world
     contact_force: np.ndarray  # F, tool on environment, world (N); acts at the tip
     ft_force: np.ndarray       # F/T reading, sensor frame (N)
@@ -490,7 +491,8 @@ class SimWorld:
         ft_force, ft_torque = self.sensor.measure(kin.rotation, self._tip_offset, com_acceleration,
                                                   force, time=self.time)
         return SimState(step=self._step, time=self.time, q=q, qd=qd, tau=tau,
-                        tip_position=kin.position, tip_rotation=kin.rotation, contact_force=force,
+                        tip_position=kin.position, tip_velocity=kin.velocity,
+                        tip_rotation=kin.rotation, contact_force=force,
                         ft_force=ft_force, ft_torque=ft_torque)
 
     def close(self):

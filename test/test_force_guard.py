@@ -45,7 +45,7 @@ def start(world, model):
 
 
 def test_a_controller_pressing_too_hard_is_held_below_the_bound(world, model):
-    guard = ForceGuard(model, BOUND, world.contact.stiffness)
+    guard = ForceGuard(model, BOUND, world.contact, world.surfaces, world.control_period)
     state = start(world, model)
     forces = []
     for _ in range(1500):   # 1.5 s of a fresh command pushing 300 N
@@ -58,7 +58,7 @@ def test_a_controller_pressing_too_hard_is_held_below_the_bound(world, model):
 
 
 def test_stale_commands_hold_and_back_off_along_the_normal(world, model):
-    guard = ForceGuard(model, BOUND, world.contact.stiffness)
+    guard = ForceGuard(model, BOUND, world.contact, world.surfaces, world.control_period)
     state = start(world, model)
     for _ in range(500):    # fresh: pressing 60 N, below the guard
         state = world.step_control(guard.torque(state, push(model, state, 60.0), stale=False))
@@ -77,7 +77,7 @@ def test_stale_commands_hold_and_back_off_along_the_normal(world, model):
 
 
 def test_above_the_target_a_stale_hold_backs_off_below_it(world, model):
-    guard = ForceGuard(model, BOUND, world.contact.stiffness)
+    guard = ForceGuard(model, BOUND, world.contact, world.surfaces, world.control_period)
     state = start(world, model)
     for _ in range(600):    # 85 N: above the target (80 N), below where the guard engages
         state = world.step_control(guard.torque(state, push(model, state, 85.0), stale=False))
@@ -87,3 +87,28 @@ def test_above_the_target_a_stale_hold_backs_off_below_it(world, model):
     force = np.linalg.norm(state.contact_force)
     assert 30.0 < force <= TARGET * BOUND, force   # backed off to the target or below, on the wall
     assert not guard.exceeded
+
+
+@pytest.mark.parametrize("gap, pushing", [(0.03, 1000.0), (0.1, 2000.0), (0.15, 10000.0),
+                                          (0.3, 10000.0)])
+def test_a_tip_arriving_fast_is_held_before_the_force_passes_the_bound(model, gap, pushing):
+    """Issue 19 HIGH 4 under load: a controller that fell behind drives the tip into the wall at
+    metres per second. Checked only where the tip is, the force overran the bound by a braking
+    distance's penetration (240 N for a 200 N bound at 2.2 m/s, 345 N at 4.2 m/s); the guard's
+    look-ahead (x + v h) holds it before it gets there. At the 2 ms period of the real-time runs."""
+    bound = 2.0 * BOUND
+    with SimWorld(model, surfaces=surfaces_for("planar"), control_period=0.002) as world:
+        q = model.ik(np.array([WALL_X - gap, 0.0, 0.0]), WALL_ORIENTATION,
+                     model.initial_joint_positions)
+        state = world.reset(q)
+        guard = ForceGuard(model, bound, world.contact, world.surfaces, world.control_period)
+        speeds, forces = [], []
+        for _ in range(500):
+            state = world.step_control(guard.torque(state, push(model, state, pushing),
+                                                    stale=False))
+            speeds.append(state.tip_velocity[0])
+            forces.append(np.linalg.norm(state.contact_force))
+    assert max(speeds) > 2.0                      # it did arrive fast
+    assert guard.engagements >= 1 and not guard.exceeded, max(forces)
+    assert max(forces) <= ENGAGE * bound, max(forces)
+    assert max(forces[-100:]) > 0.5 * bound       # and it still presses: not thrown off

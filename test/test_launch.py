@@ -527,11 +527,6 @@ def test_a_recorded_realtime_run_keeps_its_joint_states(tmp_path, ros_env):
 
 
 @needs_real_nodes
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 19 HIGH 4, open on slower machines: on the 2-core machine of 2026-12-24 (2.1x slower "
-    "than the one this passed on) 255-323 N got through in 3 of 4 runs; suspected: a real-time "
-    "step that catches up advances several periods with the torque held, the guard checked only "
-    "between advances"))
 def test_the_sim_bounds_the_contact_force_of_a_realtime_run_under_load(tmp_path, ros_env):
     """Issue 19 HIGH 4: under two busy processes a real-time run reached 729 N (3163 N with a
     divergence) and exited 0. The sim holds and backs off from 90 % of its max_contact_force;

@@ -446,8 +446,11 @@ def test_the_watchdog_holds_the_position_where_the_commands_stopped(ros_env, con
     q_start = MODEL.ik(target, INITIAL_TOOL_ORIENTATION, DEFAULT_INITIAL_JOINT_POSITIONS)
     press = push_law(np.array([15.0, 0.0, 0.0]), target, wn=20.0)
     probe = controller(lambda t, q, qd: press(t, q, qd) if t < 1.5 else None)
-    # 250 Hz: the in-test pressing law (Python, not the controller) keeps up in real time
+    # 250 Hz: the in-test pressing law (Python, not the controller) keeps up in real time; a
+    # 0.1 s command_timeout: on a loaded machine its answers come late, and the watchdog must
+    # take over when it goes silent, not while it presses
     sim = start_sim(ros_env, "duration:=2.5", "rate_hz:=250.0", "clock_rate_hz:=50.0",
+                    "command_timeout:=0.1",
                     "initial_joint_positions:=[" + ",".join(map(str, q_start)) + "]")
     code, output = finish(sim)
     assert code == 0, output
@@ -457,9 +460,9 @@ def test_the_watchdog_holds_the_position_where_the_commands_stopped(ros_env, con
     pressed = [f for t, f in force.items() if 1.3 < t < 1.5]
     assert pressed and min(pressed) > 5.0, f"pressing {min(pressed, default=0):.1f} N"
     x_stop = np.mean([m.pose.position.x for t, m in tips.items() if 1.45 < t < 1.5])
-    held = [m.pose.position.x for t, m in tips.items() if t > 1.6]
+    held = [m.pose.position.x for t, m in tips.items() if t > 1.7]
     assert held and max(abs(x - x_stop) for x in held) < 2e-3
-    assert min(f for t, f in force.items() if t > 1.6) > 0.5 * np.mean(pressed)
+    assert min(f for t, f in force.items() if t > 1.7) > 0.5 * np.mean(pressed)
 
 
 def test_a_second_simulator_on_the_domain_refuses_to_run(ros_env, controller):

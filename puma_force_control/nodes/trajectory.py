@@ -29,7 +29,7 @@ from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectory
 
 from puma_force_control.ros_common import (
     LATCHED_QOS,
-    REFERENCE_QOS,
+    REFERENCE_HISTORY_QOS,
     announce_ready,
     declare_robot_parameters,
     main_with_help,
@@ -53,9 +53,10 @@ class TrajectoryNode(Node):
         self.stream = make_stream(config, model)
         replay_on_match = PublisherEventCallbacks(matched=self._on_subscriber_matched)
         self.wrench_pub = self.create_publisher(
-            WrenchStamped, "/reference/wrench", REFERENCE_QOS, event_callbacks=replay_on_match)
+            WrenchStamped, "/reference/wrench", REFERENCE_HISTORY_QOS,
+            event_callbacks=replay_on_match)
         self.trajectory_pub = self.create_publisher(
-            MultiDOFJointTrajectory, "/reference/trajectory", REFERENCE_QOS,
+            MultiDOFJointTrajectory, "/reference/trajectory", REFERENCE_HISTORY_QOS,
             event_callbacks=replay_on_match)
         self.done_pub = self.create_publisher(Bool, "~/done", LATCHED_QOS)
         self.done_pub.publish(Bool(data=False))
