@@ -376,7 +376,7 @@ def realtime_cpu_hog(runner, options):
         _, out = runner.stop(launch)
         forces = probe.forces()
         probe.close()
-        stats = dict(re.findall(r"(\w+) ([-\d.]+)", (re.findall(r"statistics: (.*)", out)
+        stats = dict(re.findall(r"(\w+) ([-\d.]+)", (re.findall(r"statistics: (mode .*)", out)
                                                      or [""])[-1]))
         peak = float(np.linalg.norm(forces[:, 1:], axis=1).max()) if len(forces) else math.nan
         divergences = int(stats.get("divergences", -1))
@@ -619,26 +619,33 @@ def far_stamps(runner, _options):
 
 
 def nan_flood_lockstep(runner, _options):
-    """NaN commands at ~2 kHz from a second publisher during a lockstep run (MED 8)."""
+    """NaN commands at ~2 kHz from a second publisher during a lockstep run (MED 8). The sim takes
+    any publisher's commands here (accept_any_command_publisher: the NaNs must reach its check,
+    not be refused as foreign, HIGH 5), and the flood begins once the sim publishes: a command
+    publisher already on the domain makes puma_launch refuse to start (HIGH 1)."""
     probe = Listener(runner.domain, {}, "fault_flooder")
-    pub = probe.node.create_publisher(Float64MultiArray, "/effort_controller/commands",
-                                      CONTROL_QOS)
     stop = threading.Event()
 
     def flood():
+        while not stop.is_set() and not probe.node.count_publishers("/joint_states"):
+            time.sleep(0.01)
+        pub = probe.node.create_publisher(Float64MultiArray, "/effort_controller/commands",
+                                          CONTROL_QOS)
         while not stop.is_set():
             pub.publish(Float64MultiArray(data=[math.nan] * 6))
             time.sleep(0.0005)
 
     thread = threading.Thread(target=flood, daemon=True)
     thread.start()
+    overrides = {**SHORT_LINE, "puma_sim": {**SHORT_LINE["puma_sim"],
+                                            "accept_any_command_publisher": True}}
     try:
-        code, out = _launch(runner, scenario_file(runner, "nan_flood", SHORT_LINE), "launch_nan")
+        code, out = _launch(runner, scenario_file(runner, "nan_flood", overrides), "launch_nan")
     finally:
         stop.set()
         thread.join()
         probe.close()
-    stats = dict(re.findall(r"(\w+) ([-\d.]+)", (re.findall(r"statistics: (.*)", out)
+    stats = dict(re.findall(r"(\w+) ([-\d.]+)", (re.findall(r"statistics: (mode .*)", out)
                                                   or [""])[-1]))
     held = stats.get("held_command_steps")
     return Outcome("held_command_steps 0 (only the controller's valid commands answer), "
@@ -877,22 +884,31 @@ def command_intruder(runner, _options):
     scenario = scenario_file(runner, "short_intruded", SHORT_LINE)
     lines, outputs = [], []
     for attacked in (False, True):
-        intruder = _script(runner, "intruder", INTRUDER) if attacked else None
-        if intruder is not None:
-            runner.wait_for_output(intruder, "publishing", 30)
-        run = subprocess.run([BIN / "puma_launch", scenario, "--record",
-                              runner.work / f"intruded_{attacked}", "--timeout", "120"],
-                             env=runner.env, capture_output=True, text=True, timeout=200)
+        launch = runner.start([BIN / "puma_launch", scenario, "--record",
+                               runner.work / f"intruded_{attacked}", "--timeout", "120"],
+                              f"launch_intruded_{attacked}")
+        intruder = None
+        # the intruder once the nodes run: a command publisher already on the domain makes
+        # puma_launch refuse to start (HIGH 1); it bursts once the sim subscribes
+        if attacked and runner.wait_for_output(launch, "started puma_sim", 60):
+            intruder = _script(runner, "intruder", INTRUDER)
+        try:
+            launch.wait(200)
+        except subprocess.TimeoutExpired:
+            pass
+        code, out = runner.stop(launch)
         if intruder is not None:
             runner.stop(intruder)
-        outputs.append(run.stdout + run.stderr)
-        lines.append((run.returncode, next((x for x in run.stdout.splitlines()
-                                            if "result:" in x), "no result")))
+        outputs.append(out)
+        lines.append((code, next((x[x.index("[puma_launch]"):] for x in out.splitlines()
+                                  if "[puma_launch] result:" in x), "no result")))
     warned = re.search(r"command from /intruder refused.*", outputs[1])
+    # the result's figures; how far the bag goes (the step the stop came at) may differ by one
+    figures = [(code, line.split("; the bag holds")[0]) for code, line in lines]
     return Outcome("the run's result equals the clean run's; a warning names the intruder",
                    f"clean: {lines[0]}; attacked: {lines[1]}; warning: "
                    f"'{warned.group(0)[:90] if warned else 'none'}'",
-                   lines[0][0] == 0 and lines[0] == lines[1] and bool(warned))
+                   figures[0][0] == 0 and figures[0] == figures[1] and bool(warned))
 
 
 def recorder_sigint(runner, _options):
@@ -1039,7 +1055,8 @@ def main(argv=None) -> int:
     held = sum(o.held for o in outcomes.values())
     print(f"{held} of {len(outcomes)} attacks held, {time.monotonic() - started:.0f} s")
     if args.json:
-        args.json.write_text(json.dumps({k: vars(v) for k, v in outcomes.items()}, indent=1))
+        args.json.write_text(json.dumps({k: vars(v) for k, v in outcomes.items()}, indent=1,
+                                    default=lambda o: o.item() if hasattr(o, "item") else str(o)))
     return 0 if held == len(outcomes) else 1
 
 

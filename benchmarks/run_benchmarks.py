@@ -68,7 +68,7 @@ MAP_SCENARIO = ("scenarios/line.yaml", "--algorithm", "stiffness")
 MAP_GRID = ("force_controller:stiffness.k_f=0.0001:0.1:{n}:log",
             "puma_sim:environment_stiffness=1000:1000000:{n}:log")
 BIN = Path(sys.executable).parent
-STAT_RE = re.compile(r"statistics: (.*)$")
+STAT_RE = re.compile(r"statistics: (mode .*)$")
 _STARTED = []   # every process this script started (killed by process group on exit)
 
 
