@@ -68,7 +68,10 @@ counted (foreign_commands), and never release a lockstep step.
 Each case is logged (throttled, with counts) and counted in ~/statistics: steps, steps with a
 fresh command / a held one / the watchdog's hold, rejected commands, clamped steps, missing-answer
 reports and states published again (lockstep), missed deadlines and schedule restarts (realtime),
-divergences, resets, and the achieved steps per second and real-time factor. The same figures are
+divergences, resets, and the achieved steps per second and real-time factor; in realtime also the
+loop's own work per period (``loop_work_mean_us``: step, guard, publishing), and a warning each
+second in which most deadlines were missed and that work took over half the period (the machine
+cannot run that control period in real time, whatever the controller does). The same figures are
 logged at exit.
 
 One simulator per ROS domain: before it creates its own publishers the sim looks for
@@ -163,6 +166,10 @@ class SimNode(Node):
              "missed_deadlines", "schedule_restarts", "divergences", "resets",
              "published_states", "force_guard_steps", "force_bound_exceeded_steps"), 0)
         self.counts["peak_contact_force"] = 0.0
+        # realtime: the loop's own work per period (step, guard, publishing), against the period
+        self._work = [0.0, 0]            # s, periods: since the last statistics
+        self._work_mean = None           # s, the last statistics period's mean
+        self._window_missed = 0          # missed deadlines at the last statistics
         self._create_interfaces()
         self._ownership = self._command_ownership()
         self._command = np.zeros(self.model.dof)
@@ -239,6 +246,7 @@ class SimNode(Node):
         self._next_statistics = self._start_wall + STATISTICS_PERIOD
         deadline = self._start_wall
         state = self.world.state
+        woke = None
         while rclpy.ok(context=self.context):
             if self._beside_an_older_one():
                 return 1
@@ -251,7 +259,11 @@ class SimNode(Node):
                 if not self._wait_for_answer(state):
                     return 1 if self._beside_an_older_one() else 0
             else:
+                if woke is not None:
+                    self._work[0] += time.perf_counter() - woke
+                    self._work[1] += 1
                 deadline = self._pace(deadline)
+                woke = time.perf_counter()
             state = self._advance(self._torque(state, lockstep))
             self._maybe_publish_statistics()
 
@@ -565,7 +577,9 @@ class SimNode(Node):
         return {"mode": self.config["mode"], "sim_time": round(sim, 6), "wall_time": round(wall, 3),
                 "real_time_factor": round(sim / wall, 3) if wall > 0 else 0.0,
                 "steps_per_second": round(self.counts["steps"] / wall, 1) if wall > 0 else 0.0,
-                **self.counts, **self._latency_statistics()}
+                **self.counts, **self._latency_statistics(),
+                **({"loop_work_mean_us": round(self._work_mean * 1e6, 1)}
+                   if self._work_mean is not None else {})}
 
     def _latency_statistics(self) -> dict:
         """p50/p99/max of the state -> command latency (us) over the last LATENCY_SAMPLES."""
@@ -580,7 +594,27 @@ class SimNode(Node):
         self._report_another_simulator()
         if time.perf_counter() >= self._next_statistics:
             self._next_statistics += STATISTICS_PERIOD
+            self._check_the_pace()
             self.publish_statistics()
+
+    def _check_the_pace(self):
+        """Realtime: say so when the loop's own work leaves no room in the period (no controller
+        can keep up then: commands come late, the last one is held or the watchdog holds)."""
+        total, periods = self._work
+        self._work = [0.0, 0]
+        if not periods:
+            return
+        self._work_mean = total / periods
+        missed = self.counts["missed_deadlines"] - self._window_missed
+        self._window_missed = self.counts["missed_deadlines"]
+        period = self.world.control_period
+        if missed > 0.5 * periods and self._work_mean > 0.5 * period:
+            self.report.warning(
+                "pace", f"realtime: {missed} of {periods} deadlines missed in the last "
+                f"{STATISTICS_PERIOD:g} s; the simulator's own work takes {self._work_mean * 1e6:.0f} "
+                f"us of each {period * 1e6:.0f} us period (step and publishing), before any "
+                "controller: this machine cannot run this control_period in real time (lockstep "
+                "can, or a longer control_period)")
 
     def publish_statistics(self):
         stats = self.statistics()

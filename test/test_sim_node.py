@@ -5,6 +5,7 @@ Lockstep runs are deterministic, so most checks are exact: the Probe answers eve
 """
 import collections
 import math
+import re
 import sys
 import threading
 import time
@@ -463,6 +464,20 @@ def test_the_watchdog_holds_the_position_where_the_commands_stopped(ros_env, con
     held = [m.pose.position.x for t, m in tips.items() if t > 1.7]
     assert held and max(abs(x - x_stop) for x in held) < 2e-3
     assert min(f for t, f in force.items() if t > 1.7) > 0.5 * np.mean(pressed)
+
+
+def test_a_period_the_machine_cannot_make_in_real_time_is_named(ros_env):
+    """A newcomer's real-time run on a slow machine: the commands come late and the watchdog
+    holds, for a reason the statistics alone do not say. At 10 kHz (16 physics substeps and the
+    publishing in 0.1 ms: no machine does that in Python) the sim says that its own work does not
+    fit the period, and how long it takes."""
+    code, output = finish(start_sim(ros_env, "rate_hz:=10000.0", "duration:=0.3"), timeout=120.0)
+    assert code == 0, output
+    said = re.search(r"realtime: (\d+) of (\d+) deadlines missed in the last 1 s; the simulator's "
+                     r"own work takes (\d+) us of each 100 us period", output)
+    assert said and int(said.group(3)) > 100, output[-2000:]
+    assert "cannot run this control_period in real time" in output
+    assert re.search(r"loop_work_mean_us [\d.]+", output)
 
 
 def test_a_second_simulator_on_the_domain_refuses_to_run(ros_env, controller):
