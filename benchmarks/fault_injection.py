@@ -381,9 +381,15 @@ def realtime_cpu_hog(runner, options):
         peak = float(np.linalg.norm(forces[:, 1:], axis=1).max()) if len(forces) else math.nan
         divergences = int(stats.get("divergences", -1))
         held &= divergences == 0 and peak < 30.0
-        observed.append(f"peak {peak:.1f} N, divergences {divergences}, watchdog steps "
+        steps = max(int(stats.get("steps", 0)), 1)
+        observed.append(f"peak {peak:.1f} N (the sim's {stats.get('peak_contact_force', '?')} N), "
+                        f"divergences {divergences}, watchdog steps "
                         f"{stats.get('watchdog_steps', '?')}, late-input answers "
-                        f"{out.count('inputs late')}")
+                        f"{out.count('inputs late')}, fresh commands "
+                        f"{int(stats.get('fresh_command_steps', 0)) / steps:.0%}, the sim's own "
+                        f"work {stats.get('loop_work_mean_us', '?')} us a period")
+    # the reason when it does not hold: a sim whose own work fills the period leaves no
+    # controller a chance (puma_sim's "cannot run this control_period in real time")
     return Outcome("no divergence, peak force < 2 F_D = 30 N", "; ".join(observed), held)
 
 
