@@ -8,13 +8,16 @@ from the commands when
   watchdog), or
 * the predicted force reaches ``ENGAGE`` x ``bound``: the larger of |F| (F: SimState.contact_force,
   the tool on the environment) and the contact force at the tip's position one ``horizon``
-  ahead at its present velocity, x + v h, h = T + 1 / (2 ZETA WN) + |v| / (2 BRAKE_DECELERATION):
-  the control period T for which a torque chosen now acts, the time constant of the hold's
-  damping, and the braking distance of clamped torques at speed. A force checked only where the
-  tip is let a tip arriving at metres per second overrun the bound by one braking distance's
-  penetration (240 N for a 200 N bound at 2.2 m/s, 345 N at 4.2 m/s); the look-ahead holds it
-  before it gets there, in contact or just before it. What it cannot bound: a wrist spun up by
-  clamped torques (the tip at 10-40 m/s) hits the surface whatever the hold does,
+  ahead at its present velocity, x + v h, h = T + 1 / (2 ZETA WN): the control period T for
+  which a torque chosen now acts, then the time constant of the hold's damping. A force checked
+  only where the tip is let a tip arriving at metres per second overrun the bound by one braking
+  distance's penetration (240 N for a 200 N bound at 2.2 m/s, 345 N at 4.2 m/s); the look-ahead
+  holds it before it gets there, in contact or just before it. A longer look-ahead (the braking
+  distance v^2 / 2a of clamped torques added) would hold normal runs too: every law of the
+  thesis' tasks lunges toward the path's start at 4 m/s 10 cm from the wall and brakes by itself
+  (peak 16-35 N). What it does not bound: torques clamped at their limits from the start (218 N
+  in-process for a 10 kN push from the start pose; 1 of 25 real-time runs under two busy
+  processes, 219.8 N), and a wrist spun up by them (the tip at 10-40 m/s),
 
 and commands the joint hold of the watchdog, tau = G(q) + K (q_w - q) - D qd (K, D the
 controller's inner-loop gains, eq. 5.7), with the held angles q_w moved back along the surface
@@ -39,10 +42,6 @@ TARGET = 0.8      # of the bound: where the back-off brings the force, and where
 MAX_STEP = 0.002  # m per step: the held tip moves back at most this much (2 m/s at 1 kHz)
 WN = 50.0         # rad/s: the hold's joint PD, the controller's inner loop (eq. 5.7)
 ZETA = 0.8
-# m/s^2: the deceleration the look-ahead counts on once the hold's torques clamp (the PUMA's
-# limits allow about 340 m/s^2 along the wall's normal with every joint at its limit; the joint
-# PD reaches a fraction of it): a tip at speed v stops within v^2 / (2 BRAKE_DECELERATION) more
-BRAKE_DECELERATION = 100.0
 
 
 class ForceGuard:
@@ -98,7 +97,6 @@ class ForceGuard:
         if self.bound <= 0.0 or not self.surfaces:
             return 0.0
         x, v, h = state.tip_position, state.tip_velocity, self.horizon
-        h += math.sqrt(float(v @ v)) / (2.0 * BRAKE_DECELERATION)
         ahead = (float(x[0] + v[0] * h), float(x[1] + v[1] * h), float(x[2] + v[2] * h))
         fx, fy, fz = contact_force_tuple(self.surfaces, self.contact, ahead, v.tolist())
         return math.sqrt(fx * fx + fy * fy + fz * fz)

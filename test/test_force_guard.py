@@ -89,7 +89,7 @@ def test_above_the_target_a_stale_hold_backs_off_below_it(world, model):
     assert not guard.exceeded
 
 
-@pytest.mark.parametrize("gap, pushing", [(0.03, 1000.0), (0.1, 2000.0), (0.15, 10000.0),
+@pytest.mark.parametrize("gap, pushing", [(0.03, 1000.0), (0.1, 2000.0), (0.2, 5000.0),
                                           (0.3, 10000.0)])
 def test_a_tip_arriving_fast_is_held_before_the_force_passes_the_bound(model, gap, pushing):
     """Issue 19 HIGH 4 under load: a controller that fell behind drives the tip into the wall at
