@@ -54,7 +54,6 @@ class ForceGuard:
         self.surfaces = tuple(surfaces)
         self.stiffness = contact.stiffness
         self.horizon = float(period) + 1.0 / (2.0 * ZETA * WN)   # s, at low speed
-        self.predicted = 0.0               # N, the last step's predicted force
         self.holding = None                # q_w while the guard holds, else None
         self.reason = ""                   # "stale" or "force" while holding
         self.peak = 0.0
@@ -74,7 +73,7 @@ class ForceGuard:
         self.peak = max(self.peak, magnitude)
         if self.bound > 0.0 and magnitude > self.bound:
             self.exceeded_steps += 1
-        predicted = self.predicted = max(magnitude, self._ahead(state))
+        predicted = max(magnitude, self._ahead(state))
         over = self.bound > 0.0 and predicted >= ENGAGE * self.bound
         if self.holding is None:
             if not (stale or over):
