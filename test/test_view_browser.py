@@ -1,6 +1,7 @@
 """puma_view in a real browser: headless Chromium (Debian's chromium + chromium-driver) driven by
 Selenium, on a short bag and on a live lockstep run of the real nodes. Skipped, with the reason,
 where chromium or chromedriver is not installed (.ci/run installs both)."""
+import base64
 import io
 import os
 import re
@@ -47,7 +48,8 @@ def browser():
     from selenium.webdriver.chrome.service import Service
 
     options = webdriver.ChromeOptions()
-    for arg in ("--headless=new", "--use-gl=swiftshader", "--enable-unsafe-swiftshader",
+    for arg in ("--headless=new", "--use-angle=swiftshader", "--use-gl=angle",
+                "--enable-unsafe-swiftshader",
                 "--no-sandbox", f"--window-size={WIDTH},{HEIGHT}"):
         options.add_argument(arg)
     options.binary_location = CHROMIUM
@@ -102,6 +104,11 @@ THUMB = ("var l = Array.from(document.querySelectorAll('label')).find(e => "
          "return row && row.querySelector('[role=slider]')")
 
 
+# the drawn option (Mantine's Select puts its open list in a portal) whose text is arguments[0]
+OPTION = ("return Array.from(document.querySelectorAll('[role=option]')).find(e => "
+          "e.textContent.trim() === arguments[0] && e.getClientRects().length > 0)")
+
+
 def element(driver, script, *args, timeout=SLOW):
     return until(driver, lambda d: d.execute_script(script, *args), timeout,
                  f"no element for {args}")
@@ -133,13 +140,20 @@ def bottom_of_plots(driver) -> tuple:
 
 
 def canvas_image(driver) -> np.ndarray:
-    """The 3D canvas (the largest one; the plots are canvases too) as an RGB array."""
+    """The 3D canvas (the largest one; the plots are canvases too) as an RGB array, pictured by
+    DevTools' Page.captureScreenshot (selenium's element screenshot gives a loaded renderer
+    chromedriver's fixed 10 s for a frame, which a live page beside two busy processes missed
+    for minutes)."""
     from PIL import Image
 
-    canvas = driver.execute_script(
-        "return Array.from(document.querySelectorAll('canvas'))"
-        ".sort((a, b) => b.width * b.height - a.width * a.height)[0]")
-    return np.asarray(Image.open(io.BytesIO(canvas.screenshot_as_png)).convert("RGB"), float)
+    x, y, width, height = until(driver, lambda d: d.execute_script(
+        "var c = Array.from(document.querySelectorAll('canvas')).sort((a, b) => "
+        "b.width * b.height - a.width * a.height)[0]; var r = c && c.getBoundingClientRect();"
+        "return r && [r.left, r.top, r.width, r.height]"), message="no 3D canvas")
+    shot = driver.execute_cdp_cmd("Page.captureScreenshot", {"format": "png", "clip": {
+        "x": x, "y": y, "width": width, "height": height, "scale": 1}})
+    return np.asarray(Image.open(io.BytesIO(base64.b64decode(shot["data"]))).convert("RGB"),
+                      float)
 
 
 def assert_drawn(image):
@@ -228,17 +242,16 @@ def pick_law(driver, wanted):
     page still drawing, a click another element would receive) is tried again, and the last
     failures are named."""
     from selenium.common.exceptions import TimeoutException, WebDriverException
-    from selenium.webdriver.common.by import By
 
     failures = []
 
-    def shown():
-        return [o for o in driver.find_elements(By.CSS_SELECTOR, "[role=option]")
-                if o.text == wanted]
+    def shown():   # the option as drawn (one browser call: a busy page answers each slowly)
+        option = driver.execute_script(OPTION, wanted)
+        return [option] if option else []
 
     def pick(d):
         try:
-            if not shown():   # open it (only then: a click on the open field closes it)
+            if not shown():   # open it (a click on the field opens its list: it is searchable)
                 element(d, LABELLED, "law").click()
             options = wait_for(shown, SLOW / 3)   # a busy page draws the list late
             if options:
@@ -292,10 +305,12 @@ def test_a_live_run_in_the_browser_the_law_and_a_gain_set_from_the_page(
         until(browser, lambda d: readout(d)["status"] == f"explicit_force.kp = {kp:g}: done",
               message=f"the page did not acknowledge kp {kp:g}: {readout(browser)}")
         assert float(param_get(ros_env, "explicit_force.kp")) == pytest.approx(kp)
-        print("live: the plots' bottom, the page's height:", bottom_of_plots(browser))
         t_first = float(readout(browser)["time"])
-        assert_drawn(canvas_image(browser))   # (that it moves: the bag test, the same drawing)
+        # (that it moves: the bag test, the same drawing; pictured in the window's size: in the
+        # larger FIT page a loaded renderer may not make a frame in chromedriver's 10 s)
+        assert_drawn(canvas_image(browser))
         assert float(readout(browser)["time"]) > t_first   # live
+        print("live: the plots' bottom, the page's height:", bottom_of_plots(browser))
         if os.environ.get("PUMA_VIEW_SCREENSHOT"):   # the README's picture
             browser.save_screenshot(os.environ["PUMA_VIEW_SCREENSHOT"])
     finally:
@@ -307,7 +322,12 @@ def test_after_the_task_the_view_keeps_the_whole_run_with_a_timeline(
         tmp_path, ros_env, browser):
     """puma_launch --view --view-wait: the run starts once the browser watches; after the task
     the launcher stops the nodes but the view, and a browser that opens the page then sees the
-    whole run (the time slider from 0 to its end) and replays it; Ctrl-C ends it, exit 0."""
+    whole run (the time slider from 0 to its end), scrubs it back to its start and plays it
+    through to its end again; Ctrl-C ends it, exit 0. (The run is 2 s: a replay lasts 2 s of
+    wall time, shorter than one browser call on a loaded machine, so the test checks where the
+    play starts and where it ends, not a moment in between; the bag test checks Replay.)"""
+    from selenium.webdriver.common.keys import Keys
+
     launch = start_process(node_command("puma_launch") + [
         str(live_scenario(tmp_path, duration=2.0)), "--view", "--view-port", str(free_port()),
         "--timeout", "900", "--view-wait"], ros_env)
@@ -326,8 +346,15 @@ def test_after_the_task_the_view_keeps_the_whole_run_with_a_timeline(
         slider = element(browser, THUMB, "time (s)")
         start, end = (float(slider.get_attribute(k)) for k in ("aria-valuemin", "aria-valuemax"))
         assert start < 0.1 and end >= 2.0, (start, end)   # the whole run
-        button(browser, "Replay").click()
-        until(browser, lambda d: float(readout(d)["time"]) < end - 0.1, message="no replay")
+        assert float(readout(browser)["time"]) == pytest.approx(end, abs=1e-3)   # drawn whole
+        button(browser, "Replay")   # offered at the end
+        slider.send_keys(Keys.HOME)   # scrubbed back: paused at the start, so it stays there
+        until(browser, lambda d: float(readout(d)["time"]) < start + 1e-3,
+              message=f"the slider did not seek: {readout(browser)}")
+        button(browser, "Play").click()
+        until(browser, lambda d: float(readout(d)["time"]) == pytest.approx(end, abs=1e-3),
+              message=f"it did not play to the end: {readout(browser)}")
+        button(browser, "Replay")   # and offers Replay there again
         assert float(readout(browser)["force"]) >= 0.0
     finally:
         code, output = stop_process(launch, timeout=60.0)
