@@ -351,35 +351,40 @@ def test_another_robot_presses_15_n_through_the_real_nodes(tmp_path, ros_env, ro
 def test_composed_nodes_stay_visible_and_swap_the_law_at_runtime(tmp_path, ros_env):
     """puma_launch --compose: one puma_container process holds puma_sim, force_controller and
     trajectory; outside tools see the three nodes and their parameters, and a law swap from
-    outside takes effect (~/active_algorithm follows)."""
+    outside takes effect (~/active_algorithm follows). The run lasts until the test stops it
+    (a real-time task of 600 s): on a loaded machine each CLI call may take tens of seconds, and
+    a task that ended first would leave nothing to ask."""
     from tool_nodes import run_cli
     sections = yaml.safe_load((config_dir() / "scenarios" / "line.yaml").read_text())
-    sections["puma_sim"]["ros__parameters"].update(mode="realtime", duration=60.0)
-    sections["trajectory"]["ros__parameters"]["duration"] = 60.0
+    sections["puma_sim"]["ros__parameters"].update(mode="realtime", duration=600.0)
+    sections["trajectory"]["ros__parameters"]["duration"] = 600.0
     scenario = tmp_path / "realtime_line.yaml"
     scenario.write_text(yaml.safe_dump(sections))
     proc = start_process(node_command("puma_launch") + [str(scenario), "--compose",
-                                                        "--timeout", "90"], ros_env)
+                                                        "--timeout", "900"], ros_env)
+    cli = 180.0   # s: one CLI process (start-up, discovery, answer) beside busy processes
     try:
-        deadline = time.monotonic() + 30.0
+        deadline = time.monotonic() + 300.0
         nodes = ""
         while time.monotonic() < deadline and not all(
                 n in nodes for n in ("/puma_sim", "/force_controller", "/trajectory")):
-            nodes = run_cli(["node", "list"], ros_env).stdout
+            nodes = run_cli(["node", "list"], ros_env, timeout=cli).stdout
         assert all(n in nodes for n in ("/puma_sim", "/force_controller", "/trajectory")), nodes
-        swapped = run_cli(["param", "set", "/force_controller", "algorithm", "hybrid"], ros_env)
+        swapped = run_cli(["param", "set", "/force_controller", "algorithm", "hybrid"], ros_env,
+                          timeout=cli)
         assert swapped.returncode == 0, swapped.stderr
         # the swap takes effect at the controller's next cycle, and the latched topic says the
         # old law until then: read it until it follows (a loaded machine may take seconds)
-        deadline = time.monotonic() + 60.0
-        echo = run_cli(["topic", "echo", "--once", "/force_controller/active_algorithm"], ros_env)
+        deadline = time.monotonic() + 300.0
+        echo = run_cli(["topic", "echo", "--once", "/force_controller/active_algorithm"], ros_env,
+                       timeout=cli)
         while "hybrid" not in echo.stdout and time.monotonic() < deadline:
             time.sleep(0.5)
             echo = run_cli(["topic", "echo", "--once", "/force_controller/active_algorithm"],
-                           ros_env)
+                           ros_env, timeout=cli)
         assert "hybrid" in echo.stdout, echo.stdout + echo.stderr
     finally:
-        code, output = stop_process(proc)
+        code, output = stop_process(proc, timeout=60.0)
     assert "started puma_container" in output and "started puma_sim" not in output
     assert code == 128 + signal.SIGINT, output[-2000:]
     assert_nothing_left(output)

@@ -167,6 +167,23 @@ def test_param_set_on_the_real_force_controller(env, start):
                  "Set parameter failed: algorithm: 'magic' is not one of")
 
 
+def test_echo_once_gets_a_latched_topic_s_one_message_every_time(env, start):
+    """~/active_algorithm is published once per change, transient-local: each `echo --once`, a
+    new participant, must subscribe transient-local to get it; five calls side by side all print
+    the law. (The graph can list the topic before its publisher: against the composed container
+    9 of 25 calls saw no publisher, subscribed volatile and hung; test_launch's composed swap
+    test met it 1 in 7 runs. Against this lone node the race did not show in 2 runs without
+    the fix, so this test guards the latched path, not the race itself.)"""
+    start([sys.executable, "-c", "import sys; from puma_force_control.nodes.force_controller "
+           "import main; sys.exit(main())"], "[INFO]")
+    command = ["topic", "echo", "--once", "/force_controller/active_algorithm"]
+    with ThreadPoolExecutor(5) as pool:
+        results = list(pool.map(lambda _: run_cli(command, env, timeout=120.0), range(5)))
+    for result in results:
+        assert (result.returncode, result.stdout) == (0, "data: admittance\n---\n"), \
+            result.stderr
+
+
 def test_missing_targets_fail_with_a_message(env):
     topic, node = run_all([["topic", "echo", "/nowhere", "--timeout", "0.5"],
                            ["param", "get", "ghost", "x", "--timeout", "0.5"]], env)

@@ -140,7 +140,10 @@ def subscribe_to(session, args, callback, raw=False):
         msg_type = import_message_type(type_name)
     except ValueError as err:
         raise CliError(str(err)) from None
-    qos = matching_qos(offered_qos(session.node, topic))
+    # the graph can show the topic before its publishers (measured: 9 `echo --once` of 25 of a
+    # latched topic saw none, subscribed volatile and missed its one message): wait for them
+    offered = session.wait_for(lambda: offered_qos(session.node, topic), args.timeout)
+    qos = matching_qos(offered)
     if args.qos_reliability:
         qos.reliability = ReliabilityPolicy[args.qos_reliability.upper()]
     session.node.create_subscription(msg_type, topic, callback, qos, raw=raw)
