@@ -246,16 +246,15 @@ def pick_law(driver, wanted):
     failures = []
 
     def shown():   # the option as drawn (one browser call: a busy page answers each slowly)
-        option = driver.execute_script(OPTION, wanted)
-        return [option] if option else []
+        return driver.execute_script(OPTION, wanted)
 
     def pick(d):
         try:
             if not shown():   # open it (a click on the field opens its list: it is searchable)
                 element(d, LABELLED, "law").click()
-            options = wait_for(shown, SLOW / 3)   # a busy page draws the list late
-            if options:
-                options[0].click()
+            option = wait_for(shown, SLOW / 3)   # a busy page draws the list late
+            if option:
+                option.click()
                 return True
         except WebDriverException as exc:
             failures.append(f"{type(exc).__name__}: {exc.msg}")
@@ -306,9 +305,7 @@ def test_a_live_run_in_the_browser_the_law_and_a_gain_set_from_the_page(
               message=f"the page did not acknowledge kp {kp:g}: {readout(browser)}")
         assert float(param_get(ros_env, "explicit_force.kp")) == pytest.approx(kp)
         t_first = float(readout(browser)["time"])
-        # (that it moves: the bag test, the same drawing; pictured in the window's size: in the
-        # larger FIT page a loaded renderer may not make a frame in chromedriver's 10 s)
-        assert_drawn(canvas_image(browser))
+        assert_drawn(canvas_image(browser))   # (that it moves: the bag test, the same drawing)
         assert float(readout(browser)["time"]) > t_first   # live
         print("live: the plots' bottom, the page's height:", bottom_of_plots(browser))
         if os.environ.get("PUMA_VIEW_SCREENSHOT"):   # the README's picture
