@@ -440,30 +440,49 @@ def test_bad_parameters_are_refused_at_start(ros_env, param, reason):
 
 
 def test_the_watchdog_holds_the_position_where_the_commands_stopped(ros_env, controller):
-    """Pressing the wall in real time, the controller goes silent at 1.5 s: the watchdog keeps the
-    tool where it was, on the wall (on main, gravity compensation and damping only, the tip
-    sagged 9 mm and left the wall)."""
+    """Pressing the wall in real time, the controller goes silent once it has pressed for 0.2 s:
+    the watchdog keeps the tool where it was, on the wall (on main, gravity compensation and
+    damping only, the tip sagged 9 mm and left the wall). The silence follows the pressing, not a
+    fixed time: on a loaded machine the in-test law's first answers come late, the watchdog holds
+    the arm off the wall until they come, and a fixed 1.5 s found it not yet pressing."""
     target = np.array([WALL_X, 0.0, 0.0])
     q_start = MODEL.ik(target, INITIAL_TOOL_ORIENTATION, DEFAULT_INITIAL_JOINT_POSITIONS)
     press = push_law(np.array([15.0, 0.0, 0.0]), target, wn=20.0)
-    probe = controller(lambda t, q, qd: press(t, q, qd) if t < 1.5 else None)
+    silent_from = []
+    probe = controller()
+
+    def press_then_stop(t, q, qd):
+        if silent_from:
+            return None
+        recent = [m.wrench.force.x for m in probe.messages["/contact/wrench"][-50:]]
+        if len(recent) == 50 and min(recent) > 5.0:   # pressed for 0.2 s: go silent
+            silent_from.append(t)
+            return None
+        return press(t, q, qd)
+    probe.law = press_then_stop
     # 250 Hz: the in-test pressing law (Python, not the controller) keeps up in real time; a
     # 0.1 s command_timeout: on a loaded machine its answers come late, and the watchdog must
-    # take over when it goes silent, not while it presses
-    sim = start_sim(ros_env, "duration:=2.5", "rate_hz:=250.0", "clock_rate_hz:=50.0",
+    # take over when it goes silent, not while it presses. 20 s: time to press on a busy machine
+    sim = start_sim(ros_env, "duration:=20.0", "rate_hz:=250.0", "clock_rate_hz:=50.0",
                     "command_timeout:=0.1",
                     "initial_joint_positions:=[" + ",".join(map(str, q_start)) + "]")
-    code, output = finish(sim)
+    if not probe.wait_for(lambda: silent_from, 120.0):
+        forces = [round(m.wrench.force.x, 1) for m in probe.messages["/contact/wrench"]]
+        raise AssertionError(f"the law never pressed 5 N for 0.2 s: {forces[::25]}\n"
+                             + stop_process(sim)[1][-3000:])
+    t_stop = silent_from[0]
+    assert probe.wait_for(lambda: max(probe.by_stamp("/tip_pose")) > t_stop + 1.0, 120.0)
+    code, output = stop_process(sim)
     assert code == 0, output
     assert "holding the arm where the commands stopped" in output
     contact, tips = probe.by_stamp("/contact/wrench"), probe.by_stamp("/tip_pose")
     force = {t: wrench_to_arrays(m.wrench)[0][0] for t, m in contact.items()}
-    pressed = [f for t, f in force.items() if 1.3 < t < 1.5]
+    pressed = [f for t, f in force.items() if t_stop - 0.2 < t < t_stop]
     assert pressed and min(pressed) > 5.0, f"pressing {min(pressed, default=0):.1f} N"
-    x_stop = np.mean([m.pose.position.x for t, m in tips.items() if 1.45 < t < 1.5])
-    held = [m.pose.position.x for t, m in tips.items() if t > 1.7]
+    x_stop = np.mean([m.pose.position.x for t, m in tips.items() if t_stop - 0.05 < t < t_stop])
+    held = [m.pose.position.x for t, m in tips.items() if t > t_stop + 0.2]
     assert held and max(abs(x - x_stop) for x in held) < 2e-3
-    assert min(f for t, f in force.items() if t > 1.7) > 0.5 * np.mean(pressed)
+    assert min(f for t, f in force.items() if t > t_stop + 0.2) > 0.5 * np.mean(pressed)
 
 
 def test_a_period_the_machine_cannot_make_in_real_time_is_named(ros_env):
