@@ -19,6 +19,7 @@ MAX_SCENARIO_BYTES is refused before it is parsed.
 """
 import copy
 import difflib
+import functools
 import os
 from pathlib import PurePosixPath
 
@@ -122,14 +123,21 @@ def law_file(algorithm):
     return path if path.is_file() else None
 
 
+@functools.lru_cache(maxsize=64)
+def _law_sections(path: str, mtime_ns: int) -> dict:
+    """A law file's YAML, parsed once per version of the file (a campaign composes each of its
+    runs' params several times: parsing them again was a fifth of a resumed report's time)."""
+    with open(path, encoding="utf-8") as f:
+        return yaml.safe_load(f) or {}
+
+
 def compose(raw: dict, algorithm=None, robot=None, source="scenario") -> dict:
     """The params file a run uses (module docstring); ``raw`` is not changed."""
     out = check_sections(copy.deepcopy(raw), source)
     algorithm = algorithm or algorithm_of(out)
     path = law_file(algorithm)
     if path is not None:
-        with open(path, encoding="utf-8") as f:
-            law = yaml.safe_load(f) or {}
+        law = copy.deepcopy(_law_sections(str(path), path.stat().st_mtime_ns))
         for node, section in law.items():
             below = flatten(section.get("ros__parameters"))
             above = _parameters(out, node)

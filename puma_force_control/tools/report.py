@@ -2,7 +2,10 @@
 limits, thesis setup against ours), metrics.csv and figures/ (ROS-free)."""
 import csv
 import math
+import multiprocessing
+import sys
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from puma_force_control import paths, plots
@@ -95,6 +98,31 @@ def write_figures(group, fig_dir: Path) -> list:
     return figures
 
 
+_FIGURE_GROUPS = ()   # the groups a forked figure worker draws: inherited by fork, not pickled
+
+
+def _group_figures(index, fig_dir):
+    return write_figures(_FIGURE_GROUPS[index], fig_dir)
+
+
+def write_all_figures(groups, fig_dir: Path, jobs=1) -> list:
+    """``write_figures`` of each group (a list per group), drawn on ``jobs`` forked processes:
+    drawn one by one they took 30 s of the in-process campaign's 264 s. Fork (the groups' series
+    are inherited, not pickled) only where it is safe: not beside a running Ray driver."""
+    global _FIGURE_GROUPS
+    ray = sys.modules.get("ray")
+    if (jobs <= 1 or len(groups) < 2 or "fork" not in multiprocessing.get_all_start_methods()
+            or (ray is not None and ray.is_initialized())):
+        return [write_figures(group, fig_dir) for group in groups]
+    _FIGURE_GROUPS = tuple(groups)
+    try:
+        with ProcessPoolExecutor(min(jobs, len(groups)),
+                                 mp_context=multiprocessing.get_context("fork")) as pool:
+            return list(pool.map(_group_figures, range(len(groups)), [fig_dir] * len(groups)))
+    finally:
+        _FIGURE_GROUPS = ()
+
+
 def setup_section(campaign) -> list:
     if not campaign.setup:
         return []
@@ -151,11 +179,12 @@ def claims_section(claims) -> list:
     return lines + [""]
 
 
-def group_section(group, fig_dir, rows) -> list:
+def group_section(group, fig_dir, rows, figures=None) -> list:
+    """The group's report section; ``figures``: its figures drawn already (else drawn here)."""
     lines = [f"## {group.title}", "", f"Group `{group.name}`"
              + (f", variant `{group.variant}`" if group.variant else "") + "."
              + (f" {group.note}" if group.note else ""), ""]
-    for figure in write_figures(group, fig_dir):
+    for figure in write_figures(group, fig_dir) if figures is None else figures:
         lines += [f"![{figure.stem}](figures/{figure.name})", ""]
     lines += ["| run | " + " | ".join(label for _, label in METRIC_COLUMNS) + " |",
               "|" + "---|" * (len(METRIC_COLUMNS) + 1)]
@@ -319,8 +348,9 @@ def write_report(campaign, out_dir: Path, title: str, command: str, stability_ro
     lines += convergence_section()
     lines += claims_section(claims)
     rows = []
-    for group in campaign.groups:
-        lines += group_section(group, fig_dir, rows)
+    figures = write_all_figures(campaign.groups, fig_dir, timing.get("jobs", 1))
+    for group, drawn in zip(campaign.groups, figures):
+        lines += group_section(group, fig_dir, rows, drawn)
     lines += stability_section(stability_rows, fig_dir)
     lines += comparison_section(campaign)
     (out_dir / "report.md").write_text("\n".join(lines))
