@@ -52,6 +52,8 @@ HERE = Path(__file__).resolve().parent
 REPO = HERE.parent
 sys.path.insert(0, str(HERE))
 
+from puma_force_control.tools.engine import RAY_WORKER_NICENESS  # noqa: E402
+
 import inprocess  # noqa: E402  (benchmarks/inprocess.py)
 
 SCENARIO = "scenarios/circle.yaml"
@@ -927,6 +929,7 @@ def bench_engines(work: Path, quick: bool, jobs=2, rounds=None) -> dict:
     import ray
 
     from puma_force_control.tools.engine import RAY_OBJECT_STORE_BYTES
+    os.environ.setdefault(RAY_WORKER_NICENESS, "0")   # as tools.engine.init_local_ray does
     n_inprocess, n_nodes = (4, 2) if quick else (8, 4)
     rounds = rounds or (1 if quick else 2)
     out = {"rounds": [], "ray_start_seconds": []}
@@ -952,6 +955,95 @@ def bench_engines(work: Path, quick: bool, jobs=2, rounds=None) -> dict:
                                                          if k not in skip} for m in r[name]["metrics"]])
                                            for r in out["rounds"] for name in
                                            (f"pool_{backend}", f"ray_{backend}")}) == 1
+    return out
+
+
+def _free_port() -> int:
+    import socket
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def ray_cli(args, env, timeout=300.0):
+    """`ray ARGS` (the venv's): (exit code, output)."""
+    proc = subprocess.run([tool("ray"), *args], env=env, capture_output=True, text=True,
+                          timeout=timeout)
+    return proc.returncode, proc.stdout + proc.stderr
+
+
+def _results_by_label(out: Path) -> dict:
+    records = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()
+               if line.strip()]
+    return {r["label"]: r for r in records}
+
+
+def bench_ray_cluster(work: Path, n_inprocess=6, n_nodes=2) -> dict:
+    """The cluster path of `--address`, for real on one host: a head (`ray start --head
+    --num-cpus 1`) and a second node joined to it (`ray start --address`, one CPU), a sweep
+    through `puma_experiment --engine ray --address` on that cluster (in-process runs, then node
+    runs), the same sweep on the local engine, the metrics compared run by run and the runs per
+    node counted (the driver prints them); then `ray stop` (which stops every Ray process of
+    this host: do not run it beside another Ray)."""
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    # the workers at the user's priority, as README's cluster steps say (Ray's default is 15)
+    env = {**ros_env(DOMAINS["engines"]), "RAY_USAGE_STATS_ENABLED": "0",
+           RAY_WORKER_NICENESS: "0"}
+    out = {"address": address, "nodes_started": []}
+    started = time.perf_counter()
+    code, text = ray_cli(["start", "--head", "--node-ip-address", "127.0.0.1", "--port",
+                          str(port), "--num-cpus", "1", "--include-dashboard", "false",
+                          "--disable-usage-stats"], env)
+    out["nodes_started"].append({"role": "head", "exit_code": code, "output": text[-600:]})
+    try:
+        if code != 0:
+            raise RuntimeError(f"ray start --head failed: {text[-400:]}")
+        code, text = ray_cli(["start", "--address", address, "--node-ip-address", "127.0.0.1",
+                              "--num-cpus", "1"], env)
+        out["nodes_started"].append({"role": "worker", "exit_code": code, "output": text[-600:]})
+        if code != 0:
+            raise RuntimeError(f"ray start --address failed: {text[-400:]}")
+        out["start_seconds"] = time.perf_counter() - started
+        for backend, n in (("inprocess", n_inprocess), ("nodes", n_nodes)):
+            forces = ",".join(str(10.0 + k) for k in range(n))
+            argv = ["scenarios/line.yaml", "--algorithm", "admittance", "--sweep",
+                    f"trajectory:desired_force={forces}", "--backend", backend,
+                    "--domain-base", str(DOMAINS["engines"])]
+            figures = {}
+            for engine in ("ray", "local"):
+                name = f"ray_cluster_{backend}_{engine}"
+                extra = (["--engine", "ray", "--address", address] if engine == "ray"
+                         else ["--engine", "local", "--jobs", "2"])
+                code, wall, text, log = run_experiment(
+                    work, name, [*argv, *extra, "-o", str(work / name)], DOMAINS["engines"],
+                    1800.0)
+                per_node = re.search(r"^runs per Ray node: (.*)$", text, re.M)
+                figures[engine] = {"exit_code": code, "wall_seconds": wall, "log": str(log),
+                                   "per_node": per_node.group(1) if per_node else "",
+                                   "results": _results_by_label(work / name)
+                                   if (work / name / "results.jsonl").exists() else {}}
+                print(f"  ray cluster, {backend}, engine {engine}: {wall:.1f} s, exit {code}"
+                      + (f", {per_node.group(1)}" if per_node else ""), flush=True)
+            # node runs: the metrics but path_rmse (as bench_engines: the reference comes from the
+            # recorded horizons, which depend on when the recorder joined)
+            skip = ("path_rmse",) if backend == "nodes" else ()
+            ray_runs, local_runs = figures["ray"]["results"], figures["local"]["results"]
+
+            def metrics(record, skip=skip):   # as JSON text: a NaN metric equals itself
+                return json.dumps({k: v for k, v in ((record or {}).get("metrics") or {}).items()
+                                   if k not in skip}, sort_keys=True)
+            differ = [label for label in local_runs
+                      if metrics(local_runs[label]) != metrics(ray_runs.get(label))]
+            nodes_used = {r.get("details", {}).get("ray_node") for r in ray_runs.values()} - {None}
+            out[backend] = {"runs": n, "ray": {k: v for k, v in figures["ray"].items()
+                                               if k != "results"},
+                            "local": {k: v for k, v in figures["local"].items() if k != "results"},
+                            "identical": not differ and len(ray_runs) == len(local_runs) == n,
+                            "differ": differ, "ray_nodes_used": len(nodes_used)}
+    finally:
+        code, text = ray_cli(["stop"], env)
+        out["stopped"] = {"exit_code": code, "output": text[-300:]}
     return out
 
 
@@ -1156,6 +1248,20 @@ def rows(results: dict) -> list:
                 ray_["failed"] == 0 and en[f"identical_{backend}"], ray_)
         row("7  Ray local start-up (ray.init)",
             " / ".join(f"{v:.1f}" for v in en["ray_start_seconds"]) + " s", "-", None, None, None)
+    rcl = results.get("ray_cluster")
+    if rcl:
+        for backend in ("inprocess", "nodes"):
+            if backend not in rcl:
+                continue
+            fig = rcl[backend]
+            row(f"7c Ray cluster, 2 nodes of 1 CPU on this host, --address, {backend} "
+                f"({fig['runs']} runs; {fig['ray']['per_node'] or 'no per-node count'})",
+                f"{fig['ray']['wall_seconds']:.1f} s, metrics "
+                f"{'equal' if fig['identical'] else 'DIFFER: ' + ', '.join(fig['differ'])}",
+                f"local engine, 2 jobs {fig['local']['wall_seconds']:.1f} s",
+                fig["ray"]["wall_seconds"] / fig["local"]["wall_seconds"],
+                fig["identical"] and fig["ray_nodes_used"] == 2
+                and fig["ray"]["exit_code"] == 0, fig["ray"])
     mp = results.get("map")
     if mp:
         small = mp["small"]
@@ -1230,7 +1336,8 @@ def main(argv=None) -> int:
     parser.add_argument("--only", nargs="+", metavar="FIGURE",
                         choices=["lockstep", "lockstep_composed", "limits", "realtime", "realtime_composed",
                                  "compute", "inprocess", "campaign", "campaign_inprocess",
-                                 "recorder", "engines", "map", "view", "profile"],
+                                 "recorder", "engines", "ray_cluster", "map", "view",
+                                 "profile"],
                         help="run only these figures (profile: only the py-spy profile)")
     parser.add_argument("--profile", metavar="DIR",
                         help="also profile a lockstep run with py-spy (pip install py-spy): "
@@ -1242,7 +1349,7 @@ def main(argv=None) -> int:
     quick = args.quick
     wanted = set(args.only or ["lockstep", "lockstep_composed", "limits", "realtime", "realtime_composed",
                                "compute", "inprocess", "campaign", "campaign_inprocess",
-                               "recorder", "engines", "map",
+                               "recorder", "engines", "ray_cluster", "map",
                                "view"])
     if args.skip_campaign:
         wanted.discard("campaign")
@@ -1272,6 +1379,7 @@ def main(argv=None) -> int:
         "campaign": lambda: bench_campaign(work, not quick, args.full_campaign_jobs, [1, 2]),
         "campaign_inprocess": lambda: campaign(work, 2, backend="inprocess"),
         "engines": lambda: bench_engines(work, quick),
+        "ray_cluster": lambda: bench_ray_cluster(work, 4 if quick else 6),
         "map": lambda: bench_map(work, quick),
         "view": lambda: bench_view(work, 2 if quick else 3),
     }
@@ -1279,7 +1387,7 @@ def main(argv=None) -> int:
     try:
         for name in ("limits", "compute", "inprocess", "lockstep", "lockstep_composed",
                      "realtime", "realtime_composed", "recorder", "view", "campaign_inprocess",
-                     "campaign", "engines", "map"):
+                     "campaign", "engines", "ray_cluster", "map"):
             if name not in wanted:
                 continue
             print(f"[{time.perf_counter() - started:6.0f} s] {name} (load {load()[0]})",

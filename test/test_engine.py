@@ -462,6 +462,17 @@ def test_ray_runs_equal_the_process_pools(local_runs, local_ray, tmp_path):
         np.testing.assert_equal(a.metrics.as_dict(), b.metrics.as_dict())
 
 
+def test_ray_runs_name_the_ray_node_that_ran_them(local_ray, tmp_path, capsys):
+    """On a cluster the driver says where its runs went: each result (and its results.jsonl
+    record) names the Ray node, and the end of the runs counts them per node."""
+    runs, _ = run_specs(_short_specs(tmp_path)[:2], tmp_path, Engine("ray", 2), "inprocess")
+    node = local_ray.get_runtime_context().get_node_id()   # one node: the driver's
+    assert [r.details.get("ray_node") for r in runs] == [node, node]
+    records = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
+    assert [r["details"]["ray_node"] for r in records] == [node, node]
+    assert f"runs per Ray node: {node[:8]} (" in capsys.readouterr().out
+
+
 def test_a_small_map_on_a_local_ray_equals_the_local_map(local_map, local_ray, tmp_path):
     assert main([*MAP_ARGS, "--engine", "ray", "-o", str(tmp_path)]) == 0
     assert _read_map(tmp_path) == _read_map(local_map)

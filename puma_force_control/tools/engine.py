@@ -19,6 +19,7 @@ Two engines, the same results (lockstep and in-process runs are deterministic):
 progress over all runs with an ETA: a tqdm bar on a terminal, one plain line per run otherwise
 (CI logs, files). With ``resume`` the runs the file already holds are not run again.
 """
+import os
 import signal
 import sys
 import threading
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 from puma_force_control.tools.results_log import ResultsLog, run_key
 
 ENGINES = ("local", "ray")
+RAY_WORKER_NICENESS = "RAY_worker_niceness"   # Ray's setting (ray_constants): its workers' nice
 RAY_OBJECT_STORE_BYTES = 256 * 1024 ** 2   # results are small: a run's series is ~0.2 MB
 
 
@@ -167,6 +169,10 @@ def init_local_ray(cpus: int):
     register ("The current node timed out during startup"), which a loaded machine can miss:
     then it is shut down and started once more, saying so on stderr."""
     import ray
+    # Ray runs its workers at niceness 15 unless told: node runs started from them inherit it
+    # and lose the cores to every other process (Ray's own included); the local engine's runs
+    # get the user's priority, and so do these (a cluster's: its `ray start`'s environment)
+    os.environ.setdefault(RAY_WORKER_NICENESS, "0")
     for attempt in range(1, RAY_STARTUP_TRIES + 1):
         try:
             return ray.init(num_cpus=cpus, include_dashboard=False, log_to_driver=False,
@@ -185,11 +191,39 @@ def ray_jobs(default: int) -> int:
     return int(ray.cluster_resources().get("CPU", default)) or default
 
 
+def run_on_ray_node(spec, backend, domain=None, from_bags=False):
+    """``run_one`` as a Ray task: the result names the Ray node that ran it
+    (details["ray_node"], its node id), so a campaign on a cluster says where its runs went."""
+    import ray
+    result = run_one(spec, backend, domain, from_bags)
+    result.details = {**(result.details or {}),
+                      "ray_node": ray.get_runtime_context().get_node_id(),
+                      "ray_worker_niceness": os.nice(0)}
+    return result
+
+
+def ray_node_summary(results) -> str:
+    """'runs per Ray node: <id8> (<address>): N, ...' of results that name their node."""
+    import ray
+    address = {n["NodeID"]: n.get("NodeManagerAddress", "?") for n in ray.nodes()}
+    counts = {}
+    for result in results:
+        node = (result.details or {}).get("ray_node")
+        if node:
+            counts[node] = counts.get(node, 0) + 1
+    nice = max((int((r.details or {}).get("ray_worker_niceness", 0)) for r in results),
+               default=0)
+    return "runs per Ray node: " + ", ".join(
+        f"{node[:8]} ({address.get(node, '?')}): {n}" for node, n in sorted(counts.items())) + (
+        f"; the Ray workers ran at niceness {nice}: node runs compete at that priority "
+        f"(export {RAY_WORKER_NICENESS}=0 before `ray start`)" if nice > 0 else "")
+
+
 def run_ray(specs, engine: Engine, backend, from_bags=False):
     import ray
     started = ray_init(engine)
-    task = ray.remote(num_cpus=1, max_retries=0)(run_one)
-    pending = []
+    task = ray.remote(num_cpus=1, max_retries=0)(run_on_ray_node)
+    pending, finished = [], []
 
     def submit(spec, domain):
         ref = task.remote(spec, backend, domain, from_bags)
@@ -200,11 +234,15 @@ def run_ray(specs, engine: Engine, backend, from_bags=False):
         ready, _ = ray.wait(refs, num_returns=1)
         for ref in ready:
             pending.remove(ref)
-        return [(ref, ray.get(ref)) for ref in ready]
+        done = [(ref, ray.get(ref)) for ref in ready]
+        finished.extend(result for _, result in done)
+        return done
 
     try:
         yield from _bounded(submit, wait_any, specs,
                             range(engine.domain_base, engine.domain_base + engine.jobs))
+        if finished:
+            print(ray_node_summary(finished), flush=True)
     finally:
         for ref in pending:   # interrupted: the runs still in flight are of no use
             ray.cancel(ref, force=True)

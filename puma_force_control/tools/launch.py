@@ -441,6 +441,10 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
     received = []
     previous_handlers = {sig: signal.signal(sig, lambda signum, _: received.append(signum))
                          for sig in (signal.SIGINT, signal.SIGTERM)}
+    # a launcher started with them blocked (a Ray worker blocks SIGINT in the processes it
+    # starts) would not hear them, and its nodes, inheriting the mask, would sit out the SIGINT
+    # they are stopped with until the grace ran out: each node run on Ray took ~10 s longer
+    previous_mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT, signal.SIGTERM))
     env[RUN_ID_ENV] = uuid.uuid4().hex   # the nodes' ~/ready carry it (DoneListener)
     listener = DoneListener(done, domain_id if domain_id is not None else _env_domain(env),
                             output, env[RUN_ID_ENV])
@@ -454,6 +458,7 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
         listener.close()
         for sig, handler in previous_handlers.items():
             signal.signal(sig, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
         _error(f"another run holds ROS domain {_env_domain(env) or 0}: {', '.join(occupants)} "
                "already running (stop them, or use another --domain-id); nothing started")
         return EXIT_DIED
@@ -481,6 +486,7 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
         watchdog.release()
         for sig, handler in previous_handlers.items():
             signal.signal(sig, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous_mask)
         listener.close()
     statistics = next((c.statistics for c in children if c.statistics), {})
     if sim_statistics is not None:
