@@ -570,6 +570,41 @@ def groups_gone(groups, timeout):
     return False
 
 
+# A node stand-in that says which signals it was started with blocked, and how it was stopped.
+MASK_REPORTER = """import signal, time
+print("blocked", sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])), flush=True)
+try:
+    time.sleep(60)
+except KeyboardInterrupt:
+    print("stopped by SIGINT", flush=True)
+"""
+
+
+def test_a_launcher_started_with_sigint_blocked_still_stops_its_nodes_with_it(tmp_path, ros_env):
+    """A Ray worker starts its processes with SIGINT blocked: the launcher's nodes inherited the
+    mask and sat out the SIGINT they are stopped with until SIGTERM came (two node runs on Ray
+    took 65.8 s against 37.9 s on the local engine). The launcher unblocks it: its nodes start
+    with nothing blocked and stop on SIGINT."""
+    script = tmp_path / "blocked_driver.py"
+    script.write_text("import signal\nsignal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})\n"
+                      + DRIVER)
+    nodes = {"puma_sim": MASK_REPORTER, "force_controller": MASK_REPORTER,
+             "trajectory": MASK_REPORTER}
+    commands = []
+    for name, source in nodes.items():
+        (tmp_path / f"{name}.py").write_text(source)
+        commands.append((name, [sys.executable, str(tmp_path / f"{name}.py")]))
+    proc = start_process([sys.executable, str(script), json.dumps(commands), "3.0",
+                          json.dumps({})], ros_env, name="puma_launch")
+    proc.wait(120)
+    code, output = stop_process(proc)
+    for name in nodes:
+        assert f"[{name}] blocked []" in output, output
+        assert re.search(rf"(?m)^\[{name}\] stopped by SIGINT", output), output
+    assert "SIGTERM" not in output, output
+    assert_nothing_left(output)
+
+
 def test_a_sigkilled_launchers_nodes_die_with_it(tmp_path, ros_env):
     # PARENT's grandchild ignores SIGINT and SIGTERM: only the watchdog's SIGKILL of its group
     # stops it; the sleepers end on the parent-death SIGINT
