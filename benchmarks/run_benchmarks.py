@@ -63,9 +63,11 @@ DOMAINS = {"lockstep": 111, "realtime": 112, "ping_pong": 113, "recorder": 114, 
            "profile": 118,
            "campaign": 120,   # the campaign uses 120 .. 120 + jobs - 1
            "engines": 124}    # 124 .. 124 + jobs - 1
+# the campaigns' targets are issue 18's, for the thesis setup on converged physics (16 substeps,
+# T = 1 ms): the reproduce campaign through the nodes in 20 min, in-process in 3 min (2 jobs)
 TARGETS = {"lockstep_rtf": 2.5, "fresh_share": 0.999, "latency_p99_us": 1000.0,
-           "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 300.0,
-           "map_32_s": 600.0, "view_rtf_ratio": 0.95, "inprocess_campaign_s": 60.0}
+           "compute_p99_us": 100.0, "inprocess_rtf": 20.0, "campaign_s": 1200.0,
+           "map_32_s": 600.0, "view_rtf_ratio": 0.95, "inprocess_campaign_s": 180.0}
 MAP_SCENARIO = ("scenarios/line.yaml", "--algorithm", "stiffness")
 MAP_GRID = ("force_controller:stiffness.k_f=0.0001:0.1:{n}:log",
             "puma_sim:environment_stiffness=1000:1000000:{n}:log")
