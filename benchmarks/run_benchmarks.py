@@ -841,7 +841,36 @@ def summarise_collapsed(path: Path, top=15) -> dict:
             inclusive[f] += n
     share = lambda c: [(f, round(100.0 * n / total, 1)) for f, n in c.most_common(top)]  # noqa
     return {"samples": total, "self": share(self_count), "inclusive": share(inclusive),
-            "threads": share(threads)}
+            "threads": share(threads), "inclusive_counts": dict(inclusive)}
+
+
+# what a lockstep step is made of, per node: {label: the function whose inclusive samples it is}
+# (shares overlap where one nests in another: the diagnostics' publish is a publish too)
+STEP_PARTS = {
+    "puma_sim": {"physics (SimWorld.step_control)": "SimWorld.step_control",
+                 "publishing the state": "SimNode._publish",
+                 "waiting for and taking the command": "SimNode._wait_for_answer",
+                 "statistics": "SimNode._maybe_publish_statistics"},
+    "force_controller": {"the law's cycle (ControlCycle.step)": "ControlCycle.step",
+                         "every publish": "Publisher.publish",
+                         "waiting for inputs (wait set)": "SubscriptionPoller.wait",
+                         "taking them": "SubscriptionPoller.take",
+                         "diagnostics": "ForceController._publish_diagnostics"},
+}
+
+
+def step_breakdown(summary: dict, name: str, rate: float, steps: float) -> dict:
+    """{part: CPU us per lockstep step} of one node's profile: the part's inclusive samples over
+    the sampling rate, divided by the steps made while it was sampled."""
+    if not steps:
+        return {}
+    counts = summary.get("inclusive_counts", {})
+    out = {}
+    for label, function in STEP_PARTS.get(name, {}).items():
+        n = sum(c for f, c in counts.items() if f.startswith(function + " ("))
+        out[label] = round(n / rate / steps * 1e6, 1)
+    out["busy in all"] = round(summary["samples"] / rate / steps * 1e6, 1)
+    return out
 
 
 def bench_profile(out_dir: Path, rate=250, seconds=8) -> dict:
@@ -863,7 +892,14 @@ def bench_profile(out_dir: Path, rate=250, seconds=8) -> dict:
         # keep draining the launcher's output, or the nodes block on their pipes
         pump = threading.Thread(target=lambda: lines.extend(launcher.stdout), daemon=True)
         pump.start()
-        time.sleep(2.0)   # past the imports and the discovery
+        # past the imports and the discovery: from the sim's first step on (its start line, and
+        # the last of the nodes it waits for ready), so the samples are the loop's
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not (
+                any("lockstep at" in line for line in lines)
+                and any("[force_controller]" in line and " ready" in line for line in lines)):
+            time.sleep(0.1)
+        time.sleep(1.0)
         for name, pid in pids.items():
             with open(out_dir / f"{name}.py-spy.log", "w") as log:
                 spies.append((name, start(
@@ -886,11 +922,17 @@ def bench_profile(out_dir: Path, rate=250, seconds=8) -> dict:
         result["statistics"] = parse_statistics(text)
     except RuntimeError:
         pass
+    # the steps made while sampling, from the run's real-time factor (the whole run's: the
+    # sampled window is most of it)
+    rtf = float(result.get("statistics", {}).get("real_time_factor", 0.0) or 0.0)
+    steps = rtf * seconds * RATE_HZ
     for name, _ in spies:
         path = out_dir / f"{name}.txt"
         if path.exists():
             summary = summarise_collapsed(path)
             summary["busy_share"] = summary["samples"] / (rate * seconds)
+            summary["per_step_us"] = step_breakdown(summary, name, rate, steps)
+            del summary["inclusive_counts"]   # the JSON keeps the top shares only
             result[name] = summary
     return result
 
@@ -1314,6 +1356,9 @@ def print_profile(prof: dict, top=12):
             continue
         p = prof[name]
         print(f"  {name}: {p['samples']} samples, busy {100 * p['busy_share']:.0f} % of one core")
+        if p.get("per_step_us"):
+            print("    CPU per lockstep step: " + "; ".join(
+                f"{label} {us:g} us" for label, us in p["per_step_us"].items()))
         for label in ("self", "inclusive"):
             print(f"    {label}: " + "; ".join(f"{f} {s} %" for f, s in p[label][:top]))
 

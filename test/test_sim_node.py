@@ -440,35 +440,50 @@ def test_bad_parameters_are_refused_at_start(ros_env, param, reason):
 
 
 def test_the_watchdog_holds_the_position_where_the_commands_stopped(ros_env, controller):
-    """Pressing the wall in real time, the controller goes silent once it has pressed for 0.2 s:
-    the watchdog keeps the tool where it was, on the wall (on main, gravity compensation and
-    damping only, the tip sagged 9 mm and left the wall). The silence follows the pressing, not a
-    fixed time: on a loaded machine the in-test law's first answers come late, the watchdog holds
-    the arm off the wall until they come, and a fixed 1.5 s found it not yet pressing."""
+    """Pressing the wall in real time, the controller goes silent once it has pressed steadily for
+    0.2 s: the watchdog keeps the tool where it was, on the wall (on main, gravity compensation
+    and damping only, the tip sagged 9 mm and left the wall). The silence follows the pressing,
+    not a fixed time: on a loaded machine the in-test law's first answers come late, the
+    watchdog holds the arm off the wall until they come, and a fixed 1.5 s found it not yet
+    pressing."""
     target = np.array([WALL_X, 0.0, 0.0])
     q_start = MODEL.ik(target, INITIAL_TOOL_ORIENTATION, DEFAULT_INITIAL_JOINT_POSITIONS)
-    press = push_law(np.array([15.0, 0.0, 0.0]), target, wn=20.0)
+    # the in-test law: a soft joint PD to a pose 10 mm into the wall (~14 N there) with gravity
+    # compensation. Beside two busy processes the sim's own step and publishing took 3.2 ms of
+    # each 4 ms period, the law answered a third of the states, ~10 ms late, and the pressing
+    # law of the other tests (operational space, wn 20) went unstable (0-123 N, 55 physics
+    # resets) without ever holding 5 N; a joint PD at wn 20, zeta 1 keeps its phase margin
+    q_press = MODEL.ik(target + np.array([0.01, 0.0, 0.0]), INITIAL_TOOL_ORIENTATION, q_start)
+    inertia, wn = MODEL.mass_matrix(q_press), 20.0
+
+    def press(t, q, qd):
+        return MODEL.gravity_torque(q) + inertia @ (wn**2 * (q_press - q) - 2.0 * wn * qd)
     silent_from = []
     probe = controller()
+    # 250 Hz: the watchdog's joint hold keeps the tip at 4 ms, not at 10 ms (30 mm off at 100 Hz)
+    rate = 250.0
+    window = round(0.2 * rate)
 
     def press_then_stop(t, q, qd):
         if silent_from:
             return None
-        recent = [m.wrench.force.x for m in probe.messages["/contact/wrench"][-50:]]
-        if len(recent) == 50 and min(recent) > 5.0:   # pressed for 0.2 s: go silent
+        recent = [m.wrench.force.x for m in probe.messages["/contact/wrench"][-window:]]
+        # pressed steadily for 0.2 s (above 5 N, within 10 %): go silent (silent on the ramp,
+        # under three busy processes, the hold kept a third of a force still rising)
+        if len(recent) == window and min(recent) > 5.0 and max(recent) - min(recent) < \
+                0.1 * max(recent):
             silent_from.append(t)
             return None
         return press(t, q, qd)
     probe.law = press_then_stop
-    # 250 Hz: the in-test pressing law (Python, not the controller) keeps up in real time; a
-    # 0.1 s command_timeout: on a loaded machine its answers come late, and the watchdog must
-    # take over when it goes silent, not while it presses. 20 s: time to press on a busy machine
-    sim = start_sim(ros_env, "duration:=20.0", "rate_hz:=250.0", "clock_rate_hz:=50.0",
+    # a 0.1 s command_timeout (25 periods): on a loaded machine the law's answers come late, and
+    # the watchdog must take over when it goes silent, not while it presses. 20 s: time to press
+    sim = start_sim(ros_env, "duration:=20.0", f"rate_hz:={rate}", "clock_rate_hz:=50.0",
                     "command_timeout:=0.1",
                     "initial_joint_positions:=[" + ",".join(map(str, q_start)) + "]")
     if not probe.wait_for(lambda: silent_from, 120.0):
         forces = [round(m.wrench.force.x, 1) for m in probe.messages["/contact/wrench"]]
-        raise AssertionError(f"the law never pressed 5 N for 0.2 s: {forces[::25]}\n"
+        raise AssertionError(f"the law never pressed 5 N steadily for 0.2 s: {forces[::25]}\n"
                              + stop_process(sim)[1][-3000:])
     t_stop = silent_from[0]
     assert probe.wait_for(lambda: max(probe.by_stamp("/tip_pose")) > t_stop + 1.0, 120.0)
