@@ -443,7 +443,7 @@ def run(commands, *, env=None, domain_id=None, timeout=None, grace=5.0, output=N
                          for sig in (signal.SIGINT, signal.SIGTERM)}
     # a launcher started with them blocked (a Ray worker blocks SIGINT in the processes it
     # starts) would not hear them, and its nodes, inheriting the mask, would sit out the SIGINT
-    # they are stopped with until the grace ran out: each node run on Ray took ~10 s longer
+    # they are stopped with until the grace ran out (two node runs on Ray: 65.8 s, 37.9 s local)
     previous_mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT, signal.SIGTERM))
     env[RUN_ID_ENV] = uuid.uuid4().hex   # the nodes' ~/ready carry it (DoneListener)
     listener = DoneListener(done, domain_id if domain_id is not None else _env_domain(env),
