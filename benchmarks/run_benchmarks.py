@@ -1017,9 +1017,9 @@ def ray_cli(args, env, timeout=300.0):
 
 
 def _results_by_label(out: Path) -> dict:
-    records = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()
-               if line.strip()]
-    return {r["label"]: r for r in records}
+    """The finished runs of OUT/results.jsonl (tools.results_log), by label."""
+    from puma_force_control.tools.results_log import ResultsLog
+    return {r["label"]: r for r in ResultsLog(out).load().values()}
 
 
 def bench_ray_cluster(work: Path, n_inprocess=6, n_nodes=2) -> dict:
@@ -1065,8 +1065,7 @@ def bench_ray_cluster(work: Path, n_inprocess=6, n_nodes=2) -> dict:
                 per_node = re.search(r"^runs per Ray node: (.*)$", text, re.M)
                 figures[engine] = {"exit_code": code, "wall_seconds": wall, "log": str(log),
                                    "per_node": per_node.group(1) if per_node else "",
-                                   "results": _results_by_label(work / name)
-                                   if (work / name / "results.jsonl").exists() else {}}
+                                   "results": _results_by_label(work / name)}
                 print(f"  ray cluster, {backend}, engine {engine}: {wall:.1f} s, exit {code}"
                       + (f", {per_node.group(1)}" if per_node else ""), flush=True)
             # node runs: the metrics but path_rmse (as bench_engines: the reference comes from the
